@@ -1,0 +1,59 @@
+//! Incremental encoder: quantisation to whole counts plus white measurement noise.
+//!
+//! ```
+//! use pneumarm_core::encoder::EncoderParams;
+//! use rand_core::SeedableRng;
+//! let e = EncoderParams::new(10_000, 0.0).unwrap();
+//! let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+//! let step = e.resolution();
+//! assert_eq!(e.read(3.4 * step, &mut rng), 3.0 * step);
+//! ```
+
+use crate::error::{check, non_negative, ParamError};
+use core::f64::consts::TAU;
+use libm::round;
+use rand_distr::{Distribution, StandardNormal};
+
+/// The random source the simulated sensors use (seedable, no_std, fast).
+pub type SensorRng = rand_xoshiro::Xoshiro256PlusPlus;
+
+/// Encoder resolution and noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EncoderParams {
+    resolution: f64,
+    noise_std: f64,
+}
+
+impl EncoderParams {
+    /// `counts_per_revolution` >= 1; `noise_std` (rad, >= 0) of Gaussian noise after quantising.
+    pub fn new(counts_per_revolution: u32, noise_std: f64) -> Result<Self, ParamError> {
+        check("counts_per_revolution", counts_per_revolution as f64, 1.0, f64::INFINITY, false, true)?;
+        Ok(EncoderParams {
+            resolution: TAU / counts_per_revolution as f64,
+            noise_std: non_negative("noise_std", noise_std)?,
+        })
+    }
+
+    /// One count, rad.
+    pub fn resolution(&self) -> f64 {
+        self.resolution
+    }
+
+    /// Noise standard deviation, rad.
+    pub fn noise_std(&self) -> f64 {
+        self.noise_std
+    }
+
+    /// What the controller reads for a true `angle`.
+    #[inline]
+    pub fn read(&self, angle: f64, rng: &mut SensorRng) -> f64 {
+        let counts = round(angle / self.resolution);
+        let noise = if self.noise_std > 0.0 {
+            let n: f64 = StandardNormal.sample(rng);
+            self.noise_std * n
+        } else {
+            0.0
+        };
+        counts * self.resolution + noise
+    }
+}

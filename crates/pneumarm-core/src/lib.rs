@@ -1,0 +1,45 @@
+//! # pneumarm-core
+//!
+//! Models and controllers for robot arms driven by pneumatic artificial muscles (PMAs) and
+//! motors, after Lee et al., "Design and Control of 6-DOF Robotic Manipulator Driven by
+//! Pneumatic Muscles and Motor". `no_std`, `libm` for maths, and no heap allocation: the
+//! same code runs in a microcontroller's 1 kHz loop and in simulation.
+//!
+//! Every model follows a model/data split: `*Params` are validated and immutable
+//! (constructors return [`ParamError`] naming the parameter, its value and the valid range),
+//! `*State` is a plain struct the caller owns. All APIs use SI units (rad, m, Pa, N, s).
+//!
+//! | module | concept | paper |
+//! |---|---|---|
+//! | [`muscle`] | PMA static force | Eq. 1 |
+//! | [`joint`] | antagonistic muscle pair, joint load and friction | Eqs. 2-3 |
+//! | [`valve`] | proportional pressure regulator: voltage, lag, delay | Sec. 2 |
+//! | [`motor`] | geared DC motor joint | Sec. 2 |
+//! | [`encoder`] | quantised, noisy angle sensor | Sec. 2 |
+//! | [`observer`] | discrete LESO | Eqs. 13-16 |
+//! | [`lyapunov`] | LESO Lyapunov certificate | Eqs. 17-20 |
+//! | [`controller`] | reference, limits and the step contract | |
+//! | [`pid`], [`psmc`], [`npsmc`], [`adrc`] | joint controllers | Eqs. 21-29 (NPSMC) |
+//! | [`plant`] | single-joint plants and the closed loop | Fig. 9 |
+//! | [`trajectory`] | joint references with analytic derivatives | |
+
+#![cfg_attr(not(test), no_std)]
+#![deny(missing_docs)]
+
+pub mod adrc;
+pub mod controller;
+pub mod encoder;
+mod error;
+pub mod joint;
+pub mod lyapunov;
+pub mod motor;
+pub mod muscle;
+pub mod npsmc;
+pub mod observer;
+pub mod pid;
+pub mod plant;
+pub mod psmc;
+pub mod trajectory;
+pub mod valve;
+
+pub use error::ParamError;

@@ -1,0 +1,87 @@
+//! Geared DC motor joint (joint 1 of the hybrid arm).
+//!
+//! Armature inductance is neglected (electrical time constant << 1 ms), so with gear ratio
+//! `N`, torque constant `k_t` (= back-EMF constant in SI) and resistance `R`:
+//!
+//! `(J + N² J_m) θ'' = N k_t (V - N k_t θ') / R - τ_gravity - τ_friction + τ_ext`.
+//!
+//! The command is the armature voltage, saturated to `±voltage_limit`.
+//!
+//! ```
+//! use pneumarm_core::joint::{JointLoad, JointState};
+//! use pneumarm_core::motor::MotorJointParams;
+//! let load = JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.0).unwrap();
+//! let m = MotorJointParams::new(load, 50.0, 0.03, 2.0, 1e-6, 24.0).unwrap();
+//! let mut s = JointState::default();
+//! for _ in 0..5000 { m.step(&mut s, 12.0, 0.0, 1e-3); }
+//! // No-load speed V / (N k_t).
+//! assert!((s.velocity - 12.0 / (50.0 * 0.03)).abs() < 1e-3);
+//! ```
+
+use crate::error::{positive, ParamError};
+use crate::joint::{JointLoad, JointState};
+
+/// A geared DC motor driving one joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorJointParams {
+    load: JointLoad,
+    gear_ratio: f64,
+    torque_constant: f64,
+    resistance: f64,
+    voltage_limit: f64,
+    back_emf_damping: f64,
+}
+
+impl MotorJointParams {
+    /// `load` is the link side; `gear_ratio`, `torque_constant` (N m/A), `resistance` (Ω),
+    /// `rotor_inertia` (kg m², motor side) and `voltage_limit` (V) must all be > 0.
+    pub fn new(
+        load: JointLoad,
+        gear_ratio: f64,
+        torque_constant: f64,
+        resistance: f64,
+        rotor_inertia: f64,
+        voltage_limit: f64,
+    ) -> Result<Self, ParamError> {
+        let n = positive("gear_ratio", gear_ratio)?;
+        let kt = positive("torque_constant", torque_constant)?;
+        let r = positive("resistance", resistance)?;
+        let jm = positive("rotor_inertia", rotor_inertia)?;
+        Ok(MotorJointParams {
+            load: load.with_inertia(load.inertia() + n * n * jm)?,
+            gear_ratio: n,
+            torque_constant: kt,
+            resistance: r,
+            voltage_limit: positive("voltage_limit", voltage_limit)?,
+            back_emf_damping: n * n * kt * kt / r,
+        })
+    }
+
+    /// The load with the reflected rotor inertia included.
+    pub fn load(&self) -> &JointLoad {
+        &self.load
+    }
+
+    /// Largest armature voltage magnitude, V.
+    pub fn voltage_limit(&self) -> f64 {
+        self.voltage_limit
+    }
+
+    /// Input gain `N k_t / (R J)`, rad/s² per V: the true value of a LESO's `b0`.
+    pub fn input_gain(&self) -> f64 {
+        self.gear_ratio * self.torque_constant / (self.resistance * self.load.inertia())
+    }
+
+    /// Advances by `dt` with armature `voltage` (saturated) and an external torque, N m.
+    #[inline]
+    pub fn step(&self, state: &mut JointState, voltage: f64, external_torque: f64, dt: f64) {
+        let v = if voltage.is_nan() {
+            0.0
+        } else {
+            voltage.clamp(-self.voltage_limit, self.voltage_limit)
+        };
+        let drive = self.gear_ratio * self.torque_constant * v / self.resistance;
+        let torque = drive + self.load.gravity(state.angle) + external_torque;
+        self.load.integrate(state, torque, self.back_emf_damping, dt);
+    }
+}

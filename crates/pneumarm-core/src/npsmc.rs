@@ -1,0 +1,148 @@
+//! The paper's novel proxy-based sliding mode controller with LESO (Eqs. 21-29).
+//!
+//! A massless proxy `θ_p` slides toward `θ_d` on `s_p = θ̇_d - θ̇_p + λ_H (θ_d - θ_p)` (Eq. 21)
+//! with force `γ_N sgn(s_p)`, and a PD coupling `K_p (θ_p - θ̂_q) + K_d (θ̇_p - θ̂̇_q)` to the
+//! LESO's estimate `θ̂_q` balances it (Eq. 25 with `J_p = 0`). The command, Eqs. 28-29, is
+//!
+//! `u = (θ̈_d + λ_H (θ̇_d - θ̂̇_q) - F̂ + f) / b0`, `f = γ_N sat((K_d s_q - (K_d λ_H - K_p) a) / γ_N)`,
+//!
+//! with `a = θ_p - θ̂_q` and `s_q` of Eq. 22. Where this module departs from the print:
+//! - Eq. 26 drops `-θ̇_p` from the argument of `sgn`; the closed form Eq. 27 (and Eq. 28) only
+//!   follows with it, `sgn(θ̇_d + λ_H (θ_d - θ_p) - θ̇_p)`, which is Eq. 21's `s_p`. We use that.
+//! - The proxy is advanced by backward Euler (as Kikuuwe does for PSMC) rather than by the
+//!   continuous Eq. 27, which makes the saturation argument
+//!   `((K_p T + K_d)/(1 + λ_H T)) s_p* + K_p (θ_p[k-1] - θ̂_q) - K_d θ̂̇_q`; it tends to
+//!   Eq. 28's argument as `T → 0` and keeps the proxy chatter-free at any `T`.
+//! - The observer is fed the command after output saturation, so `F̂` does not absorb the
+//!   saturation itself.
+//!
+//! While `|f| < γ_N` the proxy follows `θ_d` (exponentially at rate λ_H after a jump), the
+//! joint follows the proxy as a PD loop with `ë + (λ_H + K_d) ė + K_p e = 0`, and `F̂`
+//! cancels gravity, friction and load. Past saturation the joint is pulled toward the proxy
+//! with bounded effort while the proxy returns to `θ_d` at rate λ_H: overdamped recovery.
+//!
+//! ```
+//! use pneumarm_core::controller::{Controller, OutputLimits, Reference};
+//! use pneumarm_core::npsmc::NpsmcParams;
+//! use pneumarm_core::observer::LesoParams;
+//! let leso = LesoParams::new(60.0, 2.0, 1e-3).unwrap();
+//! let c = NpsmcParams::new(100.0, 20.0, 5.0, 10.0, leso, OutputLimits::symmetric(50.0).unwrap()).unwrap();
+//! let mut s = c.initial_state(0.0);
+//! let u = c.step(&mut s, &Reference::hold(0.5), 0.0);
+//! assert!(u > 0.0 && u <= 50.0);
+//! assert_eq!(s.coupling, 10.0); // a 0.5 rad jump saturates the coupling at γ_N
+//! ```
+
+use crate::controller::{inputs_ok, Controller, OutputLimits, Reference, Terms};
+use crate::error::{non_negative, positive, ParamError};
+use crate::observer::{LesoParams, LesoState};
+
+/// NPSMC gains and its observer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NpsmcParams {
+    kp: f64,
+    kd: f64,
+    lambda: f64,
+    coupling_limit: f64,
+    leso: LesoParams,
+    limits: OutputLimits,
+}
+
+/// NPSMC data: the observer, the proxy and the terms of the last step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct NpsmcState {
+    /// LESO estimates (x̂1, x̂2, x̂3).
+    pub leso: LesoState,
+    /// Proxy angle θ_p, rad.
+    pub proxy: f64,
+    /// Proxy velocity θ̇_p, rad/s.
+    pub proxy_velocity: f64,
+    /// Sliding variable s_p of Eq. 21 after the step.
+    pub sliding_proxy: f64,
+    /// Sliding variable s_q of Eq. 22.
+    pub sliding_joint: f64,
+    /// Saturated coupling acceleration f, rad/s².
+    pub coupling: f64,
+    /// Last command (after output limits), also the input the LESO sees next step.
+    pub command: f64,
+}
+
+impl NpsmcParams {
+    /// `kp` K_p >= 0 (1/s²), `kd` K_d > 0 (1/s), `lambda` λ_H > 0 (1/s),
+    /// `coupling_limit` γ_N > 0 (rad/s²), the LESO (its `b0` and period are the controller's)
+    /// and the output limits (command units, e.g. Pa of ΔP).
+    pub fn new(
+        kp: f64,
+        kd: f64,
+        lambda: f64,
+        coupling_limit: f64,
+        leso: LesoParams,
+        limits: OutputLimits,
+    ) -> Result<Self, ParamError> {
+        Ok(NpsmcParams {
+            kp: non_negative("kp", kp)?,
+            kd: positive("kd", kd)?,
+            lambda: positive("lambda", lambda)?,
+            coupling_limit: positive("coupling_limit", coupling_limit)?,
+            leso,
+            limits,
+        })
+    }
+
+    /// The observer design.
+    pub fn leso(&self) -> &LesoParams {
+        &self.leso
+    }
+}
+
+impl Controller for NpsmcParams {
+    type State = NpsmcState;
+
+    fn initial_state(&self, measurement: f64) -> NpsmcState {
+        NpsmcState { leso: LesoState::at(measurement), proxy: measurement, ..NpsmcState::default() }
+    }
+
+    #[inline]
+    fn step(&self, s: &mut NpsmcState, r: &Reference, measurement: f64) -> f64 {
+        if !inputs_ok(r, measurement) {
+            return self.limits.neutral();
+        }
+        let mut leso = s.leso;
+        self.leso.update(&mut leso, measurement, s.command);
+        let t = self.leso.period();
+        let (x1, x2, x3) = (leso.position, leso.velocity, leso.disturbance);
+        let stiffness = self.kp * t + self.kd;
+        let free_coupling = self.kp * (s.proxy - x1) - self.kd * x2;
+        let free_sliding = r.velocity + self.lambda * (r.position - s.proxy);
+        let f = (stiffness / (1.0 + self.lambda * t) * free_sliding + free_coupling)
+            .clamp(-self.coupling_limit, self.coupling_limit);
+        let proxy_velocity = (f - free_coupling) / stiffness;
+        let proxy = s.proxy + t * proxy_velocity;
+        let u = (r.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / self.leso.input_gain();
+        if !(u.is_finite() && proxy.is_finite() && leso.disturbance.is_finite()) {
+            return self.limits.neutral();
+        }
+        s.leso = leso;
+        s.proxy = proxy;
+        s.proxy_velocity = proxy_velocity;
+        s.sliding_proxy = r.velocity - proxy_velocity + self.lambda * (r.position - proxy);
+        s.sliding_joint = r.velocity - x2 + self.lambda * (r.position - x1);
+        s.coupling = f;
+        s.command = self.limits.saturate(u);
+        s.command
+    }
+
+    fn terms(&self, s: &NpsmcState) -> Terms {
+        Terms {
+            proxy: Some(s.proxy),
+            disturbance: Some(s.leso.disturbance),
+            velocity_estimate: Some(s.leso.velocity),
+            sliding: Some(s.sliding_proxy),
+            coupling: Some(s.coupling),
+        }
+    }
+
+    fn limits(&self) -> &OutputLimits {
+        &self.limits
+    }
+}
