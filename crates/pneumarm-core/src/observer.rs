@@ -7,6 +7,14 @@
 //! poles of `Φ - L H Φ` at `z = exp(-ω_o T)`, the discrete image of the bandwidth
 //! parameterisation `β = (3ω_o, 3ω_o², ω_o³)` of the continuous Eq. 14.
 //!
+//! Extension beyond the paper: an optional *input model*. Eq. 13 assumes the command acts at
+//! once, but a valve's lag and transport delay put `b (lag(u) - u)` into the "disturbance";
+//! cancelling that estimate then tries to invert the lag and, with a springy muscle pair,
+//! destabilises the loop at any useful bandwidth. [`LesoParams::with_input_model`] passes
+//! the applied command through a first-order lag and whole-period delay before the observer
+//! uses it, so `F̂` holds only the physical disturbance. Without it the observer is exactly
+//! the paper's (and `pyadrc`'s) discrete LESO.
+//!
 //! ```
 //! use pneumarm_core::observer::{LesoParams, LesoState};
 //! let leso = LesoParams::new(60.0, 2.0, 1e-3).unwrap();
@@ -21,8 +29,11 @@
 //! assert!((s.disturbance - 5.0).abs() < 1e-6);
 //! ```
 
-use crate::error::{positive, ParamError};
-use libm::exp;
+use crate::error::{check, non_negative, positive, ParamError};
+use libm::{exp, round};
+
+/// Longest input-model delay in periods.
+pub const MAX_INPUT_DELAY: usize = 32;
 
 /// Observer design: bandwidth ω_o, the input gain guess b0 and the sampling period T.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,10 +42,12 @@ pub struct LesoParams {
     input_gain: f64,
     period: f64,
     gains: [f64; 3],
+    input_lag_factor: f64,
+    input_delay: usize,
 }
 
 /// Estimates `(θ̂, θ̂', f̂)` = `(x̂1, x̂2, x̂3)` of Eq. 14.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LesoState {
     /// x̂1, estimated angle, rad.
     pub position: f64,
@@ -42,12 +55,29 @@ pub struct LesoState {
     pub velocity: f64,
     /// x̂3, estimated total disturbance F̂, rad/s².
     pub disturbance: f64,
+    /// The input model's output: the command as the observer believes it acts now.
+    pub modelled_input: f64,
+    delay_line: [f64; MAX_INPUT_DELAY],
+    head: usize,
+}
+
+impl Default for LesoState {
+    fn default() -> Self {
+        LesoState {
+            position: 0.0,
+            velocity: 0.0,
+            disturbance: 0.0,
+            modelled_input: 0.0,
+            delay_line: [0.0; MAX_INPUT_DELAY],
+            head: 0,
+        }
+    }
 }
 
 impl LesoState {
     /// An observer at rest at `position`.
     pub fn at(position: f64) -> Self {
-        LesoState { position, velocity: 0.0, disturbance: 0.0 }
+        LesoState { position, ..LesoState::default() }
     }
 }
 
@@ -64,7 +94,24 @@ impl LesoParams {
             1.5 / t * (1.0 - z) * (1.0 - z) * (1.0 + z),
             (1.0 - z) * (1.0 - z) * (1.0 - z) / (t * t),
         ];
-        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains })
+        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0 })
+    }
+
+    /// The same observer with an input model: first-order `lag` (s, >= 0; 0 = none) after a
+    /// transport `delay` (s, >= 0, rounded to whole periods, at most [`MAX_INPUT_DELAY`]).
+    pub fn with_input_model(self, lag: f64, delay: f64) -> Result<Self, ParamError> {
+        let lag = non_negative("input_lag", lag)?;
+        let delay = check("input_delay", delay, 0.0, (MAX_INPUT_DELAY as f64 - 0.5) * self.period, false, true)?;
+        Ok(LesoParams {
+            input_lag_factor: if lag > 0.0 { 1.0 - exp(-self.period / lag) } else { 1.0 },
+            input_delay: round(delay / self.period) as usize,
+            ..self
+        })
+    }
+
+    /// Input-model delay in whole periods.
+    pub fn input_delay(&self) -> usize {
+        self.input_delay
     }
 
     /// Observer bandwidth ω_o, rad/s.
@@ -98,7 +145,16 @@ impl LesoParams {
     #[inline]
     pub fn update(&self, state: &mut LesoState, measurement: f64, previous_input: f64) {
         let t = self.period;
-        let bu = self.input_gain * previous_input;
+        let delayed = if self.input_delay == 0 {
+            previous_input
+        } else {
+            let out = state.delay_line[state.head];
+            state.delay_line[state.head] = previous_input;
+            state.head = if state.head + 1 == self.input_delay { 0 } else { state.head + 1 };
+            out
+        };
+        state.modelled_input += (delayed - state.modelled_input) * self.input_lag_factor;
+        let bu = self.input_gain * state.modelled_input;
         let half_t2 = 0.5 * t * t;
         let x1 = state.position + t * state.velocity + half_t2 * (state.disturbance + bu);
         let x2 = state.velocity + t * (state.disturbance + bu);
@@ -119,6 +175,21 @@ mod tests {
         let e = LesoParams::new(3000.0, 1.0, 1e-3).unwrap_err();
         assert_eq!(e.name, "observer_bandwidth");
         assert_eq!(LesoParams::new(10.0, 0.0, 1e-3).unwrap_err().name, "input_gain");
+    }
+
+    #[test]
+    fn input_model_delays_then_lags() {
+        let p = LesoParams::new(50.0, 1.0, 1e-3).unwrap().with_input_model(0.02, 0.003).unwrap();
+        assert_eq!(p.input_delay(), 3);
+        let mut s = LesoState::at(0.0);
+        let mut seen = [0.0; 6];
+        for v in seen.iter_mut() {
+            p.update(&mut s, 0.0, 1.0);
+            *v = s.modelled_input;
+        }
+        assert_eq!(&seen[..3], &[0.0, 0.0, 0.0]);
+        let f = 1.0 - libm::exp(-1e-3 / 0.02);
+        assert!((seen[3] - f).abs() < 1e-15 && seen[4] > seen[3]);
     }
 
     #[test]

@@ -1,3 +1,490 @@
+//! `pneumarm._core`: thin Python bindings of `pneumarm-core`.
+//!
+//! Objects hold validated Rust parameters (and, for controllers and observers, their state);
+//! every `ParamError` becomes a `ValueError` naming the parameter, value and valid range.
+//! Batch entry points (`Leso.run`, `PmaJointPlant.simulate`) release the GIL.
+
+use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use pneumarm_core::adrc::{AdrcParams, AdrcState};
+use pneumarm_core::controller::{Controller, OutputLimits, Reference, Terms};
+use pneumarm_core::encoder::EncoderParams;
+use pneumarm_core::joint::{AntagonisticJointParams, JointLoad};
+use pneumarm_core::lyapunov::leso_certificate;
+use pneumarm_core::muscle::{MuscleCoefficients, MuscleParams};
+use pneumarm_core::npsmc::{NpsmcParams, NpsmcState};
+use pneumarm_core::observer::{LesoParams, LesoState};
+use pneumarm_core::pid::{PidParams, PidState};
+use pneumarm_core::plant::{run_closed_loop, PmaJointPlant as CorePlant, Sample};
+use pneumarm_core::psmc::{PsmcParams, PsmcState};
+use pneumarm_core::valve::ValveParams;
+use pneumarm_core::ParamError;
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+fn err(e: ParamError) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn finite(name: &str, v: f64) -> PyResult<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(PyValueError::new_err(format!("invalid {name} = {v}: must be finite")))
+    }
+}
+
+/// A pneumatic artificial muscle, Eq. 1 (SI units: contraction as a fraction, Pa, N).
+#[pyclass(frozen, module = "pneumarm._core")]
+#[derive(Clone)]
+struct Muscle(MuscleParams);
+
+#[pymethods]
+impl Muscle {
+    #[new]
+    #[pyo3(signature = (k11, k21, k31, mu, k12, k22, k32, nominal_length, max_contraction))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(k11: f64, k21: f64, k31: f64, mu: f64, k12: f64, k22: f64, k32: f64, nominal_length: f64, max_contraction: f64) -> PyResult<Self> {
+        let c = MuscleCoefficients { k11, k21, k31, mu, k12, k22, k32 };
+        MuscleParams::new(c, nominal_length, max_contraction).map(Muscle).map_err(err)
+    }
+
+    /// FESTO MAS-20 of `nominal_length` (m), from the published DMSP-20 fit.
+    #[staticmethod]
+    fn festo_mas20(nominal_length: f64) -> PyResult<Self> {
+        MuscleParams::festo_mas20(nominal_length).map(Muscle).map_err(err)
+    }
+
+    /// Force (N) at `contraction` and gauge `pressure` (Pa).
+    fn force(&self, contraction: f64, pressure: f64) -> f64 {
+        self.0.force(contraction, pressure)
+    }
+
+    /// m(ε) of Eq. 1, N/Pa.
+    fn pressure_gain(&self, contraction: f64) -> f64 {
+        self.0.pressure_gain(contraction)
+    }
+
+    /// Contraction of a muscle of `length` (m).
+    fn contraction(&self, length: f64) -> f64 {
+        self.0.contraction(length)
+    }
+
+    #[getter]
+    fn nominal_length(&self) -> f64 {
+        self.0.nominal_length()
+    }
+
+    #[getter]
+    fn max_contraction(&self) -> f64 {
+        self.0.max_contraction()
+    }
+
+    /// The seven coefficients (SI) as a dict.
+    fn coefficients<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let c = self.0.coefficients();
+        let d = PyDict::new(py);
+        for (k, v) in [("k11", c.k11), ("k21", c.k21), ("k31", c.k31), ("mu", c.mu), ("k12", c.k12), ("k22", c.k22), ("k32", c.k32)] {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+}
+
+/// An antagonistic muscle pair on a pulley with its load, Eqs. 2-3.
+#[pyclass(frozen, module = "pneumarm._core")]
+#[derive(Clone)]
+struct AntagonisticJoint(AntagonisticJointParams);
+
+#[pymethods]
+impl AntagonisticJoint {
+    #[new]
+    #[pyo3(signature = (muscle, pulley_radius, pre_contraction, bias_pressure, supply_pressure, inertia, gravity_torque=0.0, gravity_angle=0.0, coulomb_friction=0.0, viscous_friction=0.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        muscle: &Muscle,
+        pulley_radius: f64,
+        pre_contraction: f64,
+        bias_pressure: f64,
+        supply_pressure: f64,
+        inertia: f64,
+        gravity_torque: f64,
+        gravity_angle: f64,
+        coulomb_friction: f64,
+        viscous_friction: f64,
+    ) -> PyResult<Self> {
+        let load = JointLoad::new(inertia, gravity_torque, gravity_angle, coulomb_friction, viscous_friction).map_err(err)?;
+        AntagonisticJointParams::new(muscle.0, pulley_radius, pre_contraction, bias_pressure, supply_pressure, load)
+            .map(AntagonisticJoint)
+            .map_err(err)
+    }
+
+    /// Pair torque (N m) at `angle` with gauge pressures `left`, `right` (Pa).
+    fn muscle_torque(&self, angle: f64, left: f64, right: f64) -> f64 {
+        self.0.muscle_torque(angle, left, right)
+    }
+
+    /// True input gain b of Eq. 3 at `angle`, rad/s² per Pa.
+    fn input_gain(&self, angle: f64) -> f64 {
+        self.0.input_gain(angle)
+    }
+
+    /// Contractions (ε_L, ε_R) at `angle`.
+    fn contractions(&self, angle: f64) -> (f64, f64) {
+        self.0.contractions(angle)
+    }
+
+    /// Gravity torque at `angle`, N m.
+    fn gravity(&self, angle: f64) -> f64 {
+        self.0.load().gravity(angle)
+    }
+
+    #[getter]
+    fn angle_limit(&self) -> f64 {
+        self.0.angle_limit()
+    }
+
+    #[getter]
+    fn max_pressure_difference(&self) -> f64 {
+        self.0.max_pressure_difference()
+    }
+
+    #[getter]
+    fn bias_pressure(&self) -> f64 {
+        self.0.bias_pressure()
+    }
+
+    #[getter]
+    fn inertia(&self) -> f64 {
+        self.0.load().inertia()
+    }
+}
+
+/// Discrete LESO (ZOH current observer) with its state.
+#[pyclass(module = "pneumarm._core")]
+struct Leso {
+    params: LesoParams,
+    state: LesoState,
+}
+
+#[pymethods]
+impl Leso {
+    #[new]
+    #[pyo3(signature = (observer_bandwidth, input_gain, period, initial_position=0.0, input_lag=0.0, input_delay=0.0))]
+    fn new(observer_bandwidth: f64, input_gain: f64, period: f64, initial_position: f64, input_lag: f64, input_delay: f64) -> PyResult<Self> {
+        let params = leso(observer_bandwidth, input_gain, period, input_lag, input_delay)?;
+        Ok(Leso { params, state: LesoState::at(finite("initial_position", initial_position)?) })
+    }
+
+    /// Discrete gains (l1, l2, l3).
+    #[getter]
+    fn gains(&self) -> (f64, f64, f64) {
+        let g = self.params.gains();
+        (g[0], g[1], g[2])
+    }
+
+    /// Continuous gains β of Eq. 14.
+    #[getter]
+    fn continuous_gains(&self) -> (f64, f64, f64) {
+        let g = self.params.continuous_gains();
+        (g[0], g[1], g[2])
+    }
+
+    /// One update with `measurement` y[k] and `previous_input` u[k-1]; returns (x̂1, x̂2, x̂3).
+    fn update(&mut self, measurement: f64, previous_input: f64) -> PyResult<(f64, f64, f64)> {
+        finite("measurement", measurement)?;
+        finite("previous_input", previous_input)?;
+        self.params.update(&mut self.state, measurement, previous_input);
+        Ok((self.state.position, self.state.velocity, self.state.disturbance))
+    }
+
+    /// Runs over arrays `measurements[k]`, `previous_inputs[k]` (u[k-1]); returns an (N, 3)
+    /// array of estimates. Releases the GIL.
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        measurements: PyReadonlyArray1<'py, f64>,
+        previous_inputs: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let y = measurements.as_slice()?;
+        let u = previous_inputs.as_slice()?;
+        if y.len() != u.len() {
+            return Err(PyValueError::new_err(format!(
+                "measurements has {} samples but previous_inputs has {}",
+                y.len(),
+                u.len()
+            )));
+        }
+        if let Some(i) = y.iter().chain(u).position(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!("non-finite input at flat index {i}")));
+        }
+        let (params, mut state) = (self.params, self.state);
+        let out = py.detach(|| {
+            let mut out = Vec::with_capacity(3 * y.len());
+            for (&yk, &uk) in y.iter().zip(u) {
+                params.update(&mut state, yk, uk);
+                out.extend_from_slice(&[state.position, state.velocity, state.disturbance]);
+            }
+            out
+        });
+        self.state = state;
+        let n = y.len();
+        Ok(numpy::ndarray::Array2::from_shape_vec((n, 3), out).expect("shape").into_pyarray(py))
+    }
+}
+
+fn leso(observer_bandwidth: f64, input_gain: f64, period: f64, input_lag: f64, input_delay: f64) -> PyResult<LesoParams> {
+    LesoParams::new(observer_bandwidth, input_gain, period)
+        .and_then(|p| p.with_input_model(input_lag, input_delay))
+        .map_err(err)
+}
+
+/// Solves Eq. 17 for continuous LESO gains `beta` and symmetric `q`; Eq. 20's decay rate for
+/// the disturbance-rate bound `h`.
+#[pyfunction]
+#[pyo3(signature = (beta, q, h=0.0))]
+fn leso_lyapunov<'py>(py: Python<'py>, beta: [f64; 3], q: [[f64; 3]; 3], h: f64) -> PyResult<Bound<'py, PyDict>> {
+    let c = leso_certificate(beta, &q, h).map_err(err)?;
+    let d = PyDict::new(py);
+    d.set_item("p", c.p.to_vec())?;
+    d.set_item("positive_definite", c.positive_definite)?;
+    d.set_item("lambda_min_q", c.lambda_min_q)?;
+    d.set_item("lambda_max_p", c.lambda_max_p)?;
+    d.set_item("decay_rate", c.decay_rate)?;
+    Ok(d)
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    Pid(PidParams, PidState),
+    Psmc(PsmcParams, PsmcState),
+    Npsmc(NpsmcParams, NpsmcState),
+    Adrc(AdrcParams, AdrcState),
+}
+
+macro_rules! with_controller {
+    ($kind:expr, |$c:ident, $s:ident| $body:expr) => {
+        match $kind {
+            Kind::Pid($c, $s) => $body,
+            Kind::Psmc($c, $s) => $body,
+            Kind::Npsmc($c, $s) => $body,
+            Kind::Adrc($c, $s) => $body,
+        }
+    };
+}
+
+/// A joint controller (PID, PSMC, NPSMC or linear ADRC) with its state. Build with the
+/// static constructors; `step` returns the saturated command.
+#[pyclass(module = "pneumarm._core")]
+#[derive(Clone)]
+struct JointController {
+    kind: Kind,
+}
+
+fn limits(output_min: f64, output_max: f64) -> PyResult<OutputLimits> {
+    OutputLimits::new(output_min, output_max).map_err(err)
+}
+
+fn terms_dict<'py>(py: Python<'py>, t: &Terms) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("proxy", t.proxy)?;
+    d.set_item("disturbance", t.disturbance)?;
+    d.set_item("velocity_estimate", t.velocity_estimate)?;
+    d.set_item("sliding", t.sliding)?;
+    d.set_item("coupling", t.coupling)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl JointController {
+    /// PID; gains in command units per rad, per rad·s and per rad/s.
+    #[staticmethod]
+    #[pyo3(signature = (kp, ki, kd, derivative_filter, period, output_min, output_max))]
+    fn pid(kp: f64, ki: f64, kd: f64, derivative_filter: f64, period: f64, output_min: f64, output_max: f64) -> PyResult<Self> {
+        let p = PidParams::new(kp, ki, kd, derivative_filter, period, limits(output_min, output_max)?).map_err(err)?;
+        Ok(JointController { kind: Kind::Pid(p, p.initial_state(0.0)) })
+    }
+
+    /// Kikuuwe's PSMC.
+    #[staticmethod]
+    #[pyo3(signature = (kp, ki, kd, sliding_time_constant, force_limit, period, output_min, output_max))]
+    #[allow(clippy::too_many_arguments)]
+    fn psmc(kp: f64, ki: f64, kd: f64, sliding_time_constant: f64, force_limit: f64, period: f64, output_min: f64, output_max: f64) -> PyResult<Self> {
+        let p = PsmcParams::new(kp, ki, kd, sliding_time_constant, force_limit, period, limits(output_min, output_max)?).map_err(err)?;
+        Ok(JointController { kind: Kind::Psmc(p, p.initial_state(0.0)) })
+    }
+
+    /// The paper's LESO-NPSMC (Eqs. 21-29).
+    #[staticmethod]
+    #[pyo3(signature = (kp, kd, lambda_h, coupling_limit, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn npsmc(kp: f64, kd: f64, lambda_h: f64, coupling_limit: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64) -> PyResult<Self> {
+        let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay)?;
+        let p = NpsmcParams::new(kp, kd, lambda_h, coupling_limit, leso, limits(output_min, output_max)?).map_err(err)?;
+        Ok(JointController { kind: Kind::Npsmc(p, p.initial_state(0.0)) })
+    }
+
+    /// Linear ADRC (LESO + PD at `closed_loop_bandwidth`).
+    #[staticmethod]
+    #[pyo3(signature = (closed_loop_bandwidth, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn adrc(closed_loop_bandwidth: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64) -> PyResult<Self> {
+        let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay)?;
+        let p = AdrcParams::new(closed_loop_bandwidth, leso, limits(output_min, output_max)?).map_err(err)?;
+        Ok(JointController { kind: Kind::Adrc(p, p.initial_state(0.0)) })
+    }
+
+    /// The controller's name: "pid", "psmc", "npsmc" or "adrc".
+    #[getter]
+    fn name(&self) -> &'static str {
+        match self.kind {
+            Kind::Pid(..) => "pid",
+            Kind::Psmc(..) => "psmc",
+            Kind::Npsmc(..) => "npsmc",
+            Kind::Adrc(..) => "adrc",
+        }
+    }
+
+    /// Restarts at rest at `measurement`.
+    fn reset(&mut self, measurement: f64) -> PyResult<()> {
+        let m = finite("measurement", measurement)?;
+        with_controller!(&mut self.kind, |c, s| *s = c.initial_state(m));
+        Ok(())
+    }
+
+    /// One step: command for the reference (rad, rad/s, rad/s²) given the encoder angle.
+    #[pyo3(signature = (position, measurement, velocity=0.0, acceleration=0.0))]
+    fn step(&mut self, position: f64, measurement: f64, velocity: f64, acceleration: f64) -> PyResult<f64> {
+        let r = Reference::new(position, velocity, acceleration).map_err(err)?;
+        let y = finite("measurement", measurement)?;
+        Ok(with_controller!(&mut self.kind, |c, s| c.step(s, &r, y)))
+    }
+
+    /// Internal terms of the last step (None where the controller has no such term).
+    fn terms<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let t = with_controller!(&self.kind, |c, s| c.terms(s));
+        terms_dict(py, &t)
+    }
+
+    /// Output limits (min, max).
+    #[getter]
+    fn output_limits(&self) -> (f64, f64) {
+        let l = with_controller!(&self.kind, |c, _s| *c.limits());
+        (l.min(), l.max())
+    }
+}
+
+/// A single PMA joint with two valves and an encoder, stepped at `period` with `substeps`.
+#[pyclass(frozen, module = "pneumarm._core")]
+struct PmaJointPlant(CorePlant);
+
+const COLUMNS: [&str; 18] = [
+    "time", "reference", "reference_velocity", "reference_acceleration", "measured", "angle",
+    "velocity", "command", "voltage_left", "voltage_right", "pressure_left", "pressure_right",
+    "proxy", "disturbance", "velocity_estimate", "sliding", "coupling", "external_torque",
+];
+
+fn row(s: &Sample, load: f64) -> [f64; 18] {
+    let o = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    [
+        s.time, s.reference.position, s.reference.velocity, s.reference.acceleration, s.measured,
+        s.joint.angle, s.joint.velocity, s.command, s.actuation.voltages[0], s.actuation.voltages[1],
+        s.actuation.pressures[0], s.actuation.pressures[1], o(s.terms.proxy), o(s.terms.disturbance),
+        o(s.terms.velocity_estimate), o(s.terms.sliding), o(s.terms.coupling), load,
+    ]
+}
+
+#[pymethods]
+impl PmaJointPlant {
+    #[new]
+    #[pyo3(signature = (joint, full_scale_pressure, max_voltage, valve_time_constant, transport_delay, counts_per_revolution, noise_std, period, substeps))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        joint: &AntagonisticJoint,
+        full_scale_pressure: f64,
+        max_voltage: f64,
+        valve_time_constant: f64,
+        transport_delay: f64,
+        counts_per_revolution: u32,
+        noise_std: f64,
+        period: f64,
+        substeps: u32,
+    ) -> PyResult<Self> {
+        let valve = ValveParams::new(full_scale_pressure, max_voltage, valve_time_constant, transport_delay).map_err(err)?;
+        let encoder = EncoderParams::new(counts_per_revolution, noise_std).map_err(err)?;
+        CorePlant::new(joint.0, valve, encoder, period, substeps).map(PmaJointPlant).map_err(err)
+    }
+
+    /// Valve voltages (V_L, V_R) for a pressure difference (Pa).
+    fn voltages(&self, pressure_difference: f64) -> (f64, f64) {
+        let v = self.0.voltages(pressure_difference);
+        (v[0], v[1])
+    }
+
+    /// Closed loop: `reference` is (N, 3) of (θ_d, θ̇_d, θ̈_d), `external_torque` (N,) in N m.
+    /// The controller starts at rest at the first encoder reading of a joint at
+    /// `initial_angle`. Returns a dict of equal-length arrays (columns of the run) and
+    /// `completed` (periods run before any instability). Releases the GIL.
+    #[pyo3(signature = (controller, reference, external_torque, seed=0, initial_angle=0.0))]
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        controller: &JointController,
+        reference: PyReadonlyArray2<'py, f64>,
+        external_torque: PyReadonlyArray1<'py, f64>,
+        seed: u64,
+        initial_angle: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let r = reference.as_array();
+        let load = external_torque.as_slice()?;
+        if r.ncols() != 3 || r.nrows() != load.len() {
+            return Err(PyValueError::new_err(format!(
+                "reference must be (N, 3) and external_torque (N,); got {:?} and ({},)",
+                r.shape(),
+                load.len()
+            )));
+        }
+        if let Some(v) = r.iter().chain(load).find(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!("reference and external_torque must be finite; found {v}")));
+        }
+        let refs: Vec<Reference> = r
+            .rows()
+            .into_iter()
+            .map(|row| Reference { position: row[0], velocity: row[1], acceleration: row[2] })
+            .collect();
+        let plant = self.0;
+        let angle = finite("initial_angle", initial_angle)?;
+        let mut kind = controller.kind;
+        let (data, completed) = py.detach(|| {
+            let mut ps = plant.initial_state(angle, seed);
+            let mut data: Vec<[f64; 18]> = Vec::with_capacity(refs.len());
+            let completed = with_controller!(&mut kind, |c, s| {
+                *s = c.initial_state(angle);
+                run_closed_loop(&plant, &mut ps, c, s, refs.len(), |k| refs[k], |k| load[k], |x| {
+                    let k = data.len();
+                    data.push(row(x, load[k]))
+                })
+            });
+            (data, completed)
+        });
+        let d = PyDict::new(py);
+        for (j, name) in COLUMNS.iter().enumerate() {
+            let col: Vec<f64> = data.iter().map(|r| r[j]).collect();
+            d.set_item(*name, col.into_pyarray(py))?;
+        }
+        d.set_item("completed", completed)?;
+        Ok(d)
+    }
+}
+
 #[pymodule]
-fn _core(_m: &Bound<'_, PyModule>) -> PyResult<()> { Ok(()) }
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Muscle>()?;
+    m.add_class::<AntagonisticJoint>()?;
+    m.add_class::<Leso>()?;
+    m.add_class::<JointController>()?;
+    m.add_class::<PmaJointPlant>()?;
+    m.add_function(wrap_pyfunction!(leso_lyapunov, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
