@@ -1,0 +1,1 @@
+"""Experiments of the paper, each writing machine-readable results beside its figures."""

@@ -1,0 +1,43 @@
+"""The command line: help everywhere, one-line errors with exit code 2."""
+
+import subprocess
+import sys
+
+import pytest
+
+from pneumarm.cli import main
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["setpoint", "--help"], ["reproduce", "--help"], ["describe", "--help"]])
+def test_help(argv, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 0
+    assert "usage" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("override, message", [
+    ("pneumatics.bias_pressure=nan", "bias_pressure"),
+    ("pneumatics.nope=1", "unknown parameter"),
+    ("pneumatics.supply_pressure=1.0e5", "supply_pressure"),
+    ("control.period=-1.0", "period"),
+    ("pneumatics.bias_pressure=abc", "must be a number"),
+])
+def test_bad_override_is_one_line_exit_2(override, message):
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "setpoint", "--quiet", "--set", override, "--out", "/tmp/never"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2
+    assert message in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_unknown_controller_exit_2():
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "setpoint", "--controller", "lqr"], capture_output=True, text=True)
+    assert p.returncode == 2 and "invalid choice" in p.stderr
+
+
+def test_setpoint_and_config(tmp_path, capsys):
+    cfg = tmp_path / "arm.toml"
+    cfg.write_text("[experiments.setpoint]\nduration = 9.0\nload_windows = [[2.5, 4.5]]\n")
+    assert main(["setpoint", "--quiet", "--config", str(cfg), "--controller", "npsmc", "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "npsmc" in out and (tmp_path / "o" / "fig11_setpoint.png").exists()
