@@ -20,17 +20,20 @@
 //! | [`lyapunov`] | LESO Lyapunov certificate | Eqs. 17-20 |
 //! | [`controller`] | reference, limits and the step contract | |
 //! | [`pid`], [`psmc`], [`npsmc`], [`adrc`] | joint controllers | Eqs. 21-29 (NPSMC) |
+//! | [`kinematics`] | modified-DH FK, closed-form IK, Jacobian | Eqs. 4-12 |
 //! | [`plant`] | single-joint plants and the closed loop | Fig. 9 |
 //! | [`trajectory`] | joint references with analytic derivatives | |
 
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
+#![allow(clippy::needless_range_loop)] // index loops read like the matrix algebra they implement
 
 pub mod adrc;
 pub mod controller;
 pub mod encoder;
 mod error;
 pub mod joint;
+pub mod kinematics;
 pub mod lyapunov;
 pub mod motor;
 pub mod muscle;

@@ -159,7 +159,7 @@ pub fn symmetric_eigenvalues(m: &Mat3) -> [f64; 3] {
     let off = m[0][1] * m[0][1] + m[0][2] * m[0][2] + m[1][2] * m[1][2];
     if off == 0.0 {
         let mut d = [m[0][0], m[1][1], m[2][2]];
-        d.sort_by(f64::total_cmp);
+        d.sort_unstable_by(f64::total_cmp);
         return d;
     }
     let q = (m[0][0] + m[1][1] + m[2][2]) / 3.0;

@@ -1,0 +1,427 @@
+//! Modified-DH (Craig) kinematics of the 6-DOF arm (paper Eqs. 4-12, Table 1).
+//!
+//! Link `i` is `RotX(α_{i-1}) TransX(a_{i-1}) RotZ(θ_i + offset_i) TransZ(d_i)` (Eq. 4). The
+//! default chain is Table 1 with `d2, a2, d4` and offsets `(0, +90°, -90°, 0, 0, 0)`: only with
+//! those offsets does the product of Table 1 equal the closed form Eq. 6 (at `θ = 0` the table
+//! as printed gives `p = (a2, d2, d4)`, Eq. 6 gives `(0, d2, -(a2 + d4))`, the arm hanging).
+//! Joint angles in this API are the paper's `θ` (offsets are added inside).
+//!
+//! Inverse kinematics is closed form for this chain (wrist centre at the origin of frames
+//! 4-6). Where the printed Eqs. 9-11 use half-angle forms with a `±` that loses quadrants,
+//! we use the equivalent `atan2` forms derived from Eq. 6:
+//! - Eq. 8: `r² = a2² + d2² + d4² + 2 a2 d4 cos θ3`, so `θ3 = ±acos(…)`;
+//! - `(p_x, p_y) = ρ (c1, s1) + d2 (-s1, c1)` with `ρ = ±sqrt(p_x² + p_y² - d2²)` gives θ1;
+//! - `ρ = -(a2 + d4 c3) s2 + d4 s3 c2`, `p_z = -(a2 + d4 c3) c2 - d4 s3 s2` is linear in
+//!   `(s2, c2)` and gives θ2;
+//! - the wrist (Eq. 12): `R_3^6 = R_y(θ4) R_z(θ5) R_y(θ6) R_x(-90°)`, a Y-Z-Y Euler set. At
+//!   the singularities `θ5 = 0` and `180°` we set `θ4 = 0` as the paper does.
+//!
+//! ```
+//! use pneumarm_core::kinematics::Arm;
+//! let arm = Arm::paper(0.06, 0.30, 0.25).unwrap();
+//! let p = arm.forward(&[0.0; 6]).position();
+//! assert!((p[2] + 0.55).abs() < 1e-12); // Eq. 6 at θ = 0: hanging straight down
+//! ```
+
+use crate::error::{check, finite, non_negative, ParamError};
+use core::f64::consts::{FRAC_PI_2, PI};
+use libm::{acos, atan2, cos, sin, sqrt};
+
+/// Number of joints.
+pub const JOINTS: usize = 6;
+
+/// A homogeneous transform: rotation `r` (row-major) and translation `p`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// Rotation matrix, row-major.
+    pub r: [[f64; 3]; 3],
+    /// Translation, m.
+    pub p: [f64; 3],
+}
+
+impl Pose {
+    /// The identity.
+    pub const IDENTITY: Pose = Pose { r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], p: [0.0; 3] };
+
+    /// Translation, m.
+    pub fn position(&self) -> [f64; 3] {
+        self.p
+    }
+
+    /// `self * other`.
+    pub fn compose(&self, o: &Pose) -> Pose {
+        let mut r = [[0.0; 3]; 3];
+        let mut p = self.p;
+        for i in 0..3 {
+            for j in 0..3 {
+                r[i][j] = self.r[i][0] * o.r[0][j] + self.r[i][1] * o.r[1][j] + self.r[i][2] * o.r[2][j];
+            }
+            p[i] += self.r[i][0] * o.p[0] + self.r[i][1] * o.p[1] + self.r[i][2] * o.p[2];
+        }
+        Pose { r, p }
+    }
+
+    /// Rotation from roll, pitch, yaw (rad): `R = R_z(yaw) R_y(pitch) R_x(roll)`.
+    pub fn from_rpy(position: [f64; 3], roll: f64, pitch: f64, yaw: f64) -> Pose {
+        let (sr, cr, sp, cp, sy, cy) = (sin(roll), cos(roll), sin(pitch), cos(pitch), sin(yaw), cos(yaw));
+        Pose {
+            r: [
+                [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                [-sp, cp * sr, cp * cr],
+            ],
+            p: position,
+        }
+    }
+}
+
+/// One modified-DH row: `α_{i-1}`, `a_{i-1}`, `d_i`, angle offset, limits (rad, m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DhRow {
+    /// Twist α_{i-1}, rad.
+    pub alpha: f64,
+    /// Link length a_{i-1}, m.
+    pub a: f64,
+    /// Link offset d_i, m.
+    pub d: f64,
+    /// Added to the joint angle, rad.
+    pub offset: f64,
+    /// Lower joint limit, rad.
+    pub min: f64,
+    /// Upper joint limit, rad.
+    pub max: f64,
+}
+
+/// The 6-DOF arm: a validated modified-DH chain of the Table 1 structure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arm {
+    rows: [DhRow; JOINTS],
+    d2: f64,
+    a2: f64,
+    d4: f64,
+}
+
+/// One inverse-kinematics solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkSolution {
+    /// Joint angles, rad.
+    pub angles: [f64; JOINTS],
+    /// Whether every angle is within its limits.
+    pub within_limits: bool,
+    /// Whether the wrist is singular (θ5 = 0 or 180°) and θ4 was set to 0.
+    pub wrist_singular: bool,
+}
+
+/// Inverse-kinematics outcome: up to 8 branches, or how far outside the workspace the
+/// target lies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IkResult {
+    /// `count` valid entries at the front of `solutions`.
+    Solutions {
+        /// Solutions (position IK fills the wrist angles with 0).
+        solutions: [IkSolution; 8],
+        /// How many are valid.
+        count: usize,
+    },
+    /// The wrist centre is out of reach by `distance` metres.
+    Unreachable {
+        /// Distance from the target to the reachable set, m (lower bound, > 0).
+        distance: f64,
+    },
+}
+
+const EMPTY: IkSolution = IkSolution { angles: [0.0; JOINTS], within_limits: false, wrist_singular: false };
+
+impl Arm {
+    /// Table 1 with the offsets that match Eq. 6 and limits of ±π.
+    pub fn paper(d2: f64, a2: f64, d4: f64) -> Result<Self, ParamError> {
+        let lim = |offset| DhRow { alpha: 0.0, a: 0.0, d: 0.0, offset, min: -PI, max: PI };
+        let mut rows = [lim(0.0); JOINTS];
+        rows[1] = DhRow { alpha: -FRAC_PI_2, d: d2, offset: FRAC_PI_2, ..lim(0.0) };
+        rows[2] = DhRow { alpha: PI, a: a2, offset: -FRAC_PI_2, ..lim(0.0) };
+        rows[3] = DhRow { alpha: -FRAC_PI_2, d: d4, ..lim(0.0) };
+        rows[4] = DhRow { alpha: FRAC_PI_2, ..lim(0.0) };
+        rows[5] = DhRow { alpha: -FRAC_PI_2, ..lim(0.0) };
+        Self::new(rows)
+    }
+
+    /// A chain of the Table 1 structure with its own lengths, offsets and limits. Every
+    /// entry must be finite, `min <= max`, `d2`, `a2`, `d4` >= 0 with `a2, d4 > 0`; the twists
+    /// and zero entries must be those of Table 1 (the closed-form IK relies on them).
+    pub fn new(rows: [DhRow; JOINTS]) -> Result<Self, ParamError> {
+        let twist = [0.0, -FRAC_PI_2, PI, -FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2];
+        for (i, r) in rows.iter().enumerate() {
+            for (name, v) in [("alpha", r.alpha), ("a", r.a), ("d", r.d), ("offset", r.offset), ("min", r.min), ("max", r.max)] {
+                finite(name, v)?;
+            }
+            check("max (joint limit)", r.max, r.min, f64::INFINITY, false, true)?;
+            if (r.alpha - twist[i]).abs() > 1e-12 {
+                return Err(ParamError { name: "alpha (Table 1 twist)", value: r.alpha, min: twist[i], max: twist[i], min_open: false, max_open: false });
+            }
+        }
+        let d2 = non_negative("d2", rows[1].d)?;
+        let a2 = crate::error::positive("a2", rows[2].a)?;
+        let d4 = crate::error::positive("d4", rows[3].d)?;
+        for (i, r) in rows.iter().enumerate() {
+            let stray = if i == 2 { 0.0 } else { r.a };
+            let stray = if i == 1 || i == 3 { stray } else { stray.abs() + r.d.abs() };
+            if stray != 0.0 {
+                return Err(ParamError { name: "a/d (Table 1 structure: only a2, d2, d4 may be non-zero)", value: stray, min: 0.0, max: 0.0, min_open: false, max_open: false });
+            }
+        }
+        Ok(Arm { rows, d2, a2, d4 })
+    }
+
+    /// The DH rows.
+    pub fn rows(&self) -> &[DhRow; JOINTS] {
+        &self.rows
+    }
+
+    fn link(&self, i: usize, q: f64) -> Pose {
+        let r = &self.rows[i];
+        let (ct, st) = (cos(q + r.offset), sin(q + r.offset));
+        let (ca, sa) = (cos(r.alpha), sin(r.alpha));
+        Pose {
+            r: [[ct, -st, 0.0], [st * ca, ct * ca, -sa], [st * sa, ct * sa, ca]],
+            p: [r.a, -sa * r.d, ca * r.d],
+        }
+    }
+
+    /// Pose of every link frame `0T1 … 0T6` (Eq. 5); the tool is the last.
+    pub fn frames(&self, q: &[f64; JOINTS]) -> [Pose; JOINTS] {
+        let mut out = [Pose::IDENTITY; JOINTS];
+        let mut t = Pose::IDENTITY;
+        for i in 0..JOINTS {
+            t = t.compose(&self.link(i, q[i]));
+            out[i] = t;
+        }
+        out
+    }
+
+    /// Tool pose `0T6` (the wrist centre with the wrist's orientation).
+    pub fn forward(&self, q: &[f64; JOINTS]) -> Pose {
+        self.frames(q)[JOINTS - 1]
+    }
+
+    /// Geometric Jacobian (rows: linear velocity, then angular velocity) at the tool point.
+    pub fn jacobian(&self, q: &[f64; JOINTS]) -> [[f64; JOINTS]; 6] {
+        let f = self.frames(q);
+        let tip = f[JOINTS - 1].p;
+        let mut j = [[0.0; JOINTS]; 6];
+        for i in 0..JOINTS {
+            let z = [f[i].r[0][2], f[i].r[1][2], f[i].r[2][2]];
+            let o = f[i].p;
+            let d = [tip[0] - o[0], tip[1] - o[1], tip[2] - o[2]];
+            let lin = [z[1] * d[2] - z[2] * d[1], z[2] * d[0] - z[0] * d[2], z[0] * d[1] - z[1] * d[0]];
+            for k in 0..3 {
+                j[k][i] = lin[k];
+                j[k + 3][i] = z[k];
+            }
+        }
+        j
+    }
+
+    fn within(&self, q: &[f64; JOINTS]) -> bool {
+        q.iter().zip(&self.rows).all(|(v, r)| *v >= r.min - 1e-12 && *v <= r.max + 1e-12)
+    }
+
+    /// Position IK: every (θ1, θ2, θ3) that puts the wrist centre at `target` (up to 4),
+    /// θ4..θ6 = 0.
+    pub fn inverse_position(&self, target: [f64; 3]) -> IkResult {
+        let mut solutions = [EMPTY; 8];
+        let count = match self.position_branches(target) {
+            Ok(branches) => {
+                for (k, b) in branches.iter().enumerate() {
+                    let q = [b[0], b[1], b[2], 0.0, 0.0, 0.0];
+                    solutions[k] = IkSolution { angles: q, within_limits: self.within(&q), wrist_singular: false };
+                }
+                branches.len()
+            }
+            Err(distance) => return IkResult::Unreachable { distance },
+        };
+        IkResult::Solutions { solutions, count }
+    }
+
+    /// Full IK: up to 8 branches (2 shoulder × 2 elbow × 2 wrist) reaching `target`.
+    pub fn inverse(&self, target: &Pose) -> IkResult {
+        let branches = match self.position_branches(target.p) {
+            Ok(b) => b,
+            Err(distance) => return IkResult::Unreachable { distance },
+        };
+        let mut solutions = [EMPTY; 8];
+        let mut count = 0;
+        for b in branches.iter() {
+            let arm = [b[0], b[1], b[2], 0.0, 0.0, 0.0];
+            let r03 = self.frames(&arm)[2].r;
+            // R_3^6 = R_03ᵀ R; then undo the fixed R_x(-90°) on the right.
+            let mut r36 = [[0.0; 3]; 3];
+            for i in 0..3 {
+                for j in 0..3 {
+                    r36[i][j] = (0..3).map(|k| r03[k][i] * target.r[k][j]).sum();
+                }
+            }
+            // M = R_3^6 R_x(+90°): columns (c0, c1, c2) -> (c0, c2, -c1).
+            let m = [
+                [r36[0][0], r36[0][2], -r36[0][1]],
+                [r36[1][0], r36[1][2], -r36[1][1]],
+                [r36[2][0], r36[2][2], -r36[2][1]],
+            ];
+            let s5 = sqrt(m[1][0] * m[1][0] + m[1][2] * m[1][2]);
+            if s5 < 1e-10 {
+                let q6 = if m[1][1] > 0.0 { atan2(m[0][2], m[0][0]) } else { atan2(-m[0][2], -m[0][0]) };
+                let q5 = if m[1][1] > 0.0 { 0.0 } else { PI };
+                let q = [b[0], b[1], b[2], 0.0, q5, q6];
+                solutions[count] = IkSolution { angles: q, within_limits: self.within(&q), wrist_singular: true };
+                count += 1;
+                continue;
+            }
+            for sign in [1.0, -1.0] {
+                let sb = sign * s5;
+                let q5 = atan2(sb, m[1][1]);
+                let q4 = atan2(m[2][1] / sb, -m[0][1] / sb);
+                let q6 = atan2(m[1][2] / sb, m[1][0] / sb);
+                let q = [b[0], b[1], b[2], q4, q5, q6];
+                solutions[count] = IkSolution { angles: q, within_limits: self.within(&q), wrist_singular: false };
+                count += 1;
+            }
+        }
+        IkResult::Solutions { solutions, count }
+    }
+
+    /// The (θ1, θ2, θ3) branches for a wrist-centre target, or the distance to reach.
+    fn position_branches(&self, p: [f64; 3]) -> Result<Branches, f64> {
+        let (d2, a2, d4) = (self.d2, self.a2, self.d4);
+        let planar2 = p[0] * p[0] + p[1] * p[1];
+        let r2 = planar2 + p[2] * p[2];
+        let r = sqrt(r2);
+        let inner = sqrt(d2 * d2 + (a2 - d4) * (a2 - d4));
+        let outer = sqrt(d2 * d2 + (a2 + d4) * (a2 + d4));
+        let mut distance: f64 = 0.0;
+        if r > outer {
+            distance = distance.max(r - outer);
+        }
+        if r < inner {
+            distance = distance.max(inner - r);
+        }
+        if planar2 < d2 * d2 {
+            distance = distance.max(d2 - sqrt(planar2));
+        }
+        if distance > 1e-12 {
+            return Err(distance);
+        }
+        let c3 = ((r2 - a2 * a2 - d2 * d2 - d4 * d4) / (2.0 * a2 * d4)).clamp(-1.0, 1.0);
+        let rho_abs = sqrt((planar2 - d2 * d2).max(0.0));
+        let mut out = Branches::default();
+        for rho in dedup([rho_abs, -rho_abs]) {
+            let q1 = atan2(p[1], p[0]) - atan2(d2, rho);
+            for q3 in dedup([acos(c3), -acos(c3)]) {
+                let (a, b) = (a2 + d4 * cos(q3), d4 * sin(q3));
+                let den = a * a + b * b;
+                let s2 = (-a * rho - b * p[2]) / den;
+                let c2 = (b * rho - a * p[2]) / den;
+                out.push([wrap(q1), atan2(s2, c2), q3]);
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn dedup(v: [f64; 2]) -> impl Iterator<Item = f64> {
+    let same = (v[0] - v[1]).abs() < 1e-12;
+    v.into_iter().take(if same { 1 } else { 2 })
+}
+
+fn wrap(a: f64) -> f64 {
+    atan2(sin(a), cos(a))
+}
+
+#[derive(Default)]
+struct Branches {
+    items: [[f64; 3]; 4],
+    len: usize,
+}
+
+impl Branches {
+    fn push(&mut self, b: [f64; 3]) {
+        self.items[self.len] = b;
+        self.len += 1;
+    }
+    fn len(&self) -> usize {
+        self.len
+    }
+    fn iter(&self) -> core::slice::Iter<'_, [f64; 3]> {
+        self.items[..self.len].iter()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn eq6(q: &[f64; 6], d2: f64, a2: f64, d4: f64) -> [f64; 3] {
+        let (c1, s1, c2, s2, c3, s3) = (q[0].cos(), q[0].sin(), q[1].cos(), q[1].sin(), q[2].cos(), q[2].sin());
+        [
+            -a2 * c1 * s2 - d2 * s1 + d4 * (c1 * c2 * s3 - c1 * s2 * c3),
+            d2 * c1 + d4 * (c2 * s1 * s3 - c3 * s1 * s2) - a2 * s1 * s2,
+            -d4 * (c2 * c3 + s2 * s3) - a2 * c2,
+        ]
+    }
+
+    fn sample(k: usize) -> [f64; 6] {
+        let mut q = [0.0; 6];
+        for (i, v) in q.iter_mut().enumerate() {
+            *v = ((k * 7 + i * 13) as f64 * 0.6180339887).fract() * 6.0 - 3.0;
+        }
+        q
+    }
+
+    #[test]
+    fn chain_matches_eq6_and_eq8() {
+        let arm = Arm::paper(0.06, 0.3, 0.25).unwrap();
+        for k in 0..500 {
+            let q = sample(k);
+            let p = arm.forward(&q).p;
+            let e = eq6(&q, 0.06, 0.3, 0.25);
+            for i in 0..3 {
+                assert!((p[i] - e[i]).abs() < 1e-14);
+            }
+            let r2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+            let eq8 = 0.09 + 2.0 * 0.3 * 0.25 * q[2].cos() + 0.0036 + 0.0625;
+            assert!((r2 - eq8).abs() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn every_branch_reproduces_the_pose() {
+        let arm = Arm::paper(0.06, 0.3, 0.25).unwrap();
+        for k in 0..500 {
+            let q = sample(k);
+            let target = arm.forward(&q);
+            let IkResult::Solutions { solutions, count } = arm.inverse(&target) else { panic!("unreachable") };
+            assert!(count >= 1);
+            let mut found_original = false;
+            for s in &solutions[..count] {
+                let got = arm.forward(&s.angles);
+                for i in 0..3 {
+                    assert!((got.p[i] - target.p[i]).abs() < 1e-10);
+                    for j in 0..3 {
+                        assert!((got.r[i][j] - target.r[i][j]).abs() < 1e-9, "k {k}");
+                    }
+                }
+                let d: f64 = s.angles.iter().zip(&q).map(|(a, b)| wrap(a - b).abs()).sum();
+                found_original |= d < 1e-7;
+            }
+            assert!(found_original, "k {k}: the generating configuration is among the branches");
+        }
+    }
+
+    #[test]
+    fn unreachable_reports_distance() {
+        let arm = Arm::paper(0.06, 0.3, 0.25).unwrap();
+        let outer = (0.06f64 * 0.06 + 0.55 * 0.55).sqrt();
+        match arm.inverse_position([outer + 0.1, 0.0, 0.0]) {
+            IkResult::Unreachable { distance } => assert!((distance - 0.1).abs() < 1e-12),
+            r => panic!("{r:?}"),
+        }
+    }
+}
