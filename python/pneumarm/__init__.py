@@ -1,6 +1,7 @@
 """pneumarm: control and simulation of robot arms driven by pneumatic muscles and motors."""
 
 from pneumarm._core import (
+    Arm,
     AntagonisticJoint,
     JointController,
     Leso,
@@ -11,6 +12,7 @@ from pneumarm._core import (
 )
 
 __all__ = [
+    "Arm",
     "AntagonisticJoint",
     "JointController",
     "Leso",

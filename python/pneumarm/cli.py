@@ -7,8 +7,11 @@ Every command takes ``--config FILE`` (a TOML merged over the shipped reference 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from pneumarm import description, models
 
@@ -38,6 +41,22 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", default="out", type=Path, help="output folder (default: out)")
     _common(rp)
 
+    kp = sub.add_parser("kinematics", help="the arm's DH table and the Fig. 5 verification",
+                        description="show: print the modified-DH table; verify: path -> IK -> FK error.")
+    kp.add_argument("action", choices=["show", "verify"])
+    _common(kp)
+
+    fp = sub.add_parser("fk", help="forward kinematics for six joint angles in degrees",
+                        description="Prints the tool pose (4x4, m) for six joint angles given in degrees.")
+    fp.add_argument("angles", nargs=6, type=float, metavar="DEG")
+    _common(fp)
+
+    ip = sub.add_parser("ik", help="all inverse-kinematics branches for a position (and orientation)",
+                        description="X Y Z in metres, optional ROLL PITCH YAW in degrees "
+                                    "(R = Rz(yaw) Ry(pitch) Rx(roll)); without them, position-only IK.")
+    ip.add_argument("values", nargs="+", type=float, metavar="X Y Z [ROLL PITCH YAW]")
+    _common(ip)
+
     dp = sub.add_parser("describe", help="print the effective robot description",
                         description="Prints the description after --config and --set, as JSON.")
     _common(dp)
@@ -52,6 +71,53 @@ def _print_setpoint(summary: dict) -> None:
               f"{m['steady_state_error_deg']:>11.4f} {m['peak_velocity_deg_s']:>11.1f} {m['rms_error_deg']:>8.3f}")
 
 
+def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _kinematics(args: argparse.Namespace, desc: dict) -> int:
+    from pneumarm import kinematics
+
+    a = kinematics.arm(desc)
+    if args.command == "kinematics" and args.action == "show":
+        print("modified DH (Craig): T_i = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i + offset_i) TransZ(d_i)")
+        print(f"{'i':>2} {'alpha_i-1 deg':>14} {'a_i-1 m':>8} {'d_i m':>7} {'offset deg':>11} {'limits deg':>16}")
+        for i, (alpha, aa, d, off, lo, hi) in enumerate(a.dh_table(), 1):
+            print(f"{i:>2} {math.degrees(alpha):>14.1f} {aa:>8.3f} {d:>7.3f} {math.degrees(off):>11.1f} "
+                  f"{math.degrees(lo):>7.1f}..{math.degrees(hi):.1f}")
+        return 0
+    if args.command == "kinematics":
+        r = kinematics.verify(desc)
+        print(f"path -> IK -> FK over {r['points']} points: max error {r['max_error_m']:.3e} m, "
+              f"mean {r['mean_error_m']:.3e} m")
+        return 0
+    if args.command == "fk":
+        pose = np.array(a.forward([math.radians(v) for v in args.angles]))
+        print(np.array2string(pose, precision=6, suppress_small=True))
+        return 0
+    if len(args.values) not in (3, 6):
+        raise ValueError(f"ik takes X Y Z or X Y Z ROLL PITCH YAW, got {len(args.values)} values")
+    xyz = args.values[:3]
+    if len(args.values) == 3:
+        result = a.inverse_position(xyz)
+    else:
+        pose = np.eye(4)
+        pose[:3, :3] = _rpy(*[math.radians(v) for v in args.values[3:]])
+        pose[:3, 3] = xyz
+        result = a.inverse(pose.tolist())
+    if not result["reachable"]:
+        print(f"unreachable: the target lies {result['distance'] * 1000:.1f} mm outside the workspace")
+        return 0
+    for s in result["solutions"]:
+        flags = ("" if s["within_limits"] else "  [outside joint limits]") + ("  [wrist singular]" if s["wrist_singular"] else "")
+        print("  ".join(f"{math.degrees(v):8.3f}" for v in s["angles"]) + flags)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -60,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
             import json
             print(json.dumps(desc, indent=2))
             return 0
+        if args.command in ("kinematics", "fk", "ik"):
+            return _kinematics(args, desc)
         from pneumarm.experiments import setpoint
         if args.command == "setpoint":
             summary = setpoint.run(desc, args.controller or ["npsmc", "pid"], args.out, progress=not args.quiet)

@@ -9,6 +9,7 @@ use pneumarm_core::adrc::{AdrcParams, AdrcState};
 use pneumarm_core::controller::{Controller, OutputLimits, Reference, Terms};
 use pneumarm_core::encoder::EncoderParams;
 use pneumarm_core::joint::{AntagonisticJointParams, JointLoad};
+use pneumarm_core::kinematics::{Arm as CoreArm, IkResult, Pose, JOINTS};
 use pneumarm_core::lyapunov::leso_certificate;
 use pneumarm_core::muscle::{MuscleCoefficients, MuscleParams};
 use pneumarm_core::npsmc::{NpsmcParams, NpsmcState};
@@ -477,6 +478,121 @@ impl PmaJointPlant {
     }
 }
 
+/// The 6-DOF arm's modified-DH chain (Table 1 with the offsets that match Eq. 6).
+#[pyclass(frozen, module = "pneumarm._core")]
+struct Arm(CoreArm);
+
+fn angles(q: Vec<f64>) -> PyResult<[f64; JOINTS]> {
+    let q: [f64; JOINTS] = q
+        .try_into()
+        .map_err(|v: Vec<f64>| PyValueError::new_err(format!("expected {JOINTS} joint angles, got {}", v.len())))?;
+    for (i, v) in q.iter().enumerate() {
+        finite(&format!("angle[{i}]"), *v)?;
+    }
+    Ok(q)
+}
+
+fn matrix(p: &Pose) -> [[f64; 4]; 4] {
+    let r = &p.r;
+    [[r[0][0], r[0][1], r[0][2], p.p[0]], [r[1][0], r[1][1], r[1][2], p.p[1]], [r[2][0], r[2][1], r[2][2], p.p[2]], [0.0, 0.0, 0.0, 1.0]]
+}
+
+fn ik_dict<'py>(py: Python<'py>, result: IkResult) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    match result {
+        IkResult::Unreachable { distance } => {
+            d.set_item("reachable", false)?;
+            d.set_item("distance", distance)?;
+            d.set_item("solutions", Vec::<f64>::new())?;
+        }
+        IkResult::Solutions { solutions, count } => {
+            d.set_item("reachable", true)?;
+            d.set_item("distance", 0.0)?;
+            let list = pyo3::types::PyList::empty(py);
+            for s in &solutions[..count] {
+                let e = PyDict::new(py);
+                e.set_item("angles", s.angles.to_vec())?;
+                e.set_item("within_limits", s.within_limits)?;
+                e.set_item("wrist_singular", s.wrist_singular)?;
+                list.append(e)?;
+            }
+            d.set_item("solutions", list)?;
+        }
+    }
+    Ok(d)
+}
+
+#[pymethods]
+impl Arm {
+    /// Table 1 with link dimensions `d2`, `a2`, `d4` (m) and joint limits of ±π.
+    #[new]
+    fn new(d2: f64, a2: f64, d4: f64) -> PyResult<Self> {
+        CoreArm::paper(d2, a2, d4).map(Arm).map_err(err)
+    }
+
+    /// The chain as rows (alpha_{i-1}, a_{i-1}, d_i, offset, min, max), rad and m.
+    fn dh_table(&self) -> Vec<[f64; 6]> {
+        self.0.rows().iter().map(|r| [r.alpha, r.a, r.d, r.offset, r.min, r.max]).collect()
+    }
+
+    /// Tool pose 0T6 as a 4×4 nested list, for 6 joint angles (rad).
+    fn forward(&self, q: Vec<f64>) -> PyResult<[[f64; 4]; 4]> {
+        Ok(matrix(&self.0.forward(&angles(q)?)))
+    }
+
+    /// Every link frame 0T1 … 0T6.
+    fn frames(&self, q: Vec<f64>) -> PyResult<Vec<[[f64; 4]; 4]>> {
+        Ok(self.0.frames(&angles(q)?).iter().map(matrix).collect())
+    }
+
+    /// Tool poses for an (N, 6) array of angles, as an (N, 4, 4) array. Releases the GIL.
+    fn forward_batch<'py>(&self, py: Python<'py>, q: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let q = q.as_array();
+        if q.ncols() != JOINTS {
+            return Err(PyValueError::new_err(format!("expected an (N, {JOINTS}) array, got {:?}", q.shape())));
+        }
+        if let Some(v) = q.iter().find(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!("joint angles must be finite; found {v}")));
+        }
+        let rows: Vec<[f64; JOINTS]> = q.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
+        let arm = self.0;
+        let out = py.detach(|| {
+            let mut out = Vec::with_capacity(rows.len() * 16);
+            for r in &rows {
+                out.extend(matrix(&arm.forward(r)).iter().flatten());
+            }
+            out
+        });
+        Ok(numpy::ndarray::Array3::from_shape_vec((rows.len(), 4, 4), out).expect("shape").into_pyarray(py))
+    }
+
+    /// Geometric Jacobian 6×6 at the tool point (linear rows first).
+    fn jacobian(&self, q: Vec<f64>) -> PyResult<[[f64; 6]; 6]> {
+        Ok(self.0.jacobian(&angles(q)?))
+    }
+
+    /// All IK branches for a 4×4 target pose: a dict with `reachable`, `distance` (m outside
+    /// the workspace, 0 if reachable) and `solutions` (angles, within_limits, wrist_singular).
+    fn inverse<'py>(&self, py: Python<'py>, pose: [[f64; 4]; 4]) -> PyResult<Bound<'py, PyDict>> {
+        for v in pose.iter().flatten() {
+            finite("pose", *v)?;
+        }
+        let p = Pose {
+            r: [[pose[0][0], pose[0][1], pose[0][2]], [pose[1][0], pose[1][1], pose[1][2]], [pose[2][0], pose[2][1], pose[2][2]]],
+            p: [pose[0][3], pose[1][3], pose[2][3]],
+        };
+        ik_dict(py, self.0.inverse(&p))
+    }
+
+    /// Position-only IK (θ1..θ3; θ4..θ6 = 0) for a wrist-centre `target` (m).
+    fn inverse_position<'py>(&self, py: Python<'py>, target: [f64; 3]) -> PyResult<Bound<'py, PyDict>> {
+        for v in target {
+            finite("target", v)?;
+        }
+        ik_dict(py, self.0.inverse_position(target))
+    }
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Muscle>()?;
@@ -484,6 +600,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Leso>()?;
     m.add_class::<JointController>()?;
     m.add_class::<PmaJointPlant>()?;
+    m.add_class::<Arm>()?;
     m.add_function(wrap_pyfunction!(leso_lyapunov, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -1,0 +1,114 @@
+"""Kinematics against roboticstoolbox-python and the paper's closed forms (Eqs. 6, 8)."""
+
+import math
+
+import numpy as np
+import pytest
+import roboticstoolbox as rtb
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pneumarm import Arm
+from pneumarm.cli import main
+
+D2, A2, D4 = 0.06, 0.30, 0.25
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return Arm(D2, A2, D4)
+
+
+@pytest.fixture(scope="module")
+def rtb_robot():
+    links = [
+        rtb.RevoluteMDH(alpha=0.0, a=0.0, d=0.0),
+        rtb.RevoluteMDH(alpha=-math.pi / 2, a=0.0, d=D2, offset=math.pi / 2),
+        rtb.RevoluteMDH(alpha=math.pi, a=A2, d=0.0, offset=-math.pi / 2),
+        rtb.RevoluteMDH(alpha=-math.pi / 2, a=0.0, d=D4),
+        rtb.RevoluteMDH(alpha=math.pi / 2, a=0.0, d=0.0),
+        rtb.RevoluteMDH(alpha=-math.pi / 2, a=0.0, d=0.0),
+    ]
+    return rtb.DHRobot(links)
+
+
+def eq6(q):
+    c1, s1, c2, s2, c3, s3 = math.cos(q[0]), math.sin(q[0]), math.cos(q[1]), math.sin(q[1]), math.cos(q[2]), math.sin(q[2])
+    return np.array([
+        -A2 * c1 * s2 - D2 * s1 + D4 * (c1 * c2 * s3 - c1 * s2 * c3),
+        D2 * c1 + D4 * (c2 * s1 * s3 - c3 * s1 * s2) - A2 * s1 * s2,
+        -D4 * (c2 * c3 + s2 * s3) - A2 * c2,
+    ])
+
+
+def test_forward_matches_roboticstoolbox_and_eq6(arm, rtb_robot):
+    q = np.random.default_rng(1).uniform(-math.pi, math.pi, size=(1000, 6))
+    batch = arm.forward_batch(q)
+    for k in range(len(q)):
+        expected = rtb_robot.fkine(q[k]).A
+        np.testing.assert_allclose(np.array(arm.forward(q[k].tolist())), expected, atol=1e-12)
+        np.testing.assert_array_equal(batch[k], np.array(arm.forward(q[k].tolist())))
+        np.testing.assert_allclose(batch[k][:3, 3], eq6(q[k]), atol=1e-12)
+        r2 = batch[k][:3, 3] @ batch[k][:3, 3]
+        assert r2 == pytest.approx(A2**2 + 2 * A2 * D4 * math.cos(q[k][2]) + D2**2 + D4**2, abs=1e-12)
+
+
+def test_jacobian_matches_roboticstoolbox(arm, rtb_robot):
+    for q in np.random.default_rng(2).uniform(-math.pi, math.pi, size=(200, 6)):
+        np.testing.assert_allclose(np.array(arm.jacobian(q.tolist())), rtb_robot.jacob0(q), atol=1e-12)
+
+
+angles = st.lists(st.floats(min_value=-math.pi, max_value=math.pi), min_size=6, max_size=6)
+
+
+@settings(max_examples=300, deadline=None)
+@given(angles)
+def test_every_branch_reproduces_the_pose_and_none_is_missed(q):
+    arm = Arm(D2, A2, D4)
+    target = np.array(arm.forward(q))
+    result = arm.inverse(target.tolist())
+    assert result["reachable"]
+    # Shoulder (rho = 0), elbow (sin θ3 = 0) and wrist (sin θ5 = 0) singularities: the closed
+    # form goes through a square root of a vanishing quantity there, so angles carry about
+    # sqrt(machine epsilon) of error, and the generating branch is one of a continuum.
+    rho = -A2 * math.sin(q[1]) + D4 * math.sin(q[2] - q[1])
+    singular = min(abs(rho), abs(math.sin(q[2])), abs(math.sin(q[4]))) < 1e-6
+    found = False
+    for s in result["solutions"]:
+        np.testing.assert_allclose(np.array(arm.forward(s["angles"])), target, atol=1e-6 if singular else 1e-9)
+        diff = np.angle(np.exp(1j * (np.array(s["angles"]) - np.array(q))))
+        found |= bool(np.abs(diff).max() < 1e-6)
+    assert found or singular, "the configuration that produced the pose is among the branches"
+
+
+def test_unreachable_is_a_result_not_a_success(arm):
+    r = arm.inverse_position([1.0, 0.0, 0.0])
+    outer = math.hypot(D2, A2 + D4)
+    assert not r["reachable"] and r["solutions"] == []
+    assert r["distance"] == pytest.approx(1.0 - outer, abs=1e-12)
+    inside = arm.inverse_position([0.0, 0.0, -0.3])  # inside the d2 cylinder
+    assert not inside["reachable"] and inside["distance"] == pytest.approx(D2, abs=1e-12)
+
+
+def test_wrist_singularity_sets_theta4_zero(arm):
+    q = [0.3, -0.4, 0.9, 0.7, 0.0, -0.2]
+    r = arm.inverse(arm.forward(q))
+    singular = [s for s in r["solutions"] if s["wrist_singular"]]
+    assert singular and all(s["angles"][3] == 0.0 for s in singular)
+    for s in singular:
+        np.testing.assert_allclose(np.array(arm.forward(s["angles"])), np.array(arm.forward(q)), atol=1e-9)
+
+
+def test_bad_input(arm):
+    with pytest.raises(ValueError, match="6 joint angles"):
+        arm.forward([0.0] * 5)
+    with pytest.raises(ValueError, match="angle"):
+        arm.forward([0.0] * 5 + [float("nan")])
+    with pytest.raises(ValueError, match="a2"):
+        Arm(0.06, 0.0, 0.25)
+
+
+def test_cli_verify_is_round_off(capsys):
+    assert main(["kinematics", "verify"]) == 0
+    err = float(capsys.readouterr().out.split("max error ")[1].split(" m")[0])
+    assert err < 1e-12
