@@ -58,6 +58,14 @@ def test_jacobian_matches_roboticstoolbox(arm, rtb_robot):
         np.testing.assert_allclose(np.array(arm.jacobian(q.tolist())), rtb_robot.jacob0(q), atol=1e-12)
 
 
+def test_manipulability_matches_roboticstoolbox(arm, rtb_robot):
+    for q in np.random.default_rng(4).uniform(-math.pi, math.pi, size=(100, 6)):
+        assert arm.manipulability(q.tolist()) == pytest.approx(rtb_robot.manipulability(q), rel=1e-9, abs=1e-12)
+    assert arm.is_singular([0.1, 0.2, 0.0, 0.3, 0.4, 0.5])      # elbow stretched (sin θ3 = 0)
+    assert arm.is_singular([0.1, 0.2, 0.7, 0.3, 0.0, 0.5])      # wrist (sin θ5 = 0)
+    assert not arm.is_singular([0.1, 0.2, 0.7, 0.3, 0.4, 0.5])
+
+
 angles = st.lists(st.floats(min_value=-math.pi, max_value=math.pi), min_size=6, max_size=6)
 
 

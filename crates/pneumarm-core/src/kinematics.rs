@@ -221,6 +221,16 @@ impl Arm {
         j
     }
 
+    /// Yoshikawa's manipulability `sqrt(det(J Jᵀ))` = `|det J|` for this square Jacobian.
+    pub fn manipulability(&self, q: &[f64; JOINTS]) -> f64 {
+        determinant(self.jacobian(q)).abs()
+    }
+
+    /// Whether `q` is within `tolerance` (manipulability) of a singular configuration.
+    pub fn is_singular(&self, q: &[f64; JOINTS], tolerance: f64) -> bool {
+        self.manipulability(q) <= tolerance
+    }
+
     fn within(&self, q: &[f64; JOINTS]) -> bool {
         q.iter().zip(&self.rows).all(|(v, r)| *v >= r.min - 1e-12 && *v <= r.max + 1e-12)
     }
@@ -324,6 +334,29 @@ impl Arm {
         }
         Ok(out)
     }
+}
+
+/// Determinant by Gaussian elimination with partial pivoting.
+fn determinant(mut m: [[f64; JOINTS]; JOINTS]) -> f64 {
+    let mut det = 1.0;
+    for c in 0..JOINTS {
+        let pivot = (c..JOINTS).fold(c, |b, r| if m[r][c].abs() > m[b][c].abs() { r } else { b });
+        if m[pivot][c] == 0.0 {
+            return 0.0;
+        }
+        if pivot != c {
+            m.swap(pivot, c);
+            det = -det;
+        }
+        det *= m[c][c];
+        for r in c + 1..JOINTS {
+            let f = m[r][c] / m[c][c];
+            for k in c..JOINTS {
+                m[r][k] -= f * m[c][k];
+            }
+        }
+    }
+    det
 }
 
 fn dedup(v: [f64; 2]) -> impl Iterator<Item = f64> {

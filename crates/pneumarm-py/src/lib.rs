@@ -571,6 +571,17 @@ impl Arm {
         Ok(self.0.jacobian(&angles(q)?))
     }
 
+    /// Manipulability sqrt(det(J Jᵀ)) at `q`.
+    fn manipulability(&self, q: Vec<f64>) -> PyResult<f64> {
+        Ok(self.0.manipulability(&angles(q)?))
+    }
+
+    /// Whether `q` is singular: manipulability at most `tolerance`.
+    #[pyo3(signature = (q, tolerance=1e-9))]
+    fn is_singular(&self, q: Vec<f64>, tolerance: f64) -> PyResult<bool> {
+        Ok(self.0.is_singular(&angles(q)?, finite("tolerance", tolerance)?))
+    }
+
     /// All IK branches for a 4×4 target pose: a dict with `reachable`, `distance` (m outside
     /// the workspace, 0 if reachable) and `solutions` (angles, within_limits, wrist_singular).
     fn inverse<'py>(&self, py: Python<'py>, pose: [[f64; 4]; 4]) -> PyResult<Bound<'py, PyDict>> {
