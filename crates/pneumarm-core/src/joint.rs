@@ -102,6 +102,7 @@ pub struct AntagonisticJointParams {
     bias_pressure: f64,
     supply_pressure: f64,
     load: JointLoad,
+    angle_limit: f64,
 }
 
 impl AntagonisticJointParams {
@@ -116,9 +117,13 @@ impl AntagonisticJointParams {
         load: JointLoad,
     ) -> Result<Self, ParamError> {
         let bias_pressure = positive("bias_pressure", bias_pressure)?;
+        let pulley_radius = positive("pulley_radius", pulley_radius)?;
+        let e0 = pre_contraction;
+        let angle_limit =
+            e0.min(muscle.max_contraction() - e0) * muscle.nominal_length() / pulley_radius;
         Ok(AntagonisticJointParams {
             muscle,
-            pulley_radius: positive("pulley_radius", pulley_radius)?,
+            pulley_radius,
             pre_contraction: check(
                 "pre_contraction",
                 pre_contraction,
@@ -137,6 +142,7 @@ impl AntagonisticJointParams {
                 true,
             )?,
             load,
+            angle_limit,
         })
     }
 
@@ -172,9 +178,7 @@ impl AntagonisticJointParams {
 
     /// Largest `|θ|` (rad) that keeps both contractions in `[0, max_contraction]`.
     pub fn angle_limit(&self) -> f64 {
-        let e0 = self.pre_contraction;
-        e0.min(self.muscle.max_contraction() - e0) * self.muscle.nominal_length()
-            / self.pulley_radius
+        self.angle_limit
     }
 
     /// Contractions `(ε_L, ε_R)` at `angle`.
@@ -221,9 +225,8 @@ impl AntagonisticJointParams {
             + self.load.gravity(state.angle)
             + external_torque;
         self.load.integrate(state, torque, 0.0, dt);
-        let limit = self.angle_limit();
-        if state.angle.abs() > limit {
-            state.angle = state.angle.clamp(-limit, limit);
+        if state.angle.abs() > self.angle_limit {
+            state.angle = state.angle.clamp(-self.angle_limit, self.angle_limit);
             state.velocity = 0.0;
         }
     }
