@@ -46,6 +46,10 @@ pub struct NpsmcParams {
     coupling_limit: f64,
     leso: LesoParams,
     limits: OutputLimits,
+    /// `K_p T + K_d`: the coupling force per unit proxy velocity under backward Euler.
+    stiffness: f64,
+    /// `stiffness / (1 + λ_H T)`: the coupling force per unit free sliding variable.
+    sliding_gain: f64,
 }
 
 /// NPSMC data: the observer, the proxy and the terms of the last step.
@@ -79,13 +83,18 @@ impl NpsmcParams {
         leso: LesoParams,
         limits: OutputLimits,
     ) -> Result<Self, ParamError> {
+        let (kp, kd) = (non_negative("kp", kp)?, positive("kd", kd)?);
+        let lambda = positive("lambda", lambda)?;
+        let stiffness = kp * leso.period() + kd;
         Ok(NpsmcParams {
-            kp: non_negative("kp", kp)?,
-            kd: positive("kd", kd)?,
-            lambda: positive("lambda", lambda)?,
+            kp,
+            kd,
+            lambda,
             coupling_limit: positive("coupling_limit", coupling_limit)?,
             leso,
             limits,
+            stiffness,
+            sliding_gain: stiffness / (1.0 + lambda * leso.period()),
         })
     }
 
@@ -111,12 +120,11 @@ impl Controller for NpsmcParams {
         self.leso.update(&mut leso, measurement, s.command);
         let t = self.leso.period();
         let (x1, x2, x3) = (leso.position, leso.velocity, leso.disturbance);
-        let stiffness = self.kp * t + self.kd;
         let free_coupling = self.kp * (s.proxy - x1) - self.kd * x2;
         let free_sliding = r.velocity + self.lambda * (r.position - s.proxy);
-        let f = (stiffness / (1.0 + self.lambda * t) * free_sliding + free_coupling)
+        let f = (self.sliding_gain * free_sliding + free_coupling)
             .clamp(-self.coupling_limit, self.coupling_limit);
-        let proxy_velocity = (f - free_coupling) / stiffness;
+        let proxy_velocity = (f - free_coupling) / self.stiffness;
         let proxy = s.proxy + t * proxy_velocity;
         let u = (r.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / self.leso.input_gain();
         if !(u.is_finite() && proxy.is_finite() && leso.disturbance.is_finite()) {

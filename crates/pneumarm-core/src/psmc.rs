@@ -35,6 +35,8 @@ pub struct PsmcParams {
     force_limit: f64,
     period: f64,
     limits: OutputLimits,
+    /// `α = K + B/T + L T`: coupling force per unit deflection under backward Euler.
+    alpha: f64,
 }
 
 /// PSMC data.
@@ -66,14 +68,17 @@ impl PsmcParams {
         period: f64,
         limits: OutputLimits,
     ) -> Result<Self, ParamError> {
+        let (kp, ki, kd) = (positive("kp", kp)?, non_negative("ki", ki)?, positive("kd", kd)?);
+        let period = positive("period", period)?;
         Ok(PsmcParams {
-            kp: positive("kp", kp)?,
-            ki: non_negative("ki", ki)?,
-            kd: positive("kd", kd)?,
+            kp,
+            ki,
+            kd,
             sliding_time_constant: positive("sliding_time_constant", sliding_time_constant)?,
             force_limit: positive("force_limit", force_limit)?,
-            period: positive("period", period)?,
+            period,
             limits,
+            alpha: kp + kd / period + ki * period,
         })
     }
 }
@@ -91,7 +96,7 @@ impl Controller for PsmcParams {
             return self.limits.neutral();
         }
         let (t, h) = (self.period, self.sliding_time_constant);
-        let alpha = self.kp + self.kd / t + self.ki * t;
+        let alpha = self.alpha;
         let memory = self.kd * s.deflection / t - self.ki * s.integral;
         let free_proxy = measurement + memory / alpha;
         let sigma_free = reference.position + h * reference.velocity + h * s.proxy / t
