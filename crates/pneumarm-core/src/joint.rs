@@ -13,8 +13,13 @@
 //! `M_S = m(ε_L) + m(ε_R)`, `H_S = h(ε_L) + h(ε_R)`. Expanding `F_L - F_R` gives
 //! differences there, `(m(ε_L) - m(ε_R)) P0 + h(ε_L) - h(ε_R)`; only the `ΔP` gain carries the
 //! sum. This module integrates Eq. 2 itself, so no such term is needed.
+//!
+//! Beyond the paper: each muscle may carry a Maxwell-slip force hysteresis
+//! ([`crate::hysteresis`]) driven by its own length, `F = F_Eq1(ε, P) + F_h(ℓ, P)`; its state
+//! lives in [`PairHysteresis`] beside the [`JointState`].
 
 use crate::error::{check, finite, non_negative, positive, ParamError};
+use crate::hysteresis::{MaxwellSlipParams, MaxwellSlipState};
 use crate::muscle::MuscleParams;
 use libm::sin;
 
@@ -103,6 +108,16 @@ pub struct AntagonisticJointParams {
     supply_pressure: f64,
     load: JointLoad,
     angle_limit: f64,
+    hysteresis: MaxwellSlipParams,
+}
+
+/// Hysteresis state of both muscles of a pair.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PairHysteresis {
+    /// Left muscle (contracts with positive θ).
+    pub left: MaxwellSlipState,
+    /// Right muscle.
+    pub right: MaxwellSlipState,
 }
 
 impl AntagonisticJointParams {
@@ -143,7 +158,27 @@ impl AntagonisticJointParams {
             )?,
             load,
             angle_limit,
+            hysteresis: MaxwellSlipParams::NONE,
         })
+    }
+
+    /// The same joint with Maxwell-slip force hysteresis in each muscle.
+    pub fn with_hysteresis(&self, hysteresis: MaxwellSlipParams) -> Self {
+        AntagonisticJointParams { hysteresis, ..*self }
+    }
+
+    /// Relaxed hysteresis elements of both muscles at `angle`.
+    pub fn initial_hysteresis(&self, angle: f64) -> PairHysteresis {
+        let (ll, lr) = self.lengths(angle);
+        PairHysteresis { left: self.hysteresis.initial_state(ll), right: self.hysteresis.initial_state(lr) }
+    }
+
+    /// Muscle lengths `(ℓ_L, ℓ_R) = L0 (1 - ε)` at `angle`, m.
+    #[inline]
+    pub fn lengths(&self, angle: f64) -> (f64, f64) {
+        let (el, er) = self.contractions(angle);
+        let l0 = self.muscle.nominal_length();
+        (l0 * (1.0 - el), l0 * (1.0 - er))
     }
 
     /// The muscle model used on both sides.
@@ -202,6 +237,15 @@ impl AntagonisticJointParams {
         (self.muscle.force(el, left) - self.muscle.force(er, right)) * self.pulley_radius
     }
 
+    /// Torque of the pair including hysteresis, moving `hysteresis` to `angle`, N m.
+    #[inline]
+    pub fn pair_torque(&self, hysteresis: &mut PairHysteresis, angle: f64, left: f64, right: f64) -> f64 {
+        let (ll, lr) = self.lengths(angle);
+        let fl = self.hysteresis.force(&mut hysteresis.left, ll, left);
+        let fr = self.hysteresis.force(&mut hysteresis.right, lr, right);
+        self.muscle_torque(angle, left, right) + (fl - fr) * self.pulley_radius
+    }
+
     /// Input gain `b = (m(ε_L) + m(ε_R)) r / J` of Eq. 3 at `angle`, rad/s² per Pa: the true
     /// value of the `b0` a LESO assumes.
     pub fn input_gain(&self, angle: f64) -> f64 {
@@ -216,12 +260,13 @@ impl AntagonisticJointParams {
     pub fn step(
         &self,
         state: &mut JointState,
+        hysteresis: &mut PairHysteresis,
         left: f64,
         right: f64,
         external_torque: f64,
         dt: f64,
     ) {
-        let torque = self.muscle_torque(state.angle, left, right)
+        let torque = self.pair_torque(hysteresis, state.angle, left, right)
             + self.load.gravity(state.angle)
             + external_torque;
         self.load.integrate(state, torque, 0.0, dt);

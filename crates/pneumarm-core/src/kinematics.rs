@@ -130,6 +130,20 @@ pub enum IkResult {
     },
 }
 
+impl IkResult {
+    /// The within-limits solution closest to `seed` (sum of absolute angle differences,
+    /// each wrapped to ±π), for following a path branch by branch; `None` if none is.
+    pub fn nearest(&self, seed: &[f64; JOINTS]) -> Option<IkSolution> {
+        let IkResult::Solutions { solutions, count } = self else { return None };
+        let distance = |s: &IkSolution| s.angles.iter().zip(seed).map(|(a, b)| wrap(a - b).abs()).sum::<f64>();
+        solutions[..*count]
+            .iter()
+            .filter(|s| s.within_limits)
+            .min_by(|a, b| distance(a).total_cmp(&distance(b)))
+            .copied()
+    }
+}
+
 const EMPTY: IkSolution = IkSolution { angles: [0.0; JOINTS], within_limits: false, wrist_singular: false };
 
 impl Arm {
@@ -172,6 +186,16 @@ impl Arm {
         Ok(Arm { rows, d2, a2, d4 })
     }
 
+    /// The same chain with joint limits `(min, max)` per joint (rad, finite, min <= max).
+    pub fn with_limits(&self, limits: [(f64, f64); JOINTS]) -> Result<Self, ParamError> {
+        let mut rows = self.rows;
+        for (r, (lo, hi)) in rows.iter_mut().zip(limits) {
+            r.min = lo;
+            r.max = hi;
+        }
+        Self::new(rows)
+    }
+
     /// The DH rows.
     pub fn rows(&self) -> &[DhRow; JOINTS] {
         &self.rows
@@ -211,14 +235,49 @@ impl Arm {
         for i in 0..JOINTS {
             let z = [f[i].r[0][2], f[i].r[1][2], f[i].r[2][2]];
             let o = f[i].p;
-            let d = [tip[0] - o[0], tip[1] - o[1], tip[2] - o[2]];
-            let lin = [z[1] * d[2] - z[2] * d[1], z[2] * d[0] - z[0] * d[2], z[0] * d[1] - z[1] * d[0]];
+            let lin = cross(z, sub(tip, o));
             for k in 0..3 {
                 j[k][i] = lin[k];
                 j[k + 3][i] = z[k];
             }
         }
         j
+    }
+
+    /// Time derivative `J̇(q, q̇)` of [`jacobian`](Self::jacobian), analytic: with `ω_i`
+    /// the angular velocity of frame `i`, `ż_i = ω_i × z_i`, and the joint `i` column's linear
+    /// part changes by `ż_i × (p - o_i) + z_i × (ṗ - ȯ_i)`. Gives the joint accelerations
+    /// of a Cartesian path, `q̈ = J⁻¹ (ẍ - J̇ q̇)`, without finite differences.
+    pub fn jacobian_derivative(&self, q: &[f64; JOINTS], qd: &[f64; JOINTS]) -> [[f64; JOINTS]; 6] {
+        let f = self.frames(q);
+        let tip = f[JOINTS - 1].p;
+        let z: [[f64; 3]; JOINTS] = core::array::from_fn(|i| [f[i].r[0][2], f[i].r[1][2], f[i].r[2][2]]);
+        let velocity_of = |point: [f64; 3], upto: usize| {
+            let mut v = [0.0; 3];
+            for j in 0..upto {
+                let c = cross(z[j], sub(point, f[j].p));
+                for k in 0..3 {
+                    v[k] += c[k] * qd[j];
+                }
+            }
+            v
+        };
+        let tip_velocity = velocity_of(tip, JOINTS);
+        let mut omega = [0.0; 3];
+        let mut jd = [[0.0; JOINTS]; 6];
+        for i in 0..JOINTS {
+            for k in 0..3 {
+                omega[k] += z[i][k] * qd[i];
+            }
+            let zd = cross(omega, z[i]);
+            let a = cross(zd, sub(tip, f[i].p));
+            let b = cross(z[i], sub(tip_velocity, velocity_of(f[i].p, i)));
+            for k in 0..3 {
+                jd[k][i] = a[k] + b[k];
+                jd[k + 3][i] = zd[k];
+            }
+        }
+        jd
     }
 
     /// Yoshikawa's manipulability `sqrt(det(J Jᵀ))` = `|det J|` for this square Jacobian.
@@ -336,6 +395,14 @@ impl Arm {
     }
 }
 
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
 /// Determinant by Gaussian elimination with partial pivoting.
 fn determinant(mut m: [[f64; JOINTS]; JOINTS]) -> f64 {
     let mut det = 1.0;
@@ -446,6 +513,40 @@ mod tests {
             }
             assert!(found_original, "k {k}: the generating configuration is among the branches");
         }
+    }
+
+    #[test]
+    fn jacobian_derivative_matches_central_difference() {
+        let arm = Arm::paper(0.06, 0.3, 0.25).unwrap();
+        for k in 0..50 {
+            let q = sample(k);
+            let qd = sample(k + 100);
+            let h = 1e-6;
+            let at = |t: f64| arm.jacobian(&core::array::from_fn(|i| q[i] + t * qd[i]));
+            let (jp, jm, jd) = (at(h), at(-h), arm.jacobian_derivative(&q, &qd));
+            for r in 0..6 {
+                for c in 0..6 {
+                    assert!(((jp[r][c] - jm[r][c]) / (2.0 * h) - jd[r][c]).abs() < 1e-6, "k {k} ({r},{c})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn limits_filter_and_nearest_follows_the_seed() {
+        let lim = [(-PI, PI), (-1.8, 1.8), (-1.2, 1.2), (-1.2, 1.2), (-1.8, 1.8), (-1.8, 1.8)];
+        let arm = Arm::paper(0.06, 0.3, 0.25).unwrap().with_limits(lim).unwrap();
+        let q = [0.3, -0.5, 0.9, 0.2, -0.6, 0.4];
+        let r = arm.inverse(&arm.forward(&q));
+        let best = r.nearest(&[0.25, -0.45, 0.85, 0.1, -0.5, 0.3]).unwrap();
+        assert!(best.angles.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-9));
+        let IkResult::Solutions { solutions, count } = r else { panic!() };
+        for s in &solutions[..count] {
+            let inside = s.angles.iter().zip(&lim).all(|(a, (lo, hi))| a >= lo && a <= hi);
+            assert_eq!(s.within_limits, inside);
+        }
+        assert!(count > solutions[..count].iter().filter(|s| s.within_limits).count());
+        assert_eq!(arm.with_limits([(1.0, -1.0); 6]).unwrap_err().name, "max (joint limit)");
     }
 
     #[test]

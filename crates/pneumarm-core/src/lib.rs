@@ -12,12 +12,15 @@
 //! | module | concept | paper |
 //! |---|---|---|
 //! | [`muscle`] | PMA static force | Eq. 1 |
+//! | [`hysteresis`] | Maxwell-slip muscle force hysteresis | (beyond the paper) |
 //! | [`joint`] | antagonistic muscle pair, joint load and friction | Eqs. 2-3 |
 //! | [`valve`] | proportional pressure regulator: voltage, lag, delay | Sec. 2 |
 //! | [`motor`] | geared DC motor joint | Sec. 2 |
 //! | [`encoder`] | quantised, noisy angle sensor | Sec. 2 |
 //! | [`observer`] | discrete LESO | Eqs. 13-16 |
 //! | [`lyapunov`] | LESO Lyapunov certificate | Eqs. 17-20 |
+//! | [`joint_controller`] | any of the four behind one type | |
+//! | [`arm`] | six joints under decentralized control | Fig. 10 |
 //! | [`controller`] | reference, limits and the step contract | |
 //! | [`pid`], [`psmc`], [`npsmc`], [`adrc`] | joint controllers | Eqs. 21-29 (NPSMC) |
 //! | [`kinematics`] | modified-DH FK, closed-form IK, Jacobian | Eqs. 4-12 |
@@ -29,10 +32,13 @@
 #![allow(clippy::needless_range_loop)] // index loops read like the matrix algebra they implement
 
 pub mod adrc;
+pub mod arm;
 pub mod controller;
 pub mod encoder;
 mod error;
+pub mod hysteresis;
 pub mod joint;
+pub mod joint_controller;
 pub mod kinematics;
 pub mod lyapunov;
 pub mod motor;

@@ -30,6 +30,7 @@ pub struct MotorJointParams {
     resistance: f64,
     voltage_limit: f64,
     back_emf_damping: f64,
+    reflected_inertia: f64,
 }
 
 impl MotorJointParams {
@@ -54,6 +55,7 @@ impl MotorJointParams {
             resistance: r,
             voltage_limit: positive("voltage_limit", voltage_limit)?,
             back_emf_damping: n * n * kt * kt / r,
+            reflected_inertia: n * n * jm,
         })
     }
 
@@ -67,6 +69,29 @@ impl MotorJointParams {
         self.voltage_limit
     }
 
+    /// Rotor inertia seen at the joint, `N² J_m` (kg m²; MuJoCo's joint `armature`).
+    pub fn reflected_inertia(&self) -> f64 {
+        self.reflected_inertia
+    }
+
+    /// Armature voltage saturated to `±voltage_limit`; NaN becomes 0.
+    #[inline]
+    pub fn saturate(&self, voltage: f64) -> f64 {
+        if voltage.is_nan() {
+            0.0
+        } else {
+            voltage.clamp(-self.voltage_limit, self.voltage_limit)
+        }
+    }
+
+    /// Motor torque at the joint, `N k_t (V - N k_t θ') / R` (N m), for dynamics integrated
+    /// elsewhere (the back-EMF term explicit in `velocity`).
+    #[inline]
+    pub fn torque(&self, voltage: f64, velocity: f64) -> f64 {
+        self.gear_ratio * self.torque_constant * self.saturate(voltage) / self.resistance
+            - self.back_emf_damping * velocity
+    }
+
     /// Input gain `N k_t / (R J)`, rad/s² per V: the true value of a LESO's `b0`.
     pub fn input_gain(&self) -> f64 {
         self.gear_ratio * self.torque_constant / (self.resistance * self.load.inertia())
@@ -75,12 +100,7 @@ impl MotorJointParams {
     /// Advances by `dt` with armature `voltage` (saturated) and an external torque, N m.
     #[inline]
     pub fn step(&self, state: &mut JointState, voltage: f64, external_torque: f64, dt: f64) {
-        let v = if voltage.is_nan() {
-            0.0
-        } else {
-            voltage.clamp(-self.voltage_limit, self.voltage_limit)
-        };
-        let drive = self.gear_ratio * self.torque_constant * v / self.resistance;
+        let drive = self.gear_ratio * self.torque_constant * self.saturate(voltage) / self.resistance;
         let torque = drive + self.load.gravity(state.angle) + external_torque;
         self.load.integrate(state, torque, self.back_emf_damping, dt);
     }

@@ -7,7 +7,7 @@
 use crate::controller::{Controller, OutputLimits, Reference, Terms};
 use crate::encoder::{EncoderParams, SensorRng};
 use crate::error::{check, positive, ParamError};
-use crate::joint::{AntagonisticJointParams, JointState};
+use crate::joint::{AntagonisticJointParams, JointState, PairHysteresis};
 use crate::motor::MotorJointParams;
 use crate::valve::{DiscreteValve, ValveParams, ValveState};
 use rand_core::SeedableRng;
@@ -35,6 +35,12 @@ pub trait Plant {
     fn actuate(&self, state: &mut Self::State, command: f64, external_torque: f64) -> Actuation;
     /// The true joint state.
     fn joint<'a>(&self, state: &'a Self::State) -> &'a JointState;
+    /// The true joint state, to set it where another simulator integrates the dynamics.
+    fn joint_mut<'a>(&self, state: &'a mut Self::State) -> &'a mut JointState;
+    /// Applies `command` (saturated) for one period without integrating the joint: returns
+    /// the actuator torque (N m) at the end of the period at the state's joint angle and
+    /// velocity, for a multibody simulator that adds gravity, friction and coupling itself.
+    fn actuator_torque(&self, state: &mut Self::State, command: f64) -> (f64, Actuation);
 }
 
 /// An antagonistic PMA joint with its two valves and encoder; the command is ΔP (Pa).
@@ -58,6 +64,8 @@ pub struct PmaJointPlantState {
     pub left: ValveState,
     /// Right valve (`P0 - ΔP`).
     pub right: ValveState,
+    /// Muscle force hysteresis.
+    pub hysteresis: PairHysteresis,
     /// Sensor noise source.
     pub rng: SensorRng,
 }
@@ -102,6 +110,7 @@ impl PmaJointPlant {
             joint: JointState { angle, velocity: 0.0 },
             left: ValveState::at_pressure(p0),
             right: ValveState::at_pressure(p0),
+            hysteresis: self.joint.initial_hysteresis(angle),
             rng: SensorRng::seed_from_u64(seed),
         }
     }
@@ -142,13 +151,32 @@ impl Plant for PmaJointPlant {
             self.left.advance(&mut s.left);
             self.right.advance(&mut s.right);
             let (pl, pr) = (s.left.pressure.min(supply), s.right.pressure.min(supply));
-            self.joint.step(&mut s.joint, pl, pr, external_torque, h);
+            self.joint.step(&mut s.joint, &mut s.hysteresis, pl, pr, external_torque, h);
         }
         Actuation { voltages, pressures: [s.left.pressure, s.right.pressure] }
     }
 
     fn joint<'a>(&self, s: &'a PmaJointPlantState) -> &'a JointState {
         &s.joint
+    }
+
+    fn joint_mut<'a>(&self, s: &'a mut PmaJointPlantState) -> &'a mut JointState {
+        &mut s.joint
+    }
+
+    #[inline]
+    fn actuator_torque(&self, s: &mut PmaJointPlantState, command: f64) -> (f64, Actuation) {
+        let voltages = self.voltages(command);
+        self.left.latch(&mut s.left, voltages[0]);
+        self.right.latch(&mut s.right, voltages[1]);
+        for _ in 0..self.substeps {
+            self.left.advance(&mut s.left);
+            self.right.advance(&mut s.right);
+        }
+        let supply = self.joint.supply_pressure();
+        let (pl, pr) = (s.left.pressure.min(supply), s.right.pressure.min(supply));
+        let torque = self.joint.pair_torque(&mut s.hysteresis, s.joint.angle, pl, pr);
+        (torque, Actuation { voltages, pressures: [s.left.pressure, s.right.pressure] })
     }
 }
 
@@ -177,6 +205,11 @@ impl MotorJointPlant {
         check_timing(period, substeps)?;
         let limits = OutputLimits::symmetric(motor.voltage_limit())?;
         Ok(MotorJointPlant { motor, encoder, period, substeps, limits })
+    }
+
+    /// The motor's parameters.
+    pub fn motor_params(&self) -> &MotorJointParams {
+        &self.motor
     }
 
     /// A motor joint at rest at `angle`, noise seeded by `seed`.
@@ -211,6 +244,15 @@ impl Plant for MotorJointPlant {
 
     fn joint<'a>(&self, s: &'a MotorJointPlantState) -> &'a JointState {
         &s.joint
+    }
+
+    fn joint_mut<'a>(&self, s: &'a mut MotorJointPlantState) -> &'a mut JointState {
+        &mut s.joint
+    }
+
+    fn actuator_torque(&self, s: &mut MotorJointPlantState, command: f64) -> (f64, Actuation) {
+        let v = self.limits.saturate(command);
+        (self.motor.torque(v, s.joint.velocity), Actuation { voltages: [v, 0.0], pressures: [0.0, 0.0] })
     }
 }
 

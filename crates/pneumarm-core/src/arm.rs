@@ -1,0 +1,260 @@
+//! The 6-joint hybrid arm under decentralized control (paper Fig. 10).
+//!
+//! Joint 1 is a geared DC motor, joints 2-6 antagonistic PMA pairs; each joint has its own
+//! controller that sees only its own encoder. One control period ([`ArmPlant::period`]):
+//! read the six encoders, step the six controllers, drive the six actuators. The dynamics
+//! are either the paper's decoupled per-joint model (Eq. 2, coupling entering as the
+//! caller's disturbance torques: [`Dynamics::Decoupled`]) or those of a multibody
+//! simulator that hands in the joint states and takes back actuator torques
+//! ([`Dynamics::External`]), as the MuJoCo plant of the Python package does.
+
+use crate::controller::{Controller, Reference, Terms};
+use crate::joint::JointState;
+use crate::joint_controller::{JointController, JointControllerState};
+use crate::plant::{Actuation, MotorJointPlant, MotorJointPlantState, Plant, PmaJointPlant, PmaJointPlantState};
+
+/// Number of joints of the arm.
+pub const ARM_JOINTS: usize = 6;
+
+/// One joint's plant: a motor or a PMA pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum JointPlant {
+    /// Geared DC motor; command in V.
+    Motor(MotorJointPlant),
+    /// Antagonistic PMA pair; command ΔP in Pa.
+    Pma(PmaJointPlant),
+}
+
+/// Data of a [`JointPlant`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum JointPlantState {
+    /// Motor joint data.
+    Motor(MotorJointPlantState),
+    /// PMA joint data.
+    Pma(PmaJointPlantState),
+}
+
+macro_rules! dispatch {
+    ($plant:expr, $state:expr, |$p:ident, $s:ident| $body:expr, $mismatch:expr) => {
+        match ($plant, $state) {
+            (JointPlant::Motor($p), JointPlantState::Motor($s)) => $body,
+            (JointPlant::Pma($p), JointPlantState::Pma($s)) => $body,
+            _ => $mismatch,
+        }
+    };
+}
+
+impl JointPlant {
+    /// At rest at `angle`, sensor noise seeded by `seed`.
+    pub fn initial_state(&self, angle: f64, seed: u64) -> JointPlantState {
+        match self {
+            JointPlant::Motor(p) => JointPlantState::Motor(p.initial_state(angle, seed)),
+            JointPlant::Pma(p) => JointPlantState::Pma(p.initial_state(angle, seed)),
+        }
+    }
+
+    /// Controller period T, s.
+    pub fn period(&self) -> f64 {
+        match self {
+            JointPlant::Motor(p) => p.period(),
+            JointPlant::Pma(p) => p.period(),
+        }
+    }
+}
+
+/// How the joints move during a period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Dynamics {
+    /// Each joint integrates its own Eq. 2 under these external torques (N m), e.g.
+    /// coupling and contact as disturbances.
+    Decoupled([f64; ARM_JOINTS]),
+    /// Another simulator integrates; these are the joint states at the sampling instant.
+    External([JointState; ARM_JOINTS]),
+}
+
+/// One logged period of the arm.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ArmSample {
+    /// References used.
+    pub reference: [Reference; ARM_JOINTS],
+    /// Encoder readings the controllers got, rad.
+    pub measured: [f64; ARM_JOINTS],
+    /// True joint states at the sampling instant.
+    pub joint: [JointState; ARM_JOINTS],
+    /// Controller commands (V for the motor, ΔP in Pa for PMA joints).
+    pub command: [f64; ARM_JOINTS],
+    /// What reached each actuator.
+    pub actuation: [Actuation; ARM_JOINTS],
+    /// Actuator torque for [`Dynamics::External`] (N m); the external torque for
+    /// [`Dynamics::Decoupled`].
+    pub torque: [f64; ARM_JOINTS],
+    /// Controller terms.
+    pub terms: [Terms; ARM_JOINTS],
+}
+
+/// The arm's six joint plants (all with the same period).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmPlant {
+    joints: [JointPlant; ARM_JOINTS],
+}
+
+/// Data of an [`ArmPlant`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmState {
+    /// Per-joint data.
+    pub joints: [JointPlantState; ARM_JOINTS],
+}
+
+impl ArmPlant {
+    /// Six joint plants; they must share one controller period.
+    pub fn new(joints: [JointPlant; ARM_JOINTS]) -> Result<Self, crate::ParamError> {
+        let t = joints[0].period();
+        for j in &joints {
+            let p = j.period();
+            if p != t {
+                return Err(crate::ParamError { name: "period (every joint's)", value: p, min: t, max: t, min_open: false, max_open: false });
+            }
+        }
+        Ok(ArmPlant { joints })
+    }
+
+    /// Joint `i`'s plant.
+    pub fn joint(&self, i: usize) -> &JointPlant {
+        &self.joints[i]
+    }
+
+    /// Controller period T, s.
+    pub fn period(&self) -> f64 {
+        self.joints[0].period()
+    }
+
+    /// At rest at `angles`; joint `i`'s sensor noise is seeded by `seed + i`.
+    pub fn initial_state(&self, angles: &[f64; ARM_JOINTS], seed: u64) -> ArmState {
+        ArmState { joints: core::array::from_fn(|i| self.joints[i].initial_state(angles[i], seed.wrapping_add(i as u64))) }
+    }
+
+    /// True joint states.
+    pub fn joint_states(&self, s: &ArmState) -> [JointState; ARM_JOINTS] {
+        core::array::from_fn(|i| {
+            dispatch!(&self.joints[i], &s.joints[i], |p, st| *p.joint(st), JointState::default())
+        })
+    }
+
+    /// One control period of decentralized control: every joint reads its encoder, its
+    /// controller steps, its actuator acts under `dynamics`.
+    #[inline]
+    pub fn period_step(
+        &self,
+        s: &mut ArmState,
+        controllers: &[JointController; ARM_JOINTS],
+        controller_states: &mut [JointControllerState; ARM_JOINTS],
+        reference: &[Reference; ARM_JOINTS],
+        dynamics: &Dynamics,
+    ) -> ArmSample {
+        let mut out = ArmSample { reference: *reference, ..ArmSample::default() };
+        for i in 0..ARM_JOINTS {
+            let (c, cs) = (&controllers[i], &mut controller_states[i]);
+            let (joint, measured, command, actuation, torque) = dispatch!(
+                &self.joints[i],
+                &mut s.joints[i],
+                |p, st| {
+                    if let Dynamics::External(q) = dynamics {
+                        *p.joint_mut(st) = q[i];
+                    }
+                    let joint = *p.joint(st);
+                    let y = p.measure(st);
+                    let u = c.step(cs, &reference[i], y);
+                    let (a, tau) = match dynamics {
+                        Dynamics::Decoupled(ext) => (p.actuate(st, u, ext[i]), ext[i]),
+                        Dynamics::External(_) => {
+                            let (tau, a) = p.actuator_torque(st, u);
+                            (a, tau)
+                        }
+                    };
+                    (joint, y, u, a, tau)
+                },
+                (JointState::default(), 0.0, 0.0, Actuation::default(), 0.0)
+            );
+            out.joint[i] = joint;
+            out.measured[i] = measured;
+            out.command[i] = command;
+            out.actuation[i] = actuation;
+            out.torque[i] = torque;
+            out.terms[i] = c.terms(cs);
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::OutputLimits;
+    use crate::encoder::EncoderParams;
+    use crate::joint::{AntagonisticJointParams, JointLoad};
+    use crate::motor::MotorJointParams;
+    use crate::muscle::MuscleParams;
+    use crate::pid::PidParams;
+    use crate::plant::run_closed_loop;
+    use crate::valve::ValveParams;
+
+    fn arm() -> (ArmPlant, [JointController; ARM_JOINTS]) {
+        let enc = EncoderParams::new(10_000, 1e-5).unwrap();
+        let load = JointLoad::new(0.05, 1.0, 0.0, 0.3, 0.05).unwrap();
+        let motor = MotorJointParams::new(load, 50.0, 0.03, 2.0, 1e-6, 24.0).unwrap();
+        let m = MotorJointPlant::new(motor, enc, 1e-3, 4).unwrap();
+        let pj = AntagonisticJointParams::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125, 3e5, 6e5, load).unwrap();
+        let p = PmaJointPlant::new(pj, ValveParams::new(6e5, 10.0, 0.03, 0.005).unwrap(), enc, 1e-3, 4).unwrap();
+        let mut joints = [JointPlant::Pma(p); ARM_JOINTS];
+        joints[0] = JointPlant::Motor(m);
+        let pid = |kp: f64, lim: f64| JointController::Pid(PidParams::new(kp, kp * 10.0, kp * 0.1, 2e-3, 1e-3, OutputLimits::symmetric(lim).unwrap()).unwrap());
+        let mut ctrls = [pid(1.0e5, 3e5); ARM_JOINTS];
+        ctrls[0] = pid(200.0, 24.0);
+        (ArmPlant::new(joints).unwrap(), ctrls)
+    }
+
+    #[test]
+    fn decoupled_arm_equals_six_single_joint_loops() {
+        let (arm, ctrls) = arm();
+        let q0 = [0.1, -0.1, 0.2, 0.0, 0.05, -0.05];
+        let mut s = arm.initial_state(&q0, 3);
+        let mut cs: [JointControllerState; ARM_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(q0[i]));
+        let refs = |k: usize| [Reference::hold(0.3 * (k as f64 * 1e-3).min(1.0)); ARM_JOINTS];
+        let mut last = ArmSample::default();
+        for k in 0..3000 {
+            last = arm.period_step(&mut s, &ctrls, &mut cs, &refs(k), &Dynamics::Decoupled([0.1; ARM_JOINTS]));
+        }
+        for i in 0..ARM_JOINTS {
+            let mut single = Vec::new();
+            let mut c = ctrls[i].initial_state(q0[i]);
+            match arm.joint(i) {
+                JointPlant::Motor(p) => {
+                    let mut ps = p.initial_state(q0[i], 3 + i as u64);
+                    run_closed_loop(p, &mut ps, &ctrls[i], &mut c, 3000, |k| refs(k)[i], |_| 0.1, |x| single.push(*x));
+                }
+                JointPlant::Pma(p) => {
+                    let mut ps = p.initial_state(q0[i], 3 + i as u64);
+                    run_closed_loop(p, &mut ps, &ctrls[i], &mut c, 3000, |k| refs(k)[i], |_| 0.1, |x| single.push(*x));
+                }
+            }
+            let x = single.last().unwrap();
+            assert_eq!((x.joint, x.command, x.measured), (last.joint[i], last.command[i], last.measured[i]));
+            assert!((x.joint.angle - 0.3).abs() < 0.05, "joint {i} tracks: {}", x.joint.angle);
+        }
+    }
+
+    #[test]
+    fn external_dynamics_take_the_given_state_and_return_torque() {
+        let (arm, ctrls) = arm();
+        let q = [0.0; ARM_JOINTS];
+        let mut s = arm.initial_state(&q, 0);
+        let mut cs: [JointControllerState; ARM_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.0));
+        let mut given = [JointState::default(); ARM_JOINTS];
+        given[1] = JointState { angle: 0.2, velocity: 0.0 };
+        let out = arm.period_step(&mut s, &ctrls, &mut cs, &[Reference::hold(0.0); ARM_JOINTS], &Dynamics::External(given));
+        assert_eq!(arm.joint_states(&s), given, "the plant does not integrate");
+        // Joint 2 is displaced: its muscles (a spring) and its controller both push back.
+        assert!(out.torque[1] < 0.0 && out.command[1] < 0.0);
+        assert_eq!(out.torque[2], 0.0);
+    }
+}
