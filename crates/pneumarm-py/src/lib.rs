@@ -5,29 +5,34 @@
 //! Batch entry points (`Leso.run`, `PmaJointPlant.simulate`) release the GIL.
 
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
-use pneumarm_core::adrc::{AdrcParams, AdrcState};
+use pneumarm_core::adrc::AdrcParams;
 use pneumarm_core::controller::{Controller, OutputLimits, Reference, Terms};
 use pneumarm_core::encoder::EncoderParams;
+use pneumarm_core::hysteresis::MaxwellSlipParams;
 use pneumarm_core::joint::{AntagonisticJointParams, JointLoad};
 use pneumarm_core::kinematics::{Arm as CoreArm, IkResult, Pose, JOINTS};
 use pneumarm_core::lyapunov::leso_certificate;
 use pneumarm_core::muscle::{MuscleCoefficients, MuscleParams};
-use pneumarm_core::npsmc::{NpsmcParams, NpsmcState};
+use pneumarm_core::npsmc::NpsmcParams;
 use pneumarm_core::observer::{LesoParams, LesoState};
-use pneumarm_core::pid::{PidParams, PidState};
+use pneumarm_core::pid::PidParams;
 use pneumarm_core::plant::{run_closed_loop, PmaJointPlant as CorePlant, Sample};
-use pneumarm_core::psmc::{PsmcParams, PsmcState};
+use pneumarm_core::psmc::PsmcParams;
+use pneumarm_core::joint_controller::{JointController as CoreController, JointControllerState};
 use pneumarm_core::valve::ValveParams;
 use pneumarm_core::ParamError;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use rayon::prelude::*;
 
-fn err(e: ParamError) -> PyErr {
+mod arm_loop;
+
+pub(crate) fn err(e: ParamError) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-fn finite(name: &str, v: f64) -> PyResult<f64> {
+pub(crate) fn finite(name: &str, v: f64) -> PyResult<f64> {
     if v.is_finite() {
         Ok(v)
     } else {
@@ -100,7 +105,7 @@ struct AntagonisticJoint(AntagonisticJointParams);
 #[pymethods]
 impl AntagonisticJoint {
     #[new]
-    #[pyo3(signature = (muscle, pulley_radius, pre_contraction, bias_pressure, supply_pressure, inertia, gravity_torque=0.0, gravity_angle=0.0, coulomb_friction=0.0, viscous_friction=0.0))]
+    #[pyo3(signature = (muscle, pulley_radius, pre_contraction, bias_pressure, supply_pressure, inertia, gravity_torque=0.0, gravity_angle=0.0, coulomb_friction=0.0, viscous_friction=0.0, hysteresis_half_width=0.0, hysteresis_stroke=0.004))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         muscle: &Muscle,
@@ -113,11 +118,20 @@ impl AntagonisticJoint {
         gravity_angle: f64,
         coulomb_friction: f64,
         viscous_friction: f64,
+        hysteresis_half_width: f64,
+        hysteresis_stroke: f64,
     ) -> PyResult<Self> {
         let load = JointLoad::new(inertia, gravity_torque, gravity_angle, coulomb_friction, viscous_friction).map_err(err)?;
-        AntagonisticJointParams::new(muscle.0, pulley_radius, pre_contraction, bias_pressure, supply_pressure, load)
-            .map(AntagonisticJoint)
-            .map_err(err)
+        let joint = AntagonisticJointParams::new(muscle.0, pulley_radius, pre_contraction, bias_pressure, supply_pressure, load).map_err(err)?;
+        let h = MaxwellSlipParams::new(hysteresis_half_width, hysteresis_stroke, supply_pressure).map_err(err)?;
+        Ok(AntagonisticJoint(joint.with_hysteresis(h)))
+    }
+
+    /// Pair torque with hysteresis along a path of `angles` (rad) at constant pressures:
+    /// the Maxwell-slip elements start relaxed at the first angle.
+    fn torque_along(&self, angles: Vec<f64>, left: f64, right: f64) -> Vec<f64> {
+        let mut h = self.0.initial_hysteresis(angles.first().copied().unwrap_or(0.0));
+        angles.iter().map(|a| self.0.pair_torque(&mut h, *a, left, right)).collect()
     }
 
     /// Pair torque (N m) at `angle` with gauge pressures `left`, `right` (Pa).
@@ -255,31 +269,19 @@ fn leso_lyapunov<'py>(py: Python<'py>, beta: [f64; 3], q: [[f64; 3]; 3], h: f64)
     Ok(d)
 }
 
-#[derive(Clone, Copy)]
-enum Kind {
-    Pid(PidParams, PidState),
-    Psmc(PsmcParams, PsmcState),
-    Npsmc(NpsmcParams, NpsmcState),
-    Adrc(AdrcParams, AdrcState),
-}
-
-macro_rules! with_controller {
-    ($kind:expr, |$c:ident, $s:ident| $body:expr) => {
-        match $kind {
-            Kind::Pid($c, $s) => $body,
-            Kind::Psmc($c, $s) => $body,
-            Kind::Npsmc($c, $s) => $body,
-            Kind::Adrc($c, $s) => $body,
-        }
-    };
-}
-
 /// A joint controller (PID, PSMC, NPSMC or linear ADRC) with its state. Build with the
 /// static constructors; `step` returns the saturated command.
 #[pyclass(module = "pneumarm._core")]
 #[derive(Clone)]
-struct JointController {
-    kind: Kind,
+pub(crate) struct JointController {
+    pub(crate) params: CoreController,
+    state: JointControllerState,
+}
+
+impl JointController {
+    fn of(params: CoreController) -> Self {
+        JointController { params, state: params.initial_state(0.0) }
+    }
 }
 
 fn limits(output_min: f64, output_max: f64) -> PyResult<OutputLimits> {
@@ -303,7 +305,7 @@ impl JointController {
     #[pyo3(signature = (kp, ki, kd, derivative_filter, period, output_min, output_max))]
     fn pid(kp: f64, ki: f64, kd: f64, derivative_filter: f64, period: f64, output_min: f64, output_max: f64) -> PyResult<Self> {
         let p = PidParams::new(kp, ki, kd, derivative_filter, period, limits(output_min, output_max)?).map_err(err)?;
-        Ok(JointController { kind: Kind::Pid(p, p.initial_state(0.0)) })
+        Ok(JointController::of(CoreController::Pid(p)))
     }
 
     /// Kikuuwe's PSMC.
@@ -312,7 +314,7 @@ impl JointController {
     #[allow(clippy::too_many_arguments)]
     fn psmc(kp: f64, ki: f64, kd: f64, sliding_time_constant: f64, force_limit: f64, period: f64, output_min: f64, output_max: f64) -> PyResult<Self> {
         let p = PsmcParams::new(kp, ki, kd, sliding_time_constant, force_limit, period, limits(output_min, output_max)?).map_err(err)?;
-        Ok(JointController { kind: Kind::Psmc(p, p.initial_state(0.0)) })
+        Ok(JointController::of(CoreController::Psmc(p)))
     }
 
     /// The paper's LESO-NPSMC (Eqs. 21-29).
@@ -322,7 +324,7 @@ impl JointController {
     fn npsmc(kp: f64, kd: f64, lambda_h: f64, coupling_limit: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64) -> PyResult<Self> {
         let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay)?;
         let p = NpsmcParams::new(kp, kd, lambda_h, coupling_limit, leso, limits(output_min, output_max)?).map_err(err)?;
-        Ok(JointController { kind: Kind::Npsmc(p, p.initial_state(0.0)) })
+        Ok(JointController::of(CoreController::Npsmc(p)))
     }
 
     /// Linear ADRC (LESO + PD at `closed_loop_bandwidth`).
@@ -332,24 +334,19 @@ impl JointController {
     fn adrc(closed_loop_bandwidth: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64) -> PyResult<Self> {
         let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay)?;
         let p = AdrcParams::new(closed_loop_bandwidth, leso, limits(output_min, output_max)?).map_err(err)?;
-        Ok(JointController { kind: Kind::Adrc(p, p.initial_state(0.0)) })
+        Ok(JointController::of(CoreController::Adrc(p)))
     }
 
     /// The controller's name: "pid", "psmc", "npsmc" or "adrc".
     #[getter]
     fn name(&self) -> &'static str {
-        match self.kind {
-            Kind::Pid(..) => "pid",
-            Kind::Psmc(..) => "psmc",
-            Kind::Npsmc(..) => "npsmc",
-            Kind::Adrc(..) => "adrc",
-        }
+        self.params.name()
     }
 
     /// Restarts at rest at `measurement`.
     fn reset(&mut self, measurement: f64) -> PyResult<()> {
         let m = finite("measurement", measurement)?;
-        with_controller!(&mut self.kind, |c, s| *s = c.initial_state(m));
+        self.state = self.params.initial_state(m);
         Ok(())
     }
 
@@ -358,26 +355,26 @@ impl JointController {
     fn step(&mut self, position: f64, measurement: f64, velocity: f64, acceleration: f64) -> PyResult<f64> {
         let r = Reference::new(position, velocity, acceleration).map_err(err)?;
         let y = finite("measurement", measurement)?;
-        Ok(with_controller!(&mut self.kind, |c, s| c.step(s, &r, y)))
+        Ok(self.params.step(&mut self.state, &r, y))
     }
 
     /// Internal terms of the last step (None where the controller has no such term).
     fn terms<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let t = with_controller!(&self.kind, |c, s| c.terms(s));
+        let t = self.params.terms(&self.state);
         terms_dict(py, &t)
     }
 
     /// Output limits (min, max).
     #[getter]
     fn output_limits(&self) -> (f64, f64) {
-        let l = with_controller!(&self.kind, |c, _s| *c.limits());
+        let l = self.params.limits();
         (l.min(), l.max())
     }
 }
 
 /// A single PMA joint with two valves and an encoder, stepped at `period` with `substeps`.
 #[pyclass(frozen, module = "pneumarm._core")]
-struct PmaJointPlant(CorePlant);
+pub(crate) struct PmaJointPlant(pub(crate) CorePlant);
 
 const COLUMNS: [&str; 18] = [
     "time", "reference", "reference_velocity", "reference_acceleration", "measured", "angle",
@@ -455,16 +452,14 @@ impl PmaJointPlant {
             .collect();
         let plant = self.0;
         let angle = finite("initial_angle", initial_angle)?;
-        let mut kind = controller.kind;
+        let c = controller.params;
         let (data, completed) = py.detach(|| {
             let mut ps = plant.initial_state(angle, seed);
+            let mut cs = c.initial_state(angle);
             let mut data: Vec<[f64; 18]> = Vec::with_capacity(refs.len());
-            let completed = with_controller!(&mut kind, |c, s| {
-                *s = c.initial_state(angle);
-                run_closed_loop(&plant, &mut ps, c, s, refs.len(), |k| refs[k], |k| load[k], |x| {
-                    let k = data.len();
-                    data.push(row(x, load[k]))
-                })
+            let completed = run_closed_loop(&plant, &mut ps, &c, &mut cs, refs.len(), |k| refs[k], |k| load[k], |x| {
+                let k = data.len();
+                data.push(row(x, load[k]))
             });
             (data, completed)
         });
@@ -482,6 +477,9 @@ impl PmaJointPlant {
 #[pyclass(frozen, module = "pneumarm._core")]
 struct Arm(CoreArm);
 
+/// Batches at least this large are split over threads (below it, thread start-up costs more).
+const PARALLEL_BATCH: usize = 8192;
+
 fn angles(q: Vec<f64>) -> PyResult<[f64; JOINTS]> {
     let q: [f64; JOINTS] = q
         .try_into()
@@ -495,6 +493,16 @@ fn angles(q: Vec<f64>) -> PyResult<[f64; JOINTS]> {
 fn matrix(p: &Pose) -> [[f64; 4]; 4] {
     let r = &p.r;
     [[r[0][0], r[0][1], r[0][2], p.p[0]], [r[1][0], r[1][1], r[1][2], p.p[1]], [r[2][0], r[2][1], r[2][2], p.p[2]], [0.0, 0.0, 0.0, 1.0]]
+}
+
+fn pose_of(pose: [[f64; 4]; 4]) -> PyResult<Pose> {
+    for v in pose.iter().flatten() {
+        finite("pose", *v)?;
+    }
+    Ok(Pose {
+        r: [[pose[0][0], pose[0][1], pose[0][2]], [pose[1][0], pose[1][1], pose[1][2]], [pose[2][0], pose[2][1], pose[2][2]]],
+        p: [pose[0][3], pose[1][3], pose[2][3]],
+    })
 }
 
 fn ik_dict<'py>(py: Python<'py>, result: IkResult) -> PyResult<Bound<'py, PyDict>> {
@@ -524,10 +532,39 @@ fn ik_dict<'py>(py: Python<'py>, result: IkResult) -> PyResult<Bound<'py, PyDict
 
 #[pymethods]
 impl Arm {
-    /// Table 1 with link dimensions `d2`, `a2`, `d4` (m) and joint limits of ±π.
+    /// Table 1 with link dimensions `d2`, `a2`, `d4` (m); `limits` is six (min, max) joint
+    /// limits (rad), ±π each if omitted.
     #[new]
-    fn new(d2: f64, a2: f64, d4: f64) -> PyResult<Self> {
-        CoreArm::paper(d2, a2, d4).map(Arm).map_err(err)
+    #[pyo3(signature = (d2, a2, d4, limits=None))]
+    fn new(d2: f64, a2: f64, d4: f64, limits: Option<Vec<(f64, f64)>>) -> PyResult<Self> {
+        let arm = CoreArm::paper(d2, a2, d4).map_err(err)?;
+        match limits {
+            None => Ok(Arm(arm)),
+            Some(l) => {
+                let l: [(f64, f64); JOINTS] = l
+                    .try_into()
+                    .map_err(|v: Vec<(f64, f64)>| PyValueError::new_err(format!("limits: expected {JOINTS} (min, max) pairs, got {}", v.len())))?;
+                arm.with_limits(l).map(Arm).map_err(err)
+            }
+        }
+    }
+
+    /// Joint limits as six (min, max), rad.
+    #[getter]
+    fn limits(&self) -> Vec<(f64, f64)> {
+        self.0.rows().iter().map(|r| (r.min, r.max)).collect()
+    }
+
+    /// Time derivative of the Jacobian at joint angles `q` and rates `qd` (analytic).
+    fn jacobian_derivative(&self, q: Vec<f64>, qd: Vec<f64>) -> PyResult<[[f64; 6]; 6]> {
+        Ok(self.0.jacobian_derivative(&angles(q)?, &angles(qd)?))
+    }
+
+    /// The within-limits IK branch for the 4×4 `pose` nearest to `seed` (angles wrapped),
+    /// or None when the pose is unreachable or no branch is within the limits.
+    fn nearest(&self, pose: [[f64; 4]; 4], seed: Vec<f64>) -> PyResult<Option<Vec<f64>>> {
+        let seed = angles(seed)?;
+        Ok(self.0.inverse(&pose_of(pose)?).nearest(&seed).map(|s| s.angles.to_vec()))
     }
 
     /// The chain as rows (alpha_{i-1}, a_{i-1}, d_i, offset, min, max), rad and m.
@@ -545,7 +582,8 @@ impl Arm {
         Ok(self.0.frames(&angles(q)?).iter().map(matrix).collect())
     }
 
-    /// Tool poses for an (N, 6) array of angles, as an (N, 4, 4) array. Releases the GIL.
+    /// Tool poses for an (N, 6) array of angles, as an (N, 4, 4) array. Releases the GIL and
+    /// spreads large batches over all cores.
     fn forward_batch<'py>(&self, py: Python<'py>, q: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let q = q.as_array();
         if q.ncols() != JOINTS {
@@ -557,9 +595,14 @@ impl Arm {
         let rows: Vec<[f64; JOINTS]> = q.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
         let arm = self.0;
         let out = py.detach(|| {
-            let mut out = Vec::with_capacity(rows.len() * 16);
-            for r in &rows {
-                out.extend(matrix(&arm.forward(r)).iter().flatten());
+            let mut out = vec![0.0; rows.len() * 16];
+            let fill = |(chunk, r): (&mut [f64], &[f64; JOINTS])| {
+                chunk.copy_from_slice(matrix(&arm.forward(r)).as_flattened());
+            };
+            if rows.len() >= PARALLEL_BATCH {
+                out.par_chunks_mut(16).zip(rows.par_iter()).for_each(fill);
+            } else {
+                out.chunks_mut(16).zip(rows.iter()).for_each(fill);
             }
             out
         });
@@ -585,14 +628,7 @@ impl Arm {
     /// All IK branches for a 4×4 target pose: a dict with `reachable`, `distance` (m outside
     /// the workspace, 0 if reachable) and `solutions` (angles, within_limits, wrist_singular).
     fn inverse<'py>(&self, py: Python<'py>, pose: [[f64; 4]; 4]) -> PyResult<Bound<'py, PyDict>> {
-        for v in pose.iter().flatten() {
-            finite("pose", *v)?;
-        }
-        let p = Pose {
-            r: [[pose[0][0], pose[0][1], pose[0][2]], [pose[1][0], pose[1][1], pose[1][2]], [pose[2][0], pose[2][1], pose[2][2]]],
-            p: [pose[0][3], pose[1][3], pose[2][3]],
-        };
-        ik_dict(py, self.0.inverse(&p))
+        ik_dict(py, self.0.inverse(&pose_of(pose)?))
     }
 
     /// Position-only IK (θ1..θ3; θ4..θ6 = 0) for a wrist-centre `target` (m).
@@ -612,6 +648,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<JointController>()?;
     m.add_class::<PmaJointPlant>()?;
     m.add_class::<Arm>()?;
+    m.add_class::<arm_loop::MotorJointPlant>()?;
+    m.add_class::<arm_loop::ArmPlant>()?;
+    m.add_class::<arm_loop::ArmLoop>()?;
     m.add_function(wrap_pyfunction!(leso_lyapunov, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

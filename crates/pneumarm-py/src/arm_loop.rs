@@ -1,0 +1,265 @@
+//! The six-joint arm: motor joint plant, the decoupled arm plant and the decentralized loop.
+
+use crate::{err, finite, JointController, PmaJointPlant};
+use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1};
+use pneumarm_core::arm::{ArmPlant as CoreArmPlant, ArmSample, ArmState, Dynamics, JointPlant, ARM_JOINTS};
+use pneumarm_core::controller::{Controller, Reference};
+use pneumarm_core::encoder::EncoderParams;
+use pneumarm_core::joint::{JointLoad, JointState};
+use pneumarm_core::joint_controller::{JointController as CoreController, JointControllerState};
+use pneumarm_core::motor::MotorJointParams;
+use pneumarm_core::plant::MotorJointPlant as CoreMotorPlant;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// A geared DC motor joint with its encoder (joint 1), stepped at `period` with `substeps`.
+#[pyclass(frozen, module = "pneumarm._core")]
+pub(crate) struct MotorJointPlant(CoreMotorPlant);
+
+#[pymethods]
+impl MotorJointPlant {
+    #[new]
+    #[pyo3(signature = (inertia, gear_ratio, torque_constant, resistance, rotor_inertia, voltage_limit, counts_per_revolution, noise_std, period, substeps, gravity_torque=0.0, gravity_angle=0.0, coulomb_friction=0.0, viscous_friction=0.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        inertia: f64,
+        gear_ratio: f64,
+        torque_constant: f64,
+        resistance: f64,
+        rotor_inertia: f64,
+        voltage_limit: f64,
+        counts_per_revolution: u32,
+        noise_std: f64,
+        period: f64,
+        substeps: u32,
+        gravity_torque: f64,
+        gravity_angle: f64,
+        coulomb_friction: f64,
+        viscous_friction: f64,
+    ) -> PyResult<Self> {
+        let load = JointLoad::new(inertia, gravity_torque, gravity_angle, coulomb_friction, viscous_friction).map_err(err)?;
+        let motor = MotorJointParams::new(load, gear_ratio, torque_constant, resistance, rotor_inertia, voltage_limit).map_err(err)?;
+        let encoder = EncoderParams::new(counts_per_revolution, noise_std).map_err(err)?;
+        CoreMotorPlant::new(motor, encoder, period, substeps).map(MotorJointPlant).map_err(err)
+    }
+
+    /// True input gain N k_t / (R J) with the rotor reflected, rad/s² per V.
+    #[getter]
+    fn input_gain(&self) -> f64 {
+        self.0.motor_params().input_gain()
+    }
+
+    /// Rotor inertia seen at the joint N² J_m, kg m² (MuJoCo's `armature`).
+    #[getter]
+    fn reflected_inertia(&self) -> f64 {
+        self.0.motor_params().reflected_inertia()
+    }
+
+    /// Largest armature voltage, V.
+    #[getter]
+    fn voltage_limit(&self) -> f64 {
+        self.0.motor_params().voltage_limit()
+    }
+
+    /// Motor torque (N m) at armature `voltage` (saturated) and joint `velocity` (rad/s).
+    fn torque(&self, voltage: f64, velocity: f64) -> f64 {
+        self.0.motor_params().torque(voltage, velocity)
+    }
+}
+
+/// The arm's six joint plants: a list of `MotorJointPlant` / `PmaJointPlant`.
+#[pyclass(frozen, module = "pneumarm._core")]
+pub(crate) struct ArmPlant(CoreArmPlant);
+
+#[pymethods]
+impl ArmPlant {
+    #[new]
+    fn new(joints: Vec<Bound<'_, PyAny>>) -> PyResult<Self> {
+        if joints.len() != ARM_JOINTS {
+            return Err(PyValueError::new_err(format!("joints: expected {ARM_JOINTS} joint plants, got {}", joints.len())));
+        }
+        let mut out = Vec::with_capacity(ARM_JOINTS);
+        for (i, j) in joints.iter().enumerate() {
+            if let Ok(p) = j.extract::<PyRef<'_, PmaJointPlant>>() {
+                out.push(JointPlant::Pma(p.0));
+            } else if let Ok(m) = j.extract::<PyRef<'_, MotorJointPlant>>() {
+                out.push(JointPlant::Motor(m.0));
+            } else {
+                return Err(PyValueError::new_err(format!("joints[{i}]: expected a MotorJointPlant or PmaJointPlant")));
+            }
+        }
+        let joints: [JointPlant; ARM_JOINTS] = out.try_into().expect("length checked");
+        CoreArmPlant::new(joints).map(ArmPlant).map_err(err)
+    }
+
+    /// Controller period T, s.
+    #[getter]
+    fn period(&self) -> f64 {
+        self.0.period()
+    }
+}
+
+/// Decentralized control of the arm (Fig. 10) along a precomputed reference.
+///
+/// `reference` is (N, 6, 3) of (θ_d, θ̇_d, θ̈_d) per period and joint. Either call
+/// `step_external` once per period from a multibody simulator, or `run_decoupled` for the
+/// whole run on the decoupled plant. `results()` gives every logged period.
+#[pyclass(module = "pneumarm._core")]
+pub(crate) struct ArmLoop {
+    plant: CoreArmPlant,
+    state: ArmState,
+    controllers: [CoreController; ARM_JOINTS],
+    controller_states: [JointControllerState; ARM_JOINTS],
+    reference: Vec<[Reference; ARM_JOINTS]>,
+    log: Vec<ArmSample>,
+}
+
+const ARM_COLUMNS: [&str; 17] = [
+    "reference", "reference_velocity", "reference_acceleration", "measured", "angle", "velocity",
+    "command", "voltage_left", "voltage_right", "pressure_left", "pressure_right", "torque",
+    "disturbance", "proxy", "sliding", "velocity_estimate", "coupling",
+];
+
+fn column(s: &ArmSample, c: usize, i: usize) -> f64 {
+    let o = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    let t = &s.terms[i];
+    match c {
+        0 => s.reference[i].position,
+        1 => s.reference[i].velocity,
+        2 => s.reference[i].acceleration,
+        3 => s.measured[i],
+        4 => s.joint[i].angle,
+        5 => s.joint[i].velocity,
+        6 => s.command[i],
+        7 => s.actuation[i].voltages[0],
+        8 => s.actuation[i].voltages[1],
+        9 => s.actuation[i].pressures[0],
+        10 => s.actuation[i].pressures[1],
+        11 => s.torque[i],
+        12 => o(t.disturbance),
+        13 => o(t.proxy),
+        14 => o(t.sliding),
+        15 => o(t.velocity_estimate),
+        _ => o(t.coupling),
+    }
+}
+
+fn six(name: &str, a: &[f64]) -> PyResult<[f64; ARM_JOINTS]> {
+    let v: [f64; ARM_JOINTS] = a
+        .try_into()
+        .map_err(|_| PyValueError::new_err(format!("{name}: expected {ARM_JOINTS} values, got {}", a.len())))?;
+    for (i, x) in v.iter().enumerate() {
+        finite(&format!("{name}[{i}]"), *x)?;
+    }
+    Ok(v)
+}
+
+#[pymethods]
+impl ArmLoop {
+    #[new]
+    #[pyo3(signature = (plant, controllers, reference, initial_angles, seed=0))]
+    fn new(
+        plant: &ArmPlant,
+        controllers: Vec<PyRef<'_, JointController>>,
+        reference: PyReadonlyArray3<'_, f64>,
+        initial_angles: Vec<f64>,
+        seed: u64,
+    ) -> PyResult<Self> {
+        if controllers.len() != ARM_JOINTS {
+            return Err(PyValueError::new_err(format!("controllers: expected {ARM_JOINTS}, got {}", controllers.len())));
+        }
+        let r = reference.as_array();
+        if r.shape()[1] != ARM_JOINTS || r.shape()[2] != 3 {
+            return Err(PyValueError::new_err(format!("reference: expected (N, 6, 3), got {:?}", r.shape())));
+        }
+        if let Some(v) = r.iter().find(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!("reference must be finite; found {v}")));
+        }
+        let q0 = six("initial_angles", &initial_angles)?;
+        let reference: Vec<[Reference; ARM_JOINTS]> = (0..r.shape()[0])
+            .map(|k| core::array::from_fn(|i| Reference { position: r[[k, i, 0]], velocity: r[[k, i, 1]], acceleration: r[[k, i, 2]] }))
+            .collect();
+        let ctrls: [CoreController; ARM_JOINTS] = core::array::from_fn(|i| controllers[i].params);
+        Ok(ArmLoop {
+            plant: plant.0,
+            state: plant.0.initial_state(&q0, seed),
+            controller_states: core::array::from_fn(|i| ctrls[i].initial_state(q0[i])),
+            controllers: ctrls,
+            log: Vec::with_capacity(reference.len()),
+            reference,
+        })
+    }
+
+    /// Periods run so far.
+    #[getter]
+    fn steps(&self) -> usize {
+        self.log.len()
+    }
+
+    /// One period against an external simulator: reads the joint angles `qpos` and
+    /// velocities `qvel` (6 each), writes the actuator torques (N m) into `torque`. Returns
+    /// False, writing zero torque, once the reference is used up or the state is not finite.
+    fn step_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<bool> {
+        let (q, v) = (qpos.as_slice()?, qvel.as_slice()?);
+        let out = torque.as_slice_mut()?;
+        if q.len() < ARM_JOINTS || v.len() < ARM_JOINTS || out.len() < ARM_JOINTS {
+            return Err(PyValueError::new_err("qpos, qvel and torque need 6 entries each"));
+        }
+        let k = self.log.len();
+        let finite_state = q[..ARM_JOINTS].iter().chain(&v[..ARM_JOINTS]).all(|x| x.is_finite());
+        if k >= self.reference.len() || !finite_state {
+            out[..ARM_JOINTS].fill(0.0);
+            return Ok(false);
+        }
+        let states: [JointState; ARM_JOINTS] = core::array::from_fn(|i| JointState { angle: q[i], velocity: v[i] });
+        let s = self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.reference[k], &Dynamics::External(states));
+        out[..ARM_JOINTS].copy_from_slice(&s.torque);
+        self.log.push(s);
+        Ok(true)
+    }
+
+    /// The remaining periods on the decoupled plant with `disturbance` (N, 6) torques (N m)
+    /// acting on the joints. Returns the periods run in all; stops early if the state stops
+    /// being finite. Releases the GIL.
+    fn run_decoupled(&mut self, py: Python<'_>, disturbance: PyReadonlyArray2<'_, f64>) -> PyResult<usize> {
+        let d = disturbance.as_array();
+        if d.shape() != [self.reference.len(), ARM_JOINTS] {
+            return Err(PyValueError::new_err(format!("disturbance: expected ({}, 6), got {:?}", self.reference.len(), d.shape())));
+        }
+        if let Some(v) = d.iter().find(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!("disturbance must be finite; found {v}")));
+        }
+        let d: Vec<[f64; ARM_JOINTS]> = d.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
+        py.detach(|| {
+            for k in self.log.len()..self.reference.len() {
+                let s = self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.reference[k], &Dynamics::Decoupled(d[k]));
+                let ok = s.joint.iter().all(|j| j.angle.is_finite() && j.velocity.is_finite());
+                self.log.push(s);
+                if !ok {
+                    break;
+                }
+            }
+        });
+        Ok(self.log.len())
+    }
+
+    /// Every logged period as a dict of (K, 6) arrays: reference (θ_d, θ̇_d, θ̈_d), measured,
+    /// true angle and velocity, command, valve voltages and pressures (motor: voltage, 0),
+    /// torque (actuator torque, or the disturbance on the decoupled plant) and the
+    /// controller terms (NaN where a controller has none).
+    fn results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let n = self.log.len();
+        for (c, name) in ARM_COLUMNS.iter().enumerate() {
+            let mut a = numpy::ndarray::Array2::<f64>::zeros((n, ARM_JOINTS));
+            for (k, s) in self.log.iter().enumerate() {
+                for i in 0..ARM_JOINTS {
+                    a[[k, i]] = column(s, c, i);
+                }
+            }
+            d.set_item(*name, a.into_pyarray(py))?;
+        }
+        Ok(d)
+    }
+}
