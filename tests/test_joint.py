@@ -25,7 +25,8 @@ def test_torque_matches_eq2(desc):
 
 def test_static_equilibrium_matches_root_of_eq2(desc):
     """Open loop, constant valve commands: the joint settles where Eq. 2's torques cancel."""
-    overrides = ["friction.coulomb=0.0", "friction.viscous=0.5", "encoder.noise_std=0.0"]
+    overrides = ["friction.coulomb=0.0", "friction.viscous=0.5", "encoder.noise_std=0.0",
+                 "hysteresis.half_width=0.0"]
     d = __import__("pneumarm.description", fromlist=["x"]).apply_overrides(desc, overrides)
     plant = models.pma_plant(d, "elbow")
     joint = models.pma_joint(d, "elbow")
@@ -57,3 +58,19 @@ def test_voltages_saturate_to_valve_range(desc):
     assert plant.voltages(0.0) == pytest.approx((5.0, 5.0))
     assert plant.voltages(1e9) == (10.0, 0.0)
     assert plant.voltages(float("nan")) == (5.0, 5.0)
+
+
+def test_hysteresis_loop_width_and_rate_independence(desc):
+    """Maxwell-slip: once saturated, the torque going up and coming down differ by
+    2 r h (P_L + P_R) / P_supply (h the force half-width), at any sampling of the path."""
+    j = models.pma_joint(desc, "elbow")
+    h, r, supply = desc["hysteresis"]["half_width"], 0.03, desc["pneumatics"]["supply_pressure"]
+    pl, pr = 3.4e5, 2.6e5
+    for n in (50, 5000):
+        path = np.concatenate([np.linspace(-0.5, 0.5, n), np.linspace(0.5, -0.5, n)])
+        tau = np.array(j.torque_along(path.tolist(), pl, pr))
+        i = n // 2
+        up, down = tau[i], tau[2 * n - 1 - i]     # the same angle, going up and coming down
+        static = j.muscle_torque(path[i], pl, pr)
+        assert up - static == pytest.approx(-r * h * (pl + pr) / supply, rel=1e-9)
+        assert down - static == pytest.approx(r * h * (pl + pr) / supply, rel=1e-9)

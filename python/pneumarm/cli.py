@@ -39,7 +39,25 @@ def _parser() -> argparse.ArgumentParser:
                         description="Runs every implemented experiment of the paper with all "
                                     "controllers and writes their results into --out.")
     rp.add_argument("--out", default="out", type=Path, help="output folder (default: out)")
+    rp.add_argument("--plant", default="mujoco", help="arm plant for path tracking: mujoco or decoupled")
     _common(rp)
+
+    tp = sub.add_parser("track", help="end-effector path tracking (Figs. 13-17, Table 2)",
+                        description="Tracks the description's path with each controller on the arm.")
+    tp.add_argument("--controller", action="append", help="controller (repeatable; default: all)")
+    tp.add_argument("--plant", default="mujoco", help="mujoco (default) or decoupled")
+    tp.add_argument("--out", default="out/tracking", type=Path, help="output folder")
+    _common(tp)
+
+    wp = sub.add_parser("workspace", help="the reachable workspace (Fig. 7)",
+                        description="Samples joint angles within the limits; writes points, volume and figure.")
+    wp.add_argument("--out", default="out/workspace", type=Path, help="output folder")
+    _common(wp)
+
+    ep = sub.add_parser("export", help="write the arm as URDF or MuJoCo MJCF",
+                        description="Prints the arm of the description as URDF or MJCF.")
+    ep.add_argument("format", choices=["urdf", "mjcf"])
+    _common(ep)
 
     kp = sub.add_parser("kinematics", help="the arm's DH table and the Fig. 5 verification",
                         description="show: print the modified-DH table; verify: path -> IK -> FK error.")
@@ -134,9 +152,31 @@ def main(argv: list[str] | None = None) -> int:
             _print_setpoint(summary)
             print(f"results in {args.out}")
         elif args.command == "reproduce":
+            from pneumarm import report
+            from pneumarm.experiments import tracking, workspace
+            ws = workspace.run(desc, args.out / "workspace")
             summary = setpoint.run(desc, list(models.CONTROLLERS), args.out / "setpoint", progress=not args.quiet)
             _print_setpoint(summary)
+            tr = tracking.run(desc, list(models.CONTROLLERS), args.out / "tracking", plant=args.plant,
+                              progress=not args.quiet)
+            print(tracking.table_markdown(tr["controllers"]))
+            print(f"report: {report.write(args.out, desc, ws, summary, tr)}")
+        elif args.command == "track":
+            from pneumarm.experiments import tracking
+            kinds = args.controller or list(models.CONTROLLERS)
+            for k in kinds:
+                if k not in models.CONTROLLERS:
+                    raise ValueError(f"unknown controller {k!r}: expected one of {', '.join(models.CONTROLLERS)}")
+            tr = tracking.run(desc, kinds, args.out, plant=args.plant, progress=not args.quiet)
+            print(tracking.table_markdown(tr["controllers"]))
             print(f"results in {args.out}")
+        elif args.command == "workspace":
+            from pneumarm.experiments import workspace
+            ws = workspace.run(desc, args.out)
+            print(f"reachable volume {ws['volume_m3']:.4f} m^3 from {ws['samples']} samples; results in {args.out}")
+        elif args.command == "export":
+            from pneumarm import export
+            print(export.urdf(desc) if args.format == "urdf" else export.mjcf(desc))
     except ValueError as exc:
         print(f"pneumarm: error: {exc}", file=sys.stderr)
         return 2

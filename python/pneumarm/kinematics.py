@@ -8,8 +8,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from pneumarm._core import Arm
@@ -17,9 +15,11 @@ from pneumarm.description import Description
 
 
 def arm(desc: Description) -> Arm:
-    """The modified-DH chain of ``[kinematics]`` (Table 1 with the Eq. 6 offsets)."""
+    """The modified-DH chain of ``[kinematics]`` (Table 1 with the Eq. 6 offsets) and the
+    joint limits of the description."""
+    from pneumarm.models import joint_limits
     k = desc["kinematics"]
-    return Arm(k["d2"], k["a2"], k["d4"])
+    return Arm(k["d2"], k["a2"], k["d4"], joint_limits(desc))
 
 
 def nearest(solutions: list[dict], seed: list[float]) -> dict | None:
@@ -33,19 +33,14 @@ def nearest(solutions: list[dict], seed: list[float]) -> dict | None:
     return min(ok, key=distance)
 
 
-def circle_path(a: Arm, n: int = 400, radius: float = 0.08) -> np.ndarray:
-    """A horizontal circle of wrist-centre positions around the pose q = (0, -30°, 60°, 0, 0, 0)."""
-    q0 = [0.0, math.radians(-30), math.radians(60), 0.0, 0.0, 0.0]
-    centre = np.array(a.forward(q0))[:3, 3]
-    phi = np.linspace(0.0, 2 * math.pi, n)
-    return centre + radius * np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=1)
-
-
 def verify(desc: Description, n: int = 400) -> dict:
-    """Fig. 5: desired path → position IK (branch nearest the previous) → FK → error (m)."""
+    """Fig. 5: ``n`` points of the tracking experiment's path → position IK (branch nearest
+    the previous) → FK → error (m)."""
+    from pneumarm.trajectory import from_description
     a = arm(desc)
-    path = circle_path(a, n)
-    seed = [0.0, math.radians(-30), math.radians(60), 0.0, 0.0, 0.0]
+    ref = from_description(desc, a)
+    path = ref.path.position[:: max(1, len(ref.path.position) // n)]
+    seed = [float(v) for v in ref.reference[ref.path_start, :3, 0]] + [0.0, 0.0, 0.0]
     errors = []
     for target in path:
         result = a.inverse_position(target.tolist())
@@ -54,4 +49,4 @@ def verify(desc: Description, n: int = 400) -> dict:
             raise ValueError(f"path point {target.tolist()} is not reachable within the joint limits")
         seed = best["angles"]
         errors.append(np.linalg.norm(np.array(a.forward(seed))[:3, 3] - target))
-    return {"points": n, "max_error_m": float(max(errors)), "mean_error_m": float(np.mean(errors))}
+    return {"points": len(path), "max_error_m": float(max(errors)), "mean_error_m": float(np.mean(errors))}

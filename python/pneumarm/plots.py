@@ -46,3 +46,85 @@ def setpoint_figure(runs: dict[str, dict[str, np.ndarray]], path: Path, title: s
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def joint_tracking_figure(runs: dict[str, dict], joint: int, start: int, path: Path, title: str) -> Path:
+    """Figs. 13-15: (a) response, (b) error, (c) estimated disturbance, (d) valve command."""
+    fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    first = next(iter(runs.values()))
+    t = first["time"][start:]
+    ax[0].plot(t, np.degrees(first["reference"][start:, joint]), color="tab:blue", lw=1.5, label="desired")
+    for kind, r in runs.items():
+        color, label = STYLE.get(kind, (None, kind))
+        n = len(r["time"][start:])
+        tt = r["time"][start:]
+        ax[0].plot(tt, np.degrees(r["angle"][start:, joint]), color=color, lw=1, label=label)
+        ax[1].plot(tt, np.degrees(r["reference"][start:, joint] - r["angle"][start:, joint]), color=color, lw=1, label=label)
+        dist = r["disturbance"][start:, joint]
+        if np.isfinite(dist).any():
+            ax[2].plot(tt, dist, color=color, lw=1, label=label)
+        ax[3].plot(tt[:n], r["voltage_left"][start:, joint], color=color, lw=1, label=label)
+    for a, lab, letter in zip(ax, ["angle (deg)", "error (deg)", "estimated disturbance F̂ (rad/s²)", "left valve (V)"], "abcd"):
+        a.set_ylabel(lab)
+        a.grid(True, lw=0.3)
+        a.set_title(f"({letter})", loc="left", fontsize=9)
+    ax[3].set_xlabel("time (s)")
+    ax[0].legend(fontsize=8, loc="upper right")
+    fig.suptitle(f"Path tracking, {title}")
+    return _save(fig, path)
+
+
+def path_figure(desired: np.ndarray, tools: dict[str, np.ndarray], path: Path) -> Path:
+    """Fig. 16: desired and actual end-effector path in 3-D (mm)."""
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*(desired * 1000).T, color="tab:blue", lw=2, label="desired")
+    for kind, p in tools.items():
+        color, label = STYLE.get(kind, (None, kind))
+        ax.plot(*(p * 1000).T, color=color, lw=0.8, label=label)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    ax.legend(fontsize=8)
+    ax.set_title("End-effector path")
+    return _save(fig, path)
+
+
+def end_effector_error_figure(time: np.ndarray, desired: np.ndarray, tools: dict[str, np.ndarray], path: Path) -> Path:
+    """Fig. 17: end-effector Euclidean error (Eq. 39) over time, mm."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for kind, p in tools.items():
+        color, label = STYLE.get(kind, (None, kind))
+        ax.plot(time[: len(p)], np.linalg.norm(p - desired[: len(p)], axis=1) * 1000, color=color, lw=1, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("end-effector error (mm)")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def workspace_figure(points: np.ndarray, path: Path) -> Path:
+    """Fig. 7: reachable tool points, isometric and top views (mm)."""
+    fig = plt.figure(figsize=(11, 5))
+    iso = fig.add_subplot(1, 2, 1, projection="3d")
+    p = points * 1000
+    iso.scatter(p[:, 0], p[:, 1], p[:, 2], s=0.2, c=p[:, 2], cmap="viridis", alpha=0.4)
+    iso.set_xlabel("x (mm)")
+    iso.set_ylabel("y (mm)")
+    iso.set_zlabel("z (mm)")
+    iso.set_title("(a) isometric view")
+    top = fig.add_subplot(1, 2, 2)
+    top.scatter(p[:, 0], p[:, 1], s=0.2, c=p[:, 2], cmap="viridis", alpha=0.4)
+    top.set_aspect("equal")
+    top.set_xlabel("x (mm)")
+    top.set_ylabel("y (mm)")
+    top.set_title("(b) top view")
+    return _save(fig, path)

@@ -1,0 +1,90 @@
+"""End-effector path tracking (paper Figs. 13-17, Table 2) on the arm, every controller.
+
+Table 2 metrics, over the path (the approach move from rest is excluded): per joint the
+maximum absolute error and the mean-square error (deg, deg²); for the end effector the
+maximum Euclidean error of Eq. 39 and its mean square (mm, mm²). The end-effector error is
+that of the true joint angles' tool point against the desired path.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pneumarm import kinematics, plants, plots, trajectory
+from pneumarm.description import Description
+from pneumarm.models import JOINT_NAMES
+from pneumarm.results import write_json, write_table
+
+#: The paper's Table 2 (NPSMC on the real arm): max |error| and MSE, deg and deg², mm and mm².
+PAPER_TABLE2 = {"end_effector": (8.6751, 6.8802), "shoulder": (0.3302, 0.0194),
+                "elbow": (0.3082, 0.0080), "wrist": (0.2435, 0.0117)}
+
+
+def metrics(arm, ref: trajectory.JointReference, run: dict) -> dict:
+    """Table 2 for one run (path part only)."""
+    k0 = ref.path_start
+    angle, desired = run["angle"][k0:], run["reference"][k0:]
+    err = np.degrees(angle - desired)
+    tool = arm.forward_batch(np.ascontiguousarray(angle))[:, :3, 3]
+    ee = np.linalg.norm(tool - ref.path.position[: len(tool)], axis=1) * 1000
+    out = {n: {"max_abs_error_deg": float(np.abs(err[:, i]).max()),
+               "mse_deg2": float(np.mean(err[:, i] ** 2))} for i, n in enumerate(JOINT_NAMES)}
+    out["end_effector"] = {"max_error_mm": float(ee.max()), "mse_mm2": float(np.mean(ee**2))}
+    out["stable"] = run["stable"]
+    return out
+
+
+def table_markdown(results: dict[str, dict]) -> str:
+    """Table 2 as Markdown, ours per controller beside the paper's NPSMC."""
+    lines = ["| quantity | paper (NPSMC) | " + " | ".join(results) + " |",
+             "|---|---|" + "---|" * len(results)]
+    rows = [("end effector max error (mm)", "end_effector", "max_error_mm", 0),
+            ("end effector MSE (mm²)", "end_effector", "mse_mm2", 1)]
+    for n in JOINT_NAMES:
+        rows += [(f"{n} max abs error (deg)", n, "max_abs_error_deg", 0), (f"{n} MSE (deg²)", n, "mse_deg2", 1)]
+    for label, key, field, col in rows:
+        paper = f"{PAPER_TABLE2[key][col]:.4f}" if key in PAPER_TABLE2 else "–"
+        ours = " | ".join(f"{r[key][field]:.4f}" for r in results.values())
+        lines.append(f"| {label} | {paper} | {ours} |")
+    return "\n".join(lines) + "\n"
+
+
+def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujoco",
+        progress: bool = True) -> dict:
+    """Tracks the description's path with each controller on ``plant``; writes
+    ``tracking.parquet``, ``table2.json``, ``table2.md`` and Figs. 13-17 into ``out``."""
+    if plant not in plants.PLANTS:
+        raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(plants.PLANTS)}")
+    arm = kinematics.arm(desc)
+    ref = trajectory.from_description(desc, arm)
+    seed = desc["experiments"]["tracking"]["seed"]
+    runs, results = {}, {}
+    for kind in tqdm(controllers, desc=f"tracking ({plant})", unit="controller", disable=not progress):
+        r = plants.simulate(desc, plant, kind, ref.reference, seed=seed, progress=progress)
+        runs[kind], results[kind] = r, metrics(arm, ref, r)
+    columns: dict[str, list] = {"controller": [], "time": []}
+    for kind, r in runs.items():
+        columns["controller"].extend([kind] * r["completed"])
+        columns["time"].extend(r["time"].tolist())
+        for name, values in r.items():
+            if isinstance(values, np.ndarray) and values.ndim == 2:
+                for i, joint in enumerate(JOINT_NAMES):
+                    columns.setdefault(f"{name}_{joint}", []).extend(values[:, i].tolist())
+    write_table(out / "tracking.parquet", columns)
+    summary = {"experiment": "path tracking (Figs. 13-17, Table 2)", "plant": plant,
+               "path": desc["experiments"]["tracking"], "controllers": results,
+               "paper_table2": PAPER_TABLE2,
+               "units": {"joint errors": "deg, deg^2", "end effector": "mm, mm^2"}}
+    write_json(out / "table2.json", summary)
+    (out / "table2.md").write_text(table_markdown(results))
+    for number, joint in ((13, "shoulder"), (14, "elbow"), (15, "wrist")):
+        plots.joint_tracking_figure(runs, JOINT_NAMES.index(joint), ref.path_start,
+                                    out / f"fig{number}_{joint}.png", f"{joint} joint")
+    tools = {k: arm.forward_batch(np.ascontiguousarray(r["angle"][ref.path_start:]))[:, :3, 3]
+             for k, r in runs.items()}
+    plots.path_figure(ref.path.position, tools, out / "fig16_path.png")
+    plots.end_effector_error_figure(ref.path.time, ref.path.position, tools, out / "fig17_ee_error.png")
+    return summary

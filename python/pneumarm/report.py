@@ -1,0 +1,50 @@
+"""``report.html``: every figure and table of a reproduction, the paper's Table 2 beside ours,
+and the parameters used. Figures are linked relative to the report so the folder moves whole."""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+
+from pneumarm.description import Description
+from pneumarm.experiments.tracking import table_markdown
+
+
+def _table(md: str) -> str:
+    rows = [r.strip().strip("|").split("|") for r in md.strip().splitlines() if not r.startswith("|---")]
+    head, body = rows[0], rows[1:]
+    out = "<table><tr>" + "".join(f"<th>{html.escape(c.strip())}</th>" for c in head) + "</tr>"
+    for r in body:
+        out += "<tr>" + "".join(f"<td>{html.escape(c.strip())}</td>" for c in r) + "</tr>"
+    return out + "</table>"
+
+
+def write(out: Path, desc: Description, workspace: dict, setpoint: dict, tracking: dict) -> Path:
+    """Writes ``out/report.html`` from the experiments' summaries and figures in ``out``."""
+    figs = sorted(p.relative_to(out) for p in out.rglob("*.png"))
+    sp_rows = "".join(
+        f"<tr><td>{k}</td><td>{v.get('overshoot_percent', float('nan')):.3f}</td>"
+        f"<td>{v.get('steady_state_error_deg', float('nan')):.4f}</td></tr>"
+        for k, v in setpoint["controllers"].items())
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'><title>pneumarm reproduction</title>",
+        "<style>body{font-family:sans-serif;max-width:1000px;margin:auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #aaa;padding:3px 8px}img{max-width:100%}</style></head><body>",
+        "<h1>Reproduction of Lee et al., 6-DOF arm driven by PMAs and a motor</h1>",
+        f"<h2>Workspace (Fig. 7)</h2><p>{workspace['samples']} samples, reachable volume "
+        f"{workspace['volume_m3']:.4f} m³, reach {workspace['reach_min_m']:.3f}–{workspace['reach_max_m']:.3f} m.</p>",
+        f"<h2>Set-point compliance (Eq. 38, Fig. 11), {html.escape(setpoint['joint'])} joint</h2>",
+        f"<table><tr><th>controller</th><th>overshoot (%)</th><th>steady-state error (deg)</th></tr>{sp_rows}</table>",
+        f"<h2>Path tracking (Figs. 13-17), plant: {html.escape(tracking['plant'])}</h2>",
+        "<h3>Table 2, ours beside the paper's NPSMC</h3>",
+        _table(table_markdown(tracking["controllers"])),
+        "<p>The tool point is the wrist centre, so joints 4-6 do not enter the end-effector error.</p>",
+        "<h2>Figures</h2>",
+        *[f"<h3>{html.escape(str(f))}</h3><img src='{html.escape(str(f))}'>" for f in figs],
+        "<h2>Parameters</h2><pre>", html.escape(json.dumps(desc, indent=1, default=str)), "</pre>",
+        "</body></html>",
+    ]
+    path = out / "report.html"
+    path.write_text("\n".join(parts))
+    return path

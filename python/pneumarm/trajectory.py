@@ -1,0 +1,212 @@
+"""End-effector paths, smooth time scaling, and the joint references the controllers follow.
+
+A path is sampled at the control period into tool positions with analytic first and second
+time derivatives; the orientation is held at that of the path's start pose. Joint
+references come from the closed-form IK (branch nearest to the previous sample), and their
+rates from the Jacobian, ``q̇ = J⁻¹ v`` and ``q̈ = J⁻¹ (a - J̇ q̇)`` with the analytic ``J̇`` of
+the core, so the feed-forward terms of Eq. 29 carry no finite-difference noise.
+
+Paths (the paper does not give Fig. 12's path numerically, so the default is ours):
+
+- ``circle``: through the start point, in the horizontal plane tilted by ``tilt`` about y, ``laps`` times;
+- ``lemniscate``: a figure of eight through the start point, same plane;
+- ``waypoints``: straight segments between CSV points, each rest-to-rest with quintic timing
+  (peak speed ``speed``), so corners need no blend and the segments stay exactly straight.
+
+An experiment starts where a real arm rests, hanging at θ = 0 with both muscles of every pair
+at P0 (an equilibrium), and reaches the path's start pose by a joint-space quintic move of
+``approach_time``; the path metrics cover the path only.
+
+>>> s, sd, sdd = quintic(np.array([0.0, 0.5, 1.0]))
+>>> s.tolist(), sd.tolist()
+([0.0, 0.5, 1.0], [0.0, 1.875, 0.0])
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pneumarm.description import Description
+
+PATHS = ("circle", "lemniscate", "waypoints")
+
+
+def quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-to-rest time scaling ``s(τ) = 10τ³ - 15τ⁴ + 6τ⁵`` on τ in [0, 1], with ds/dτ, d²s/dτ²."""
+    t = np.clip(tau, 0.0, 1.0)
+    return (10 * t**3 - 15 * t**4 + 6 * t**5, 30 * t**2 - 60 * t**3 + 30 * t**4,
+            60 * t - 180 * t**2 + 120 * t**3)
+
+
+@dataclass(frozen=True)
+class CartesianSamples:
+    """Tool positions (N, 3) m, velocities m/s and accelerations m/s² at ``time`` (N,) s."""
+
+    time: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+def _plane(tilt: float) -> np.ndarray:
+    c, s = math.cos(tilt), math.sin(tilt)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def closed_path(kind: str, start: np.ndarray, size: float, tilt: float, laps: int,
+                lap_time: float, settle_time: float, period: float) -> CartesianSamples:
+    """A circle or lemniscate through ``start`` traversed ``laps`` times, rest to rest."""
+    if size <= 0 or laps < 1 or lap_time <= 0 or settle_time < 0:
+        raise ValueError(f"path needs radius > 0, laps >= 1, lap_time > 0 and settle_time >= 0; "
+                         f"got {size}, {laps}, {lap_time}, {settle_time}")
+    duration = laps * lap_time
+    t = np.arange(int(round((settle_time + duration) / period))) * period
+    s, sd, sdd = quintic((t - settle_time) / duration)
+    phi = 2 * math.pi * laps * s
+    dphi = 2 * math.pi * laps * sd / duration
+    ddphi = 2 * math.pi * laps * sdd / duration**2
+    if kind == "circle":
+        f = np.stack([size * (np.cos(phi) - 1), size * np.sin(phi), 0 * phi], 1)
+        f1 = np.stack([-size * np.sin(phi), size * np.cos(phi), 0 * phi], 1)
+        f2 = np.stack([-size * np.cos(phi), -size * np.sin(phi), 0 * phi], 1)
+    elif kind == "lemniscate":
+        f = np.stack([size * np.sin(phi), size * np.sin(phi) * np.cos(phi), 0 * phi], 1)
+        f1 = np.stack([size * np.cos(phi), size * np.cos(2 * phi), 0 * phi], 1)
+        f2 = np.stack([-size * np.sin(phi), -2 * size * np.sin(2 * phi), 0 * phi], 1)
+    else:
+        raise ValueError(f"unknown closed path {kind!r}: expected circle or lemniscate")
+    rot = _plane(tilt)
+    return CartesianSamples(t, start + f @ rot.T, (f1 * dphi[:, None]) @ rot.T,
+                            (f2 * dphi[:, None] ** 2 + f1 * ddphi[:, None]) @ rot.T)
+
+
+def read_waypoints(path: str | Path) -> np.ndarray:
+    """Waypoints (M, 3) in m from a CSV of ``x,y,z`` rows (an optional header row is skipped)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"waypoint file {str(p)!r} does not exist")
+    rows = []
+    with p.open(newline="") as fh:
+        for n, row in enumerate(csv.reader(fh), start=1):
+            if not row or all(not c.strip() for c in row):
+                continue
+            try:
+                values = [float(c) for c in row]
+            except ValueError:
+                if n == 1 and not rows:
+                    continue
+                raise ValueError(f"{p}:{n}: expected three numbers x,y,z, got {row}") from None
+            if len(values) != 3 or not all(math.isfinite(v) for v in values):
+                raise ValueError(f"{p}:{n}: expected three finite numbers x,y,z, got {row}")
+            rows.append(values)
+    if len(rows) < 2:
+        raise ValueError(f"{p}: need at least two waypoints, found {len(rows)}")
+    return np.array(rows)
+
+
+def segments(points: np.ndarray, speed: float, settle_time: float, period: float) -> CartesianSamples:
+    """Straight segments through ``points`` (M, 3), each rest-to-rest with quintic timing
+    whose peak speed is ``speed`` (m/s), after ``settle_time`` s at the first point."""
+    if speed <= 0:
+        raise ValueError(f"invalid speed = {speed}: must be > 0 m/s")
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    durations = np.maximum(1.875 * lengths / speed, period)
+    starts = settle_time + np.concatenate([[0.0], np.cumsum(durations)])
+    t = np.arange(int(round(starts[-1] / period)) + 1) * period
+    pos, vel, acc = (np.repeat(points[:1], len(t), 0), np.zeros((len(t), 3)), np.zeros((len(t), 3)))
+    for i, (t0, dur) in enumerate(zip(starts[:-1], durations)):
+        mask = t >= t0
+        s, sd, sdd = quintic((t[mask] - t0) / dur)
+        d = points[i + 1] - points[i]
+        pos[mask] = points[i] + s[:, None] * d
+        vel[mask] = sd[:, None] * d / dur
+        acc[mask] = sdd[:, None] * d / dur**2
+    return CartesianSamples(t, pos, vel, acc)
+
+
+@dataclass(frozen=True)
+class JointReference:
+    """Joint references (N, 6, 3) of (θ, θ̇, θ̈), the path they follow and the fixed orientation.
+
+    The first ``path_start`` samples are the joint-space approach from the rest pose; the
+    path's samples follow (``path`` holds only those)."""
+
+    path: CartesianSamples
+    reference: np.ndarray
+    orientation: np.ndarray
+    path_start: int = 0
+
+
+def joint_move(start: np.ndarray, end: np.ndarray, duration: float, period: float) -> np.ndarray:
+    """Rest-to-rest quintic move in joint space: (N, 6, 3) of (θ, θ̇, θ̈)."""
+    t = np.arange(int(round(duration / period))) * period
+    s, sd, sdd = quintic(t / duration)
+    delta = (np.asarray(end) - np.asarray(start))[None, :]
+    return np.stack([start + s[:, None] * delta, sd[:, None] * delta / duration,
+                     sdd[:, None] * delta / duration**2], axis=2)
+
+
+def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
+                    singular_tolerance: float = 1e-4) -> JointReference:
+    """IK of every sample (branch nearest the previous one) and analytic joint rates.
+
+    Refuses, naming the time and point, a path that leaves the workspace or the joint limits
+    or comes within ``singular_tolerance`` (manipulability) of a singularity.
+    """
+    pose = np.array(arm.forward(list(start_angles)))
+    orientation = pose[:3, :3]
+    n = len(path.time)
+    ref = np.zeros((n, 6, 3))
+    q = list(start_angles)
+    target = pose.copy()
+    for k in range(n):
+        target[:3, 3] = path.position[k]
+        best = arm.nearest(target.tolist(), q)
+        if best is None:
+            result = arm.inverse(target.tolist())
+            why = (f"{result['distance'] * 1000:.1f} mm outside the workspace" if not result["reachable"]
+                   else "reachable only outside the joint limits")
+            raise ValueError(f"path leaves the workspace at t = {path.time[k]:.3f} s, point "
+                             f"{np.round(path.position[k], 4).tolist()} m: {why}")
+        q = best
+        if arm.manipulability(q) < singular_tolerance:
+            raise ValueError(f"path crosses a singularity at t = {path.time[k]:.3f} s, point "
+                             f"{np.round(path.position[k], 4).tolist()} m (manipulability "
+                             f"{arm.manipulability(q):.2e} < {singular_tolerance:g})")
+        jac = np.array(arm.jacobian(q))
+        twist = np.concatenate([path.velocity[k], np.zeros(3)])
+        qd = np.linalg.solve(jac, twist)
+        jd = np.array(arm.jacobian_derivative(q, qd.tolist()))
+        qdd = np.linalg.solve(jac, np.concatenate([path.acceleration[k], np.zeros(3)]) - jd @ qd)
+        ref[k, :, 0], ref[k, :, 1], ref[k, :, 2] = q, qd, qdd
+    return JointReference(path, ref, orientation)
+
+
+def from_description(desc: Description, arm) -> JointReference:
+    """The path of ``[experiments.tracking]`` and its joint references."""
+    e = desc["experiments"]["tracking"]
+    period = desc["control"]["period"]
+    start = np.array(e["start_angles"], dtype=float)
+    if start.shape != (6,):
+        raise ValueError(f"experiments.tracking.start_angles must have 6 angles, got {start.size}")
+    tool = np.array(arm.forward(start.tolist()))[:3, 3]
+    kind = e["path"]
+    if kind in ("circle", "lemniscate"):
+        path = closed_path(kind, tool, e["radius"], e["tilt"], int(e["laps"]), e["lap_time"],
+                           e["settle_time"], period)
+    elif kind == "waypoints":
+        if not e["waypoints"]:
+            raise ValueError("experiments.tracking.waypoints must name a CSV file for path = 'waypoints'")
+        points = read_waypoints(e["waypoints"])
+        path = segments(np.vstack([tool, points]), e["speed"], e["settle_time"], period)
+    else:
+        raise ValueError(f"unknown path {kind!r}: expected one of {', '.join(PATHS)}")
+    tracked = joint_reference(arm, path, start)
+    approach = joint_move(np.zeros(6), start, e["approach_time"], period)
+    return JointReference(path, np.concatenate([approach, tracked.reference]), tracked.orientation,
+                          len(approach))

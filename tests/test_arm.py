@@ -1,0 +1,109 @@
+"""The whole arm: exported models against our kinematics and pinocchio, references, tracking."""
+
+import math
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pneumarm import description, export, kinematics, plants, trajectory
+from pneumarm.experiments import tracking, workspace
+
+
+@pytest.fixture(scope="module")
+def arm(desc):
+    return kinematics.arm(desc)
+
+
+def random_angles(arm, n, seed=0):
+    lim = np.array(arm.limits)
+    return np.random.default_rng(seed).uniform(lim[:, 0], lim[:, 1], size=(n, 6))
+
+
+def test_mjcf_and_urdf_match_our_kinematics(desc, arm):
+    m = mujoco.MjModel.from_xml_string(export.mjcf(desc))
+    d = mujoco.MjData(m)
+    model = pin.buildModelFromXML(export.urdf(desc))
+    data = model.createData()
+    tool = m.site("tool").id
+    for q in random_angles(arm, 1000):
+        ours = np.array(arm.forward(q.tolist()))
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        assert np.abs(d.site_xpos[tool] - ours[:3, 3]).max() < 1e-12
+        assert np.abs(d.site_xmat[tool].reshape(3, 3) - ours[:3, :3]).max() < 1e-12
+        pin.forwardKinematics(model, data, q)
+        assert np.abs(data.oMi[6].homogeneous - ours).max() < 1e-12
+
+
+def test_mjcf_inertia_equals_pinocchio_crba_of_the_urdf(desc, arm):
+    """Two engines, two file formats, one arm: mass matrices and gravity agree."""
+    m = mujoco.MjModel.from_xml_string(export.mjcf(desc))
+    d = mujoco.MjData(m)
+    model = pin.buildModelFromXML(export.urdf(desc))
+    data = model.createData()
+    for q in random_angles(arm, 50, seed=1):
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        full = np.zeros((6, 6))
+        mujoco.mj_fullM(m, d, full)
+        crba = pin.crba(model, data, q)
+        crba = np.triu(crba) + np.triu(crba, 1).T
+        assert np.abs(full - np.diag(m.dof_armature) - crba).max() < 1e-12
+        assert np.abs(pin.computeGeneralizedGravity(model, data, q) - d.qfrc_bias).max() < 1e-12
+
+
+def test_joint_reference_rates_are_the_derivatives_of_the_ik_angles(desc, arm):
+    ref = trajectory.from_description(desc, arm)
+    r, dt = ref.reference, desc["control"]["period"]
+    velocity = np.gradient(r[:, :, 0], dt, axis=0)
+    acceleration = np.gradient(r[:, :, 1], dt, axis=0)
+    inner = slice(ref.path_start + 5, -5)
+    assert np.abs(velocity - r[:, :, 1])[inner].max() < 1e-5
+    assert np.abs(acceleration - r[:, :, 2])[inner].max() < 1e-3
+    tool = arm.forward_batch(np.ascontiguousarray(r[ref.path_start:, :, 0]))
+    assert np.abs(tool[:, :3, 3] - ref.path.position).max() < 1e-9
+    assert np.abs(tool[:, :3, :3] - ref.orientation).max() < 1e-9
+
+
+def test_paths_leaving_the_workspace_are_refused_with_where(desc, arm):
+    big = description.apply_overrides(desc, ["experiments.tracking.radius=0.5"])
+    with pytest.raises(ValueError, match=r"path leaves the workspace at t = .* s, point"):
+        trajectory.from_description(big, arm)
+
+
+def test_waypoint_csv_errors_name_the_line(tmp_path):
+    bad = tmp_path / "w.csv"
+    bad.write_text("x,y,z\n0.3,0.1,-0.2\n0.3,abc,-0.2\n")
+    with pytest.raises(ValueError, match=r"w.csv:3"):
+        trajectory.read_waypoints(bad)
+    good = tmp_path / "g.csv"
+    good.write_text("0.3,0.1,-0.2\n0.3,0.15,-0.2\n")
+    s = trajectory.segments(trajectory.read_waypoints(good), 0.05, 0.0, 1e-3)
+    assert np.abs(s.position[-1] - [0.3, 0.15, -0.2]).max() < 1e-12
+    assert np.abs(s.velocity).max() == pytest.approx(0.05, rel=1e-3)   # peak speed
+
+
+def test_tracking_npsmc_beats_pid_on_mujoco(desc, tmp_path):
+    short = description.apply_overrides(desc, ["experiments.tracking.laps=1"])
+    summary = tracking.run(short, ["npsmc", "pid"], tmp_path, plant="mujoco", progress=False)
+    n, p = summary["controllers"]["npsmc"], summary["controllers"]["pid"]
+    assert n["stable"] and p["stable"]
+    assert n["end_effector"]["max_error_mm"] < p["end_effector"]["max_error_mm"]
+    assert n["end_effector"]["max_error_mm"] < 25.0
+    assert (tmp_path / "table2.json").is_file() and (tmp_path / "fig16_path.png").is_file()
+
+
+def test_unknown_plant_is_refused(desc):
+    with pytest.raises(ValueError, match="unknown plant 'ode'"):
+        plants.simulate(desc, "ode", "npsmc", np.zeros((3, 6, 3)))
+
+
+def test_workspace_reach_is_bounded_by_eq8(desc):
+    k = desc["kinematics"]
+    outer = math.sqrt(k["d2"] ** 2 + (k["a2"] + k["d4"]) ** 2)
+    points = workspace.sample(desc, 20000, seed=0)
+    reach = np.linalg.norm(points, axis=1)
+    assert reach.max() <= outer + 1e-12 and reach.max() > outer - 0.01
+    assert workspace.volume(np.zeros((5, 3)), 0.1) == pytest.approx(1e-3)
