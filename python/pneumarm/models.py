@@ -193,8 +193,7 @@ def controller(desc: Description, kind: str, joint_name: str, coupled: bool = Fa
     load = joint_load(desc, joint_name)
     if is_motor(desc, joint_name):
         motor = motor_plant(desc, joint_name)
-        spec = desc["joints"][joint_name]
-        rotor = spec["gear_ratio"] ** 2 * spec["rotor_inertia"]
+        rotor = motor.reflected_inertia
         limit = motor.voltage_limit
         felt = load.apparent_inertia if coupled else load.inertia
         nominal = motor.input_gain * (load.inertia + rotor) / (felt + rotor)
