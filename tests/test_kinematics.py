@@ -8,7 +8,8 @@ import roboticstoolbox as rtb
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pneumarm import Arm
+from pneumarm import Arm, dh_to_modified, dh_to_standard
+from spatialmath import SE3
 from pneumarm.cli import main
 
 D2, A2, D4 = 0.06, 0.30, 0.25
@@ -120,3 +121,69 @@ def test_cli_verify_is_round_off(capsys):
     assert main(["kinematics", "verify"]) == 0
     err = float(capsys.readouterr().out.split("max error ")[1].split(" m")[0])
     assert err < 1e-12
+
+
+def test_standard_dh_of_our_chain_matches_roboticstoolbox(arm):
+    base, rows = dh_to_standard([r[:4] for r in arm.dh_table()])
+    robot = rtb.DHRobot([rtb.RevoluteDH(d=d, offset=off, a=a, alpha=al) for d, off, a, al in rows],
+                        base=SE3(np.array(base), check=False))
+    for q in np.random.default_rng(5).uniform(-math.pi, math.pi, size=(1000, 6)):
+        np.testing.assert_allclose(robot.fkine(q).A, np.array(arm.forward(q.tolist())), atol=1e-12)
+
+
+def test_modified_dh_of_puma560_matches_its_standard_chain():
+    puma = rtb.models.DH.Puma560()
+    rows = [[l.d, l.offset, l.a, l.alpha] for l in puma.links]
+    modified, tool = dh_to_modified(rows)
+    mdh = rtb.DHRobot([rtb.RevoluteMDH(alpha=al, a=a, d=d, offset=off) for al, a, d, off in modified],
+                      tool=SE3(np.array(tool), check=False))
+    for q in np.random.default_rng(6).uniform(-math.pi, math.pi, size=(1000, 6)):
+        np.testing.assert_allclose(mdh.fkine(q).A, puma.fkine(q).A, atol=1e-12)
+    base, back = dh_to_standard(modified)
+    np.testing.assert_allclose(np.array(base), np.eye(4), atol=1e-15)
+    np.testing.assert_allclose(np.array(back)[:5], np.array(rows)[:5], atol=1e-15)
+
+
+def test_dh_conversion_rejects_bad_rows():
+    with pytest.raises(ValueError, match="expected 6 standard DH rows, got 2"):
+        dh_to_modified([[0.0] * 4] * 2)
+    with pytest.raises(ValueError, match="modified DH row 3"):
+        dh_to_standard([[0.0] * 4] * 2 + [[0.0, float("inf"), 0.0, 0.0]] + [[0.0] * 4] * 3)
+
+
+def test_cli_shows_the_standard_table(capsys):
+    assert main(["kinematics", "show", "--convention", "standard"]) == 0
+    out = capsys.readouterr().out
+    assert "standard DH" in out and len([l for l in out.splitlines() if l.strip()[:1].isdigit()]) == 6
+
+
+def test_dense_numerical_search_finds_no_branch_we_miss():
+    """On sampled targets, a multi-start numerical IK (scipy least squares from 100 seeds,
+    bounded by the description's joint limits) finds no within-limits solution that is not
+    one of our branches."""
+    from scipy.optimize import least_squares
+
+    from pneumarm import description, kinematics
+
+    limited = kinematics.arm(description.load())
+    lo, hi = np.array(limited.limits).T
+    rng = np.random.default_rng(8)
+
+    def residual(q, target):
+        return (np.array(limited.forward(q.tolist()))[:3] - target[:3]).ravel()
+
+    checked = 0
+    while checked < 12:
+        q = rng.uniform(lo, hi)
+        if limited.manipulability(q.tolist()) < 1e-3:
+            continue
+        target = np.array(limited.forward(q.tolist()))
+        ours = [np.array(s["angles"]) for s in limited.inverse(target.tolist())["solutions"] if s["within_limits"]]
+        assert ours, "the generating configuration is within limits, so some branch must be"
+        for seed in rng.uniform(lo, hi, size=(100, 6)):
+            fit = least_squares(residual, seed, args=(target,), bounds=(lo, hi), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+            if np.abs(fit.fun).max() > 1e-9:
+                continue
+            gap = min(np.abs(np.angle(np.exp(1j * (fit.x - s)))).max() for s in ours)
+            assert gap < 1e-4, f"numerical solution {np.degrees(fit.x).round(3)} deg is not among our branches"
+        checked += 1

@@ -8,6 +8,8 @@ from pneumarm._core import (
     Muscle,
     PmaJointPlant,
     __version__,
+    dh_to_modified,
+    dh_to_standard,
     leso_lyapunov,
 )
 
@@ -19,5 +21,7 @@ __all__ = [
     "Muscle",
     "PmaJointPlant",
     "__version__",
+    "dh_to_modified",
+    "dh_to_standard",
     "leso_lyapunov",
 ]

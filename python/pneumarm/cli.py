@@ -62,6 +62,8 @@ def _parser() -> argparse.ArgumentParser:
     kp = sub.add_parser("kinematics", help="the arm's DH table and the Fig. 5 verification",
                         description="show: print the modified-DH table; verify: path -> IK -> FK error.")
     kp.add_argument("action", choices=["show", "verify"])
+    kp.add_argument("--convention", choices=["modified", "standard"], default="modified",
+                    help="show: print the chain in modified (Craig, the paper's) or standard DH")
     _common(kp)
 
     fp = sub.add_parser("fk", help="forward kinematics for six joint angles in degrees",
@@ -101,6 +103,18 @@ def _kinematics(args: argparse.Namespace, desc: dict) -> int:
     from pneumarm import kinematics
 
     a = kinematics.arm(desc)
+    if args.command == "kinematics" and args.action == "show" and args.convention == "standard":
+        from pneumarm import dh_to_standard
+        table = a.dh_table()
+        base, rows = dh_to_standard([r[:4] for r in table])
+        print("standard DH: T_i = RotZ(theta_i + offset_i) TransZ(d_i) TransX(a_i) RotX(alpha_i), "
+              "after the fixed base screw RotX(alpha_0) TransX(a_0):")
+        print(np.array2string(np.array(base), precision=6, suppress_small=True))
+        print(f"{'i':>2} {'d_i m':>7} {'offset deg':>11} {'a_i m':>7} {'alpha_i deg':>12} {'limits deg':>16}")
+        for i, ((d, off, aa, alpha), t) in enumerate(zip(rows, table), 1):
+            print(f"{i:>2} {d:>7.3f} {math.degrees(off):>11.1f} {aa:>7.3f} {math.degrees(alpha):>12.1f} "
+                  f"{math.degrees(t[4]):>7.1f}..{math.degrees(t[5]):.1f}")
+        return 0
     if args.command == "kinematics" and args.action == "show":
         print("modified DH (Craig): T_i = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i + offset_i) TransZ(d_i)")
         print(f"{'i':>2} {'alpha_i-1 deg':>14} {'a_i-1 m':>8} {'d_i m':>7} {'offset deg':>11} {'limits deg':>16}")

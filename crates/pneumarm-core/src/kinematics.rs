@@ -23,6 +23,7 @@
 //! assert!((p[2] + 0.55).abs() < 1e-12); // Eq. 6 at θ = 0: hanging straight down
 //! ```
 
+pub use crate::dh::DhRow;
 use crate::error::{check, finite, non_negative, ParamError};
 use core::f64::consts::{FRAC_PI_2, PI};
 use libm::{acos, atan2, cos, sin, sqrt};
@@ -73,23 +74,6 @@ impl Pose {
             p: position,
         }
     }
-}
-
-/// One modified-DH row: `α_{i-1}`, `a_{i-1}`, `d_i`, angle offset, limits (rad, m).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DhRow {
-    /// Twist α_{i-1}, rad.
-    pub alpha: f64,
-    /// Link length a_{i-1}, m.
-    pub a: f64,
-    /// Link offset d_i, m.
-    pub d: f64,
-    /// Added to the joint angle, rad.
-    pub offset: f64,
-    /// Lower joint limit, rad.
-    pub min: f64,
-    /// Upper joint limit, rad.
-    pub max: f64,
 }
 
 /// The 6-DOF arm: a validated modified-DH chain of the Table 1 structure.
@@ -201,22 +185,12 @@ impl Arm {
         &self.rows
     }
 
-    fn link(&self, i: usize, q: f64) -> Pose {
-        let r = &self.rows[i];
-        let (ct, st) = (cos(q + r.offset), sin(q + r.offset));
-        let (ca, sa) = (cos(r.alpha), sin(r.alpha));
-        Pose {
-            r: [[ct, -st, 0.0], [st * ca, ct * ca, -sa], [st * sa, ct * sa, ca]],
-            p: [r.a, -sa * r.d, ca * r.d],
-        }
-    }
-
     /// Pose of every link frame `0T1 … 0T6` (Eq. 5); the tool is the last.
     pub fn frames(&self, q: &[f64; JOINTS]) -> [Pose; JOINTS] {
         let mut out = [Pose::IDENTITY; JOINTS];
         let mut t = Pose::IDENTITY;
         for i in 0..JOINTS {
-            t = t.compose(&self.link(i, q[i]));
+            t = t.compose(&self.rows[i].transform(q[i]));
             out[i] = t;
         }
         out

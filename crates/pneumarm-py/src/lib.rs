@@ -4,12 +4,14 @@
 //! every `ParamError` becomes a `ValueError` naming the parameter, value and valid range.
 //! Batch entry points (`Leso.run`, `PmaJointPlant.simulate`) release the GIL.
 
+use core::f64::consts::PI;
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pneumarm_core::adrc::AdrcParams;
 use pneumarm_core::controller::{Controller, OutputLimits, Reference, Terms};
 use pneumarm_core::encoder::EncoderParams;
 use pneumarm_core::hysteresis::MaxwellSlipParams;
 use pneumarm_core::joint::{AntagonisticJointParams, JointLoad};
+use pneumarm_core::dh::{self, DhRow, StandardDhRow};
 use pneumarm_core::kinematics::{Arm as CoreArm, IkResult, Pose, JOINTS};
 use pneumarm_core::lyapunov::leso_certificate;
 use pneumarm_core::muscle::{MuscleCoefficients, MuscleParams};
@@ -640,6 +642,38 @@ impl Arm {
     }
 }
 
+type Row4 = [f64; 4];
+
+fn six(rows: Vec<Row4>, convention: &str) -> PyResult<[Row4; JOINTS]> {
+    let rows: [Row4; JOINTS] = rows
+        .try_into()
+        .map_err(|v: Vec<Row4>| PyValueError::new_err(format!("expected {JOINTS} {convention} DH rows, got {}", v.len())))?;
+    for (i, r) in rows.iter().enumerate() {
+        for v in r {
+            finite(&format!("{convention} DH row {}", i + 1), *v)?;
+        }
+    }
+    Ok(rows)
+}
+
+/// Modified-DH rows (alpha_{i-1}, a_{i-1}, d_i, offset) → (base 4×4, standard rows
+/// (d_i, offset, a_i, alpha_i)) with `base · standard chain` = the modified chain.
+#[pyfunction]
+fn dh_to_standard(rows: Vec<Row4>) -> PyResult<([[f64; 4]; 4], Vec<Row4>)> {
+    let rows = six(rows, "modified")?.map(|[alpha, a, d, offset]| DhRow { alpha, a, d, offset, min: -PI, max: PI });
+    let (base, standard) = dh::to_standard(&rows);
+    Ok((matrix(&base), standard.iter().map(|r| [r.d, r.offset, r.a, r.alpha]).collect()))
+}
+
+/// Standard-DH rows (d_i, offset, a_i, alpha_i) → (modified rows (alpha_{i-1}, a_{i-1}, d_i,
+/// offset), tool 4×4) with `modified chain · tool` = the standard chain.
+#[pyfunction]
+fn dh_to_modified(rows: Vec<Row4>) -> PyResult<(Vec<Row4>, [[f64; 4]; 4])> {
+    let rows = six(rows, "standard")?.map(|[d, offset, a, alpha]| StandardDhRow { d, offset, a, alpha, min: -PI, max: PI });
+    let (modified, tool) = dh::to_modified(&rows);
+    Ok((modified.iter().map(|r| [r.alpha, r.a, r.d, r.offset]).collect(), matrix(&tool)))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Muscle>()?;
@@ -652,6 +686,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<arm_loop::ArmPlant>()?;
     m.add_class::<arm_loop::ArmLoop>()?;
     m.add_function(wrap_pyfunction!(leso_lyapunov, m)?)?;
+    m.add_function(wrap_pyfunction!(dh_to_standard, m)?)?;
+    m.add_function(wrap_pyfunction!(dh_to_modified, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
