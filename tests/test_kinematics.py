@@ -187,3 +187,21 @@ def test_dense_numerical_search_finds_no_branch_we_miss():
             gap = min(np.abs(np.angle(np.exp(1j * (fit.x - s)))).max() for s in ours)
             assert gap < 1e-4, f"numerical solution {np.degrees(fit.x).round(3)} deg is not among our branches"
         checked += 1
+
+
+def test_inverse_batch_equals_single_calls(arm):
+    q = np.random.default_rng(9).uniform(-math.pi, math.pi, size=(50, 6))
+    poses = np.array(arm.forward_batch(q))
+    poses[7, :3, 3] = [2.0, 0.0, 0.0]  # out of reach
+    batch = arm.inverse_batch(poses)
+    for k, pose in enumerate(poses):
+        single = arm.inverse(pose.tolist())
+        assert batch["count"][k] == len(single["solutions"])
+        assert batch["distance"][k] == pytest.approx(single["distance"], abs=0.0)
+        for b, s in enumerate(single["solutions"]):
+            np.testing.assert_array_equal(batch["angles"][k, b], s["angles"])
+            assert batch["within_limits"][k, b] == s["within_limits"]
+            assert batch["wrist_singular"][k, b] == s["wrist_singular"]
+    assert batch["count"][7] == 0 and batch["distance"][7] > 1.0
+    with pytest.raises(ValueError, match=r"\(N, 4, 4\)"):
+        arm.inverse_batch(np.zeros((3, 3, 3)))

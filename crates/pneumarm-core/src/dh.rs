@@ -24,7 +24,7 @@
 //! ```
 
 use crate::kinematics::Pose;
-use libm::{cos, sin};
+use libm::sincos;
 
 /// One modified-DH row: `α_{i-1}`, `a_{i-1}`, `d_i`, angle offset, limits (rad, m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,15 +62,23 @@ pub struct StandardDhRow {
 
 /// `RotX(alpha) TransX(a)` (equal to `TransX(a) RotX(alpha)`).
 pub fn x_screw(alpha: f64, a: f64) -> Pose {
-    let (c, s) = (cos(alpha), sin(alpha));
+    let (s, c) = sincos(alpha);
     Pose { r: [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]], p: [a, 0.0, 0.0] }
 }
 
 impl DhRow {
     /// The link transform `{i-1}T{i}` at joint angle `q` (Eq. 4).
     pub fn transform(&self, q: f64) -> Pose {
-        let (ct, st) = (cos(q + self.offset), sin(q + self.offset));
-        let (ca, sa) = (cos(self.alpha), sin(self.alpha));
+        self.transform_with_twist(sincos(self.alpha), q)
+    }
+
+    /// [`transform`](Self::transform) with `(sin α, cos α)` given, for chains that cache them.
+    pub fn transform_with_twist(&self, twist: (f64, f64), q: f64) -> Pose {
+        self.transform_of(twist, sincos(q + self.offset))
+    }
+
+    /// The link transform from `(sin α, cos α)` and `(sin, cos)` of `θ + offset`.
+    pub fn transform_of(&self, (sa, ca): (f64, f64), (st, ct): (f64, f64)) -> Pose {
         Pose {
             r: [[ct, -st, 0.0], [st * ca, ct * ca, -sa], [st * sa, ct * sa, ca]],
             p: [self.a, -sa * self.d, ca * self.d],
@@ -81,8 +89,8 @@ impl DhRow {
 impl StandardDhRow {
     /// The link transform `{i-1}T{i}` at joint angle `q`.
     pub fn transform(&self, q: f64) -> Pose {
-        let (ct, st) = (cos(q + self.offset), sin(q + self.offset));
-        let (ca, sa) = (cos(self.alpha), sin(self.alpha));
+        let (st, ct) = sincos(q + self.offset);
+        let (sa, ca) = sincos(self.alpha);
         Pose {
             r: [[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]],
             p: [self.a * ct, self.a * st, self.d],

@@ -80,6 +80,8 @@ impl Pose {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Arm {
     rows: [DhRow; JOINTS],
+    /// `(sin α, cos α)` of each row, cached: forward kinematics is on every hot path.
+    twists: [(f64, f64); JOINTS],
     d2: f64,
     a2: f64,
     d4: f64,
@@ -167,7 +169,7 @@ impl Arm {
                 return Err(ParamError { name: "a/d (Table 1 structure: only a2, d2, d4 may be non-zero)", value: stray, min: 0.0, max: 0.0, min_open: false, max_open: false });
             }
         }
-        Ok(Arm { rows, d2, a2, d4 })
+        Ok(Arm { rows, twists: rows.map(|r| libm::sincos(r.alpha)), d2, a2, d4 })
     }
 
     /// The same chain with joint limits `(min, max)` per joint (rad, finite, min <= max).
@@ -187,18 +189,22 @@ impl Arm {
 
     /// Pose of every link frame `0T1 … 0T6` (Eq. 5); the tool is the last.
     pub fn frames(&self, q: &[f64; JOINTS]) -> [Pose; JOINTS] {
-        let mut out = [Pose::IDENTITY; JOINTS];
-        let mut t = Pose::IDENTITY;
-        for i in 0..JOINTS {
-            t = t.compose(&self.rows[i].transform(q[i]));
-            out[i] = t;
+        let mut out = [self.link(0, q[0]); JOINTS];
+        for i in 1..JOINTS {
+            out[i] = out[i - 1].compose(&self.link(i, q[i]));
         }
         out
     }
 
+    fn link(&self, i: usize, q: f64) -> Pose {
+        self.rows[i].transform_with_twist(self.twists[i], q)
+    }
+
     /// Tool pose `0T6` (the wrist centre with the wrist's orientation).
     pub fn forward(&self, q: &[f64; JOINTS]) -> Pose {
-        self.frames(q)[JOINTS - 1]
+        let angles: [(f64, f64); JOINTS] = core::array::from_fn(|i| libm::sincos(q[i] + self.rows[i].offset));
+        let link = |i: usize| self.rows[i].transform_of(self.twists[i], angles[i]);
+        (1..JOINTS).fold(link(0), |t, i| t.compose(&link(i)))
     }
 
     /// Geometric Jacobian (rows: linear velocity, then angular velocity) at the tool point.
@@ -294,8 +300,7 @@ impl Arm {
         let mut solutions = [EMPTY; 8];
         let mut count = 0;
         for b in branches.iter() {
-            let arm = [b[0], b[1], b[2], 0.0, 0.0, 0.0];
-            let r03 = self.frames(&arm)[2].r;
+            let r03 = self.link(0, b[0]).compose(&self.link(1, b[1])).compose(&self.link(2, b[2])).r;
             // R_3^6 = R_03ᵀ R; then undo the fixed R_x(-90°) on the right.
             let mut r36 = [[0.0; 3]; 3];
             for i in 0..3 {
@@ -321,8 +326,9 @@ impl Arm {
             for sign in [1.0, -1.0] {
                 let sb = sign * s5;
                 let q5 = atan2(sb, m[1][1]);
-                let q4 = atan2(m[2][1] / sb, -m[0][1] / sb);
-                let q6 = atan2(m[1][2] / sb, m[1][0] / sb);
+                // atan2 is invariant to a positive common factor: divide by sign, not sb.
+                let q4 = atan2(sign * m[2][1], -sign * m[0][1]);
+                let q6 = atan2(sign * m[1][2], sign * m[1][0]);
                 let q = [b[0], b[1], b[2], q4, q5, q6];
                 solutions[count] = IkSolution { angles: q, within_limits: self.within(&q), wrist_singular: false };
                 count += 1;

@@ -475,6 +475,24 @@ impl PmaJointPlant {
     }
 }
 
+/// `f(row, out_chunk)` over `rows` with `width` outputs each, GIL released, over all cores
+/// for batches of at least [`PARALLEL_BATCH`].
+fn map_rows<T: Sync>(py: Python<'_>, rows: &[T], width: usize, f: impl Fn(&T, &mut [f64]) + Sync) -> Vec<f64> {
+    py.detach(|| {
+        let mut out = vec![0.0; rows.len() * width];
+        if rows.len() >= PARALLEL_BATCH {
+            out.par_chunks_mut(width).zip(rows.par_iter()).for_each(|(c, r)| f(r, c));
+        } else {
+            out.chunks_mut(width).zip(rows.iter()).for_each(|(c, r)| f(r, c));
+        }
+        out
+    })
+}
+
+/// Per-pose layout of [`Arm::inverse_batch`]'s work buffer: 8 × 6 angles, 8 within-limits
+/// flags, 8 wrist-singular flags, the branch count and the distance outside the workspace.
+const IK_WIDTH: usize = 8 * JOINTS + 8 + 8 + 2;
+
 /// The 6-DOF arm's modified-DH chain (Table 1 with the offsets that match Eq. 6).
 #[pyclass(frozen, module = "pneumarm._core")]
 struct Arm(CoreArm);
@@ -596,18 +614,7 @@ impl Arm {
         }
         let rows: Vec<[f64; JOINTS]> = q.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
         let arm = self.0;
-        let out = py.detach(|| {
-            let mut out = vec![0.0; rows.len() * 16];
-            let fill = |(chunk, r): (&mut [f64], &[f64; JOINTS])| {
-                chunk.copy_from_slice(matrix(&arm.forward(r)).as_flattened());
-            };
-            if rows.len() >= PARALLEL_BATCH {
-                out.par_chunks_mut(16).zip(rows.par_iter()).for_each(fill);
-            } else {
-                out.chunks_mut(16).zip(rows.iter()).for_each(fill);
-            }
-            out
-        });
+        let out = map_rows(py, &rows, 16, |r, chunk| chunk.copy_from_slice(matrix(&arm.forward(r)).as_flattened()));
         Ok(numpy::ndarray::Array3::from_shape_vec((rows.len(), 4, 4), out).expect("shape").into_pyarray(py))
     }
 
@@ -631,6 +638,51 @@ impl Arm {
     /// the workspace, 0 if reachable) and `solutions` (angles, within_limits, wrist_singular).
     fn inverse<'py>(&self, py: Python<'py>, pose: [[f64; 4]; 4]) -> PyResult<Bound<'py, PyDict>> {
         ik_dict(py, self.0.inverse(&pose_of(pose)?))
+    }
+
+    /// Full IK of an (N, 4, 4) array of poses, GIL released, over all cores for large N.
+    /// Returns `angles` (N, 8, 6; zero past `count`), `count` (N,), `within_limits` and
+    /// `wrist_singular` (N, 8) and `distance` (N,; > 0 where unreachable, then `count` = 0).
+    fn inverse_batch<'py>(&self, py: Python<'py>, poses: numpy::PyReadonlyArray3<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
+        let p = poses.as_array();
+        if p.shape()[1..] != [4, 4] {
+            return Err(PyValueError::new_err(format!("expected an (N, 4, 4) array of poses, got {:?}", p.shape())));
+        }
+        if let Some(v) = p.iter().find(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!("poses must be finite; found {v}")));
+        }
+        let targets: Vec<Pose> = p
+            .outer_iter()
+            .map(|m| Pose { r: core::array::from_fn(|i| core::array::from_fn(|j| m[[i, j]])), p: core::array::from_fn(|i| m[[i, 3]]) })
+            .collect();
+        let arm = self.0;
+        let out = map_rows(py, &targets, IK_WIDTH, |t, c| match arm.inverse(t) {
+            IkResult::Unreachable { distance } => c[IK_WIDTH - 1] = distance,
+            IkResult::Solutions { solutions, count } => {
+                for (k, s) in solutions[..count].iter().enumerate() {
+                    c[k * JOINTS..(k + 1) * JOINTS].copy_from_slice(&s.angles);
+                    c[8 * JOINTS + k] = s.within_limits as u8 as f64;
+                    c[8 * JOINTS + 8 + k] = s.wrist_singular as u8 as f64;
+                }
+                c[IK_WIDTH - 2] = count as f64;
+            }
+        });
+        let n = targets.len();
+        let column = |from: usize, width: usize| -> Vec<f64> {
+            let mut v = Vec::with_capacity(n * width);
+            out.chunks(IK_WIDTH).for_each(|c| v.extend_from_slice(&c[from..from + width]));
+            v
+        };
+        let shaped = |v: Vec<f64>, shape: (usize, usize)| numpy::ndarray::Array2::from_shape_vec(shape, v).expect("shape");
+        let flags = |from| shaped(column(from, 8), (n, 8)).mapv(|v| v != 0.0).into_pyarray(py);
+        let d = PyDict::new(py);
+        let angles = numpy::ndarray::Array3::from_shape_vec((n, 8, JOINTS), column(0, 8 * JOINTS)).expect("shape");
+        d.set_item("angles", angles.into_pyarray(py))?;
+        d.set_item("count", column(IK_WIDTH - 2, 1).iter().map(|v| *v as usize).collect::<Vec<_>>().into_pyarray(py))?;
+        d.set_item("within_limits", flags(8 * JOINTS))?;
+        d.set_item("wrist_singular", flags(8 * JOINTS + 8))?;
+        d.set_item("distance", column(IK_WIDTH - 1, 1).into_pyarray(py))?;
+        Ok(d)
     }
 
     /// Position-only IK (θ1..θ3; θ4..θ6 = 0) for a wrist-centre `target` (m).
