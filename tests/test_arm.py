@@ -87,7 +87,7 @@ def test_waypoint_csv_errors_name_the_line(tmp_path):
 
 def test_tracking_npsmc_beats_pid_on_mujoco(desc, tmp_path):
     short = description.apply_overrides(desc, ["experiments.tracking.laps=1"])
-    summary = tracking.run(short, ["npsmc", "pid"], tmp_path, plant="mujoco", progress=False)
+    summary = tracking.run(short, ["npsmc", "pid"], tmp_path, plant="mujoco", progress=False, render=False)
     n, p = summary["controllers"]["npsmc"], summary["controllers"]["pid"]
     assert n["stable"] and p["stable"]
     assert n["end_effector"]["max_error_mm"] < p["end_effector"]["max_error_mm"]
@@ -107,3 +107,47 @@ def test_workspace_reach_is_bounded_by_eq8(desc):
     reach = np.linalg.norm(points, axis=1)
     assert reach.max() <= outer + 1e-12 and reach.max() > outer - 0.01
     assert workspace.volume(np.zeros((5, 3)), 0.1) == pytest.approx(1e-3)
+
+
+def test_an_unstable_run_is_stopped_and_its_data_kept(desc, arm):
+    ref = trajectory.from_description(desc, arm)
+    bad = description.apply_overrides(desc, ["controllers.npsmc.input_gain_scale=0.1"])
+    r = plants.simulate(bad, "mujoco", "npsmc", ref.reference, progress=False)
+    assert not r["stable"] and "passed abort_error 30.0 deg" in r["stopped"]
+    assert 0 < r["completed"] < len(ref.reference) and len(r["angle"]) == r["completed"]
+    worst = np.abs(r["angle"][-1] - r["reference"][-1]).max()
+    assert worst > math.radians(30.0)
+    m = tracking.metrics(arm, ref, r)
+    assert m["stopped"] == r["stopped"] and not m["stable"]
+    assert "unstable" in tracking.table_markdown({"npsmc": m})
+
+
+def test_spring_compensation_is_the_pair_stiffness_over_its_torque_gain(desc):
+    from pneumarm import models
+    j = models.pma_joint(desc, "hand")
+    g = models.spring_compensation(desc, "hand")
+    # Holding angle θ needs the muscle torque to vanish at the command ΔP = g θ (small θ);
+    # a command ΔP sets the muscles to P0 ± ΔP.
+    theta = 1e-3
+    p0 = j.bias_pressure
+    torque = j.muscle_torque(theta, p0 + g * theta, p0 - g * theta)
+    assert abs(torque) < 1e-3 * j.input_gain(0.0) * j.inertia * g * theta
+    assert models.spring_compensation(desc, "base") == 0.0
+    off = description.apply_overrides(desc, ["controllers.spring_compensation=false"])
+    assert models.spring_compensation(off, "hand") == 0.0
+
+
+def test_render_writes_a_strip_or_says_why(desc, arm, tmp_path):
+    from pneumarm import render
+    ref = trajectory.from_description(desc, arm)
+    angles = ref.reference[:1200, :, 0]  # 1.2 s: GIF frames at 0, 0.5 and 1 s
+    tool = np.array(arm.forward_batch(np.ascontiguousarray(angles)))[:, :3, 3]
+    out = render.render_run(desc, angles, ref.path.position, tool, tmp_path, count=3)
+    if "error" in out:
+        assert "no offscreen GL" in out["error"]
+        return
+    from PIL import Image
+    strip = Image.open(out["strip"])
+    assert strip.size == (3 * 300, 300)
+    assert np.asarray(strip).std() > 10  # not a blank image
+    assert Image.open(out["gif"]).n_frames == 3

@@ -41,3 +41,16 @@ def test_setpoint_and_config(tmp_path, capsys):
     assert main(["setpoint", "--quiet", "--config", str(cfg), "--controller", "npsmc", "--out", str(tmp_path / "o")]) == 0
     out = capsys.readouterr().out
     assert "npsmc" in out and (tmp_path / "o" / "fig11_setpoint.png").exists()
+
+
+@pytest.mark.parametrize("argv", [["track", "--plant", "ode"], ["track", "--controller", "lqr"],
+                                  ["robustness", "--plant", "ode"], ["tune", "--controller", "lqr"]])
+def test_unknown_names_exit_2(argv):
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", *argv], capture_output=True, text=True)
+    assert p.returncode == 2 and "invalid choice" in p.stderr
+
+
+def test_robustness_rejects_a_bad_spread():
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "robustness", "--spread", "1.5", "--quiet"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "spread = 1.5" in p.stderr and len(p.stderr.strip().splitlines()) == 1

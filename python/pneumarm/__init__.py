@@ -1,5 +1,11 @@
 """pneumarm: control and simulation of robot arms driven by pneumatic muscles and motors."""
 
+import os
+
+# MuJoCo picks its GL backend when it is first imported; renders are offscreen (EGL) unless
+# the user chose otherwise (MUJOCO_GL=osmesa, or glfw with a display).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from pneumarm._core import (
     Arm,
     AntagonisticJoint,

@@ -39,15 +39,43 @@ def _parser() -> argparse.ArgumentParser:
                         description="Runs every implemented experiment of the paper with all "
                                     "controllers and writes their results into --out.")
     rp.add_argument("--out", default="out", type=Path, help="output folder (default: out)")
-    rp.add_argument("--plant", default="mujoco", help="arm plant for path tracking: mujoco or decoupled")
+    rp.add_argument("--plant", default="mujoco", choices=["mujoco", "decoupled"],
+                    help="arm plant for path tracking (default: mujoco)")
     _common(rp)
 
     tp = sub.add_parser("track", help="end-effector path tracking (Figs. 13-17, Table 2)",
                         description="Tracks the description's path with each controller on the arm.")
-    tp.add_argument("--controller", action="append", help="controller (repeatable; default: all)")
-    tp.add_argument("--plant", default="mujoco", help="mujoco (default) or decoupled")
+    tp.add_argument("--controller", action="append", choices=models.CONTROLLERS,
+                    help="controller (repeatable; default: all)")
+    tp.add_argument("--plant", default="mujoco", choices=["mujoco", "decoupled"], help="arm plant (default: mujoco)")
     tp.add_argument("--out", default="out/tracking", type=Path, help="output folder")
     _common(tp)
+
+    up = sub.add_parser("tune", help="tune each joint's gains over a spread of plants (optuna)",
+                        description="Searches every joint's gains of each controller on the decoupled arm, "
+                                    "scored by the worst max |error| along the tracking reference over "
+                                    "nominal, slow-valve, heavy and light plants; writes gains.toml "
+                                    "(use it with --config) and tuning.json.")
+    up.add_argument("--controller", action="append", choices=models.CONTROLLERS,
+                    help="controller to tune (repeatable; default: all)")
+    up.add_argument("--trials", type=int, default=200, help="trials per joint (default: 200)")
+    up.add_argument("--seed", type=int, default=0, help="sampler seed (default: 0)")
+    up.add_argument("--out", default="out/tune", type=Path, help="output folder")
+    _common(up)
+
+    rb = sub.add_parser("robustness", help="Table 2 over plants with every physical parameter perturbed",
+                        description="Runs N plants, each physical parameter scaled by a factor uniform in "
+                                    "[1 - spread, 1 + spread], under the nominal controllers, in parallel "
+                                    "processes; writes the distribution of the Table 2 metrics.")
+    rb.add_argument("--samples", type=int, default=20, help="number of perturbed plants (default: 20)")
+    rb.add_argument("--spread", type=float, default=0.2, help="relative spread of every factor (default: 0.2)")
+    rb.add_argument("--seed", type=int, default=100, help="seed of the first plant's factors (default: 100)")
+    rb.add_argument("--controller", action="append", choices=models.CONTROLLERS,
+                    help="controller (repeatable; default: all)")
+    rb.add_argument("--plant", default="mujoco", choices=["mujoco", "decoupled"], help="arm plant (default: mujoco)")
+    rb.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    rb.add_argument("--out", default="out/robustness", type=Path, help="output folder")
+    _common(rb)
 
     wp = sub.add_parser("workspace", help="the reachable workspace (Fig. 7)",
                         description="Samples joint angles within the limits; writes points, volume and figure.")
@@ -167,22 +195,41 @@ def main(argv: list[str] | None = None) -> int:
             print(f"results in {args.out}")
         elif args.command == "reproduce":
             from pneumarm import report
-            from pneumarm.experiments import tracking, workspace
+            from pneumarm.experiments import robustness, tracking, workspace
             ws = workspace.run(desc, args.out / "workspace")
             summary = setpoint.run(desc, list(models.CONTROLLERS), args.out / "setpoint", progress=not args.quiet)
             _print_setpoint(summary)
             tr = tracking.run(desc, list(models.CONTROLLERS), args.out / "tracking", plant=args.plant,
                               progress=not args.quiet)
             print(tracking.table_markdown(tr["controllers"]))
-            print(f"report: {report.write(args.out, desc, ws, summary, tr)}")
+            rs = desc["experiments"]["robustness"]
+            rb = robustness.run(desc, list(models.CONTROLLERS), rs["samples"], rs["spread"],
+                                args.out / "robustness", plant=args.plant, seed=rs["seed"],
+                                progress=not args.quiet)
+            print(robustness.table_markdown(rb))
+            print(f"report: {report.write(args.out, desc, ws, summary, tr, rb)}")
         elif args.command == "track":
             from pneumarm.experiments import tracking
             kinds = args.controller or list(models.CONTROLLERS)
-            for k in kinds:
-                if k not in models.CONTROLLERS:
-                    raise ValueError(f"unknown controller {k!r}: expected one of {', '.join(models.CONTROLLERS)}")
             tr = tracking.run(desc, kinds, args.out, plant=args.plant, progress=not args.quiet)
             print(tracking.table_markdown(tr["controllers"]))
+            print(f"results in {args.out}")
+        elif args.command == "tune":
+            from pneumarm import tuning
+            tuned = {}
+            for kind in args.controller or list(models.CONTROLLERS):
+                r = tuning.tune(desc, kind, args.trials, args.out / kind, seed=args.seed, progress=not args.quiet)
+                tuned[kind] = {n: j["gains"] for n, j in r["joints"].items()}
+                print(f"{kind}: " + ", ".join(f"{n} {j['score_deg']:.3f}" for n, j in r["joints"].items())
+                      + " (worst max |error| over the spread, deg)")
+            (args.out / "gains.toml").write_text(tuning.gains_toml(tuned))
+            print(f"gains in {args.out / 'gains.toml'} (use with --config)")
+        elif args.command == "robustness":
+            from pneumarm.experiments import robustness
+            summary = robustness.run(desc, args.controller or list(models.CONTROLLERS), args.samples,
+                                     args.spread, args.out, plant=args.plant, seed=args.seed,
+                                     workers=args.workers, progress=not args.quiet)
+            print(robustness.table_markdown(summary))
             print(f"results in {args.out}")
         elif args.command == "workspace":
             from pneumarm.experiments import workspace

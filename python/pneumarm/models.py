@@ -174,55 +174,84 @@ def pma_plant(desc: Description, name: str) -> PmaJointPlant:
     )
 
 
-def controller(desc: Description, kind: str, joint_name: str, coupled: bool = False) -> JointController:
-    """Controller ``kind`` for joint ``joint_name``, its gains from the description.
-
-    ``b0`` is the joint's nominal input gain at the operating pose: with the joint's own
-    inertia for a single-joint plant, and with its apparent inertia ``1 / (M⁻¹)_ii`` on the
-    coupled arm (``coupled``), where the other joints give way and the joint feels lighter
-    (up to 6× at the elbow of the hanging arm; b0 below the true gain destabilises the LESO).
-
-    PID and PSMC get NPSMC's proportional-derivative gains in pressure units,
-    ``kp = K_p / b0`` and ``kd = (K_d + λ_H) / b0``, so that all three are the same linear
-    loop while nothing saturates.
-    """
+def gains(desc: Description, kind: str, joint_name: str) -> dict[str, float]:
+    """Controller ``kind``'s gains for ``joint_name``: its table ``controllers.<kind>.gains``."""
     if kind not in CONTROLLERS:
         raise ValueError(f"unknown controller {kind!r}: expected one of {', '.join(CONTROLLERS)}")
-    c = desc["controllers"]
-    period = desc["control"]["period"]
+    table = desc["controllers"][kind]["gains"]
+    if joint_name not in table:
+        raise ValueError(f"controllers.{kind}.gains has no entry for joint {joint_name!r}")
+    return dict(table[joint_name])
+
+
+def nominal_input_gain(desc: Description, joint_name: str, coupled: bool = False) -> float:
+    """The joint's nominal input gain ``b`` (rad/s² per Pa, or per V for the motor) at the
+    operating pose: with its own inertia for a single-joint plant, and with its apparent
+    inertia ``1 / (M⁻¹)_ii`` on the coupled arm (``coupled``), where the other joints give
+    way and the joint feels lighter (up to 6× at the elbow of the hanging arm; b0 below the
+    true gain destabilises the LESO)."""
     load = joint_load(desc, joint_name)
+    felt = load.apparent_inertia if coupled else load.inertia
     if is_motor(desc, joint_name):
         motor = motor_plant(desc, joint_name)
         rotor = motor.reflected_inertia
-        limit = motor.voltage_limit
-        felt = load.apparent_inertia if coupled else load.inertia
-        nominal = motor.input_gain * (load.inertia + rotor) / (felt + rotor)
-        scale = c["motor"]["input_gain_scale"]
-    else:
-        joint = pma_joint(desc, joint_name)
-        limit = joint.max_pressure_difference
-        nominal = joint.input_gain(0.0) * load.inertia / (load.apparent_inertia if coupled else load.inertia)
-        scale = c["npsmc"]["input_gain_scale"]
-    n = c["npsmc"]
-    b0 = scale * nominal
-    kp = n["kp"] / b0
-    kd = (n["kd"] + n["lambda_h"]) / b0
-    ki = c["pid"]["ki_over_kp"] * kp
+        return motor.input_gain * (load.inertia + rotor) / (felt + rotor)
+    return pma_joint(desc, joint_name).input_gain(0.0) * load.inertia / felt
+
+
+def spring_compensation(desc: Description, joint_name: str) -> float:
+    """``g_s`` (Pa per rad) for a LESO-based controller of ``joint_name``: the muscle pair's
+    stiffness at θ = 0 and ΔP = 0 (central difference of Eq. 2's muscle torque) over its
+    torque per pascal, i.e. the ΔP that holds an angle against the pair's own spring; 0 for
+    the motor or when ``controllers.spring_compensation`` is false (the paper's LESO)."""
+    if not desc["controllers"]["spring_compensation"] or is_motor(desc, joint_name):
+        return 0.0
+    joint = pma_joint(desc, joint_name)
+    p0, h = joint.bias_pressure, 1e-4
+    stiffness = (joint.muscle_torque(-h, p0, p0) - joint.muscle_torque(h, p0, p0)) / (2 * h)
+    return stiffness / (joint.input_gain(0.0) * joint.inertia)
+
+
+def command_limit(desc: Description, joint_name: str) -> float:
+    """The largest command magnitude: the motor's voltage or the pair's pressure difference."""
+    if is_motor(desc, joint_name):
+        return motor_plant(desc, joint_name).voltage_limit
+    return pma_joint(desc, joint_name).max_pressure_difference
+
+
+def controller(desc: Description, kind: str, joint_name: str, coupled: bool = False,
+               joint_gains: dict[str, float] | None = None) -> JointController:
+    """Controller ``kind`` for joint ``joint_name``, its gains from the description (or
+    ``joint_gains``, the same keys, as the tuner proposes them).
+
+    ``b0`` is ``input_gain_scale`` × [`nominal_input_gain`]. Every gain is normalised by the
+    nominal gain ``b``: PID's and PSMC's pressure (or voltage) gains are ``kp / b``,
+    ``kd / b`` and ``ki_over_kp · kp / b``, so with ``kp = K_p / s`` and
+    ``kd = (K_d + λ_H) / s`` (``s`` = NPSMC's ``input_gain_scale``) they are NPSMC's linear
+    loop while nothing saturates.
+    """
+    g = gains(desc, kind, joint_name) if joint_gains is None else joint_gains
+    c = desc["controllers"]
+    period = desc["control"]["period"]
+    limit = command_limit(desc, joint_name)
+    nominal = nominal_input_gain(desc, joint_name, coupled)
+    motor = is_motor(desc, joint_name)
     lag, delay = input_model(desc, joint_name)
     if kind == "npsmc":
-        return JointController.npsmc(n["kp"], n["kd"], n["lambda_h"], n["coupling_limit"],
-                                     n["observer_bandwidth"], b0, period, -limit, limit,
-                                     input_lag=lag, input_delay=delay)
+        b0 = (c["motor"] if motor else c["npsmc"])["input_gain_scale"] * nominal
+        return JointController.npsmc(g["kp"], g["kd"], g["lambda_h"], g["coupling_limit"],
+                                     g["observer_bandwidth"], b0, period, -limit, limit,
+                                     input_lag=lag, input_delay=delay,
+                                     spring_compensation=spring_compensation(desc, joint_name))
+    if kind == "adrc":
+        b0 = (c["motor"] if motor else c["adrc"])["input_gain_scale"] * nominal
+        return JointController.adrc(g["closed_loop_bandwidth"], g["observer_bandwidth"], b0, period,
+                                    -limit, limit, input_lag=lag, input_delay=delay,
+                                    spring_compensation=spring_compensation(desc, joint_name))
+    kp, kd, ki = g["kp"] / nominal, g["kd"] / nominal, g["ki_over_kp"] * g["kp"] / nominal
     if kind == "pid":
         return JointController.pid(kp, ki, kd, c["pid"]["derivative_filter"], period, -limit, limit)
-    if kind == "psmc":
-        return JointController.psmc(kp, ki, kd, c["psmc"]["sliding_time_constant"], limit,
-                                    period, -limit, limit)
-    a = c["adrc"]
-    adrc_scale = c["motor"]["input_gain_scale"] if is_motor(desc, joint_name) else a["input_gain_scale"]
-    return JointController.adrc(a["closed_loop_bandwidth"], a["observer_bandwidth"],
-                                adrc_scale * nominal, period, -limit, limit,
-                                input_lag=lag, input_delay=delay)
+    return JointController.psmc(kp, ki, kd, g["sliding_time_constant"], limit, period, -limit, limit)
 
 
 def input_model(desc: Description, joint_name: str) -> tuple[float, float]:

@@ -28,29 +28,44 @@ def mujoco_model(desc: Description):
     return mujoco.MjModel.from_xml_string(mjcf(desc))
 
 
-def arm_loop(desc: Description, controller: str, reference: np.ndarray, seed: int) -> ArmLoop:
-    """Six controllers of kind ``controller`` on the arm's plants, starting at rest at the
-    first reference sample."""
-    ctrls = [models.controller(desc, controller, n, coupled=True) for n in models.JOINT_NAMES]
-    return ArmLoop(models.arm_plant(desc), ctrls, reference, list(reference[0, :, 0]), seed)
+def arm_loop(desc: Description, controller: str, reference: np.ndarray, seed: int,
+             coupled: bool = True, plant_desc: Description | None = None,
+             gains: dict[str, dict] | None = None) -> ArmLoop:
+    """Six controllers of kind ``controller`` (designed from ``desc``, b0 from the apparent
+    inertia when ``coupled``; ``gains`` per joint name overrides the description's) on the
+    plants of ``plant_desc`` (default ``desc``), starting at rest at the first reference sample."""
+    ctrls = [models.controller(desc, controller, n, coupled=coupled,
+                               joint_gains=None if gains is None else gains.get(n))
+             for n in models.JOINT_NAMES]
+    abort = desc["experiments"]["tracking"]["abort_error"]
+    return ArmLoop(models.arm_plant(plant_desc or desc), ctrls, reference, list(reference[0, :, 0]), seed,
+                   abort_error=abort)
 
 
 def simulate(desc: Description, plant: str, controller: str, reference: np.ndarray,
-             seed: int = 0, progress: bool = True, disturbance: np.ndarray | None = None) -> dict:
+             seed: int = 0, progress: bool = True, disturbance: np.ndarray | None = None,
+             plant_desc: Description | None = None, gains: dict[str, dict] | None = None) -> dict:
     """Runs ``controller`` on every joint along ``reference`` (N, 6, 3).
 
-    Returns the loop's logged columns ((K, 6) arrays), ``time`` (K,), ``completed`` (K) and
-    ``stable`` (whether the run went the whole way with a finite state).
+    The controllers know ``desc``; the simulated arm is ``plant_desc`` (default ``desc``), so
+    a perturbed plant can be run under the nominal design. On ``decoupled`` the controllers'
+    b0 uses each joint's own inertia (the model they face); on ``mujoco`` the apparent one.
+
+    A run is stopped where it goes unstable: a non-finite state, or a joint error beyond
+    ``experiments.tracking.abort_error``. Returns the loop's logged columns ((K, 6) arrays,
+    kept up to the stop), ``time`` (K,), ``completed`` (K), ``stable`` (whether the run went
+    the whole way) and ``stopped`` (why it did not, or None).
     """
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(PLANTS)}")
     n = len(reference)
-    loop = arm_loop(desc, controller, reference, seed)
+    loop = arm_loop(desc, controller, reference, seed, coupled=plant == "mujoco",
+                    plant_desc=plant_desc, gains=gains)
     if plant == "decoupled":
         loop.run_decoupled(np.zeros((n, 6)) if disturbance is None else disturbance)
     else:
         import mujoco
-        model = mujoco_model(desc)
+        model = mujoco_model(plant_desc or desc)
         data = mujoco.MjData(model)
         data.qpos[:] = reference[0, :, 0]
         mujoco.mj_forward(model, data)
@@ -69,5 +84,6 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
     completed = loop.steps
     out["time"] = np.arange(completed) * desc["control"]["period"]
     out["completed"] = completed
-    out["stable"] = bool(completed == n and np.isfinite(out["angle"]).all())
+    out["stopped"] = loop.stopped
+    out["stable"] = bool(completed == n and loop.stopped is None)
     return out

@@ -128,3 +128,22 @@ def workspace_figure(points: np.ndarray, path: Path) -> Path:
     top.set_ylabel("y (mm)")
     top.set_title("(b) top view")
     return _save(fig, path)
+
+
+def robustness_figure(rows: list[dict], controllers: list[str], path: Path) -> Path:
+    """Distribution over perturbed plants of the end-effector max error (mm) and of each
+    joint's max error (deg), one box per controller (stable runs only)."""
+    from pneumarm.models import JOINT_NAMES
+
+    panels = [("end_effector.max_error_mm", "end effector max error (mm)")] + [
+        (f"{n}.max_abs_error_deg", f"{n} max |error| (deg)") for n in JOINT_NAMES]
+    fig, axes = plt.subplots(1, len(panels), figsize=(2.2 * len(panels), 3.6))
+    for ax, (key, label) in zip(axes, panels):
+        data = [[r[key] for r in rows if r["controller"] == k and r["stable"]] for k in controllers]
+        box = ax.boxplot([d if d else [np.nan] for d in data], patch_artist=True)
+        for patch, k in zip(box["boxes"], controllers):
+            patch.set_facecolor(STYLE.get(k, ("tab:gray", k))[0])
+        ax.set_xticks(range(1, len(controllers) + 1), controllers, rotation=45)
+        ax.set_yscale("log")
+        ax.set_title(label, fontsize=8)
+    return _save(fig, path)

@@ -8,21 +8,43 @@ import json
 from pathlib import Path
 
 from pneumarm.description import Description
+from pneumarm.experiments.robustness import table_markdown as robustness_table
 from pneumarm.experiments.tracking import table_markdown
 
 
 def _table(md: str) -> str:
-    rows = [r.strip().strip("|").split("|") for r in md.strip().splitlines() if not r.startswith("|---")]
+    """A Markdown table as HTML; lines after it (notes such as unstable runs) as a list."""
+    lines = md.strip().splitlines()
+    rows = [r.strip().strip("|").split("|") for r in lines if r.startswith("|") and not r.startswith("|---")]
+    notes = [r[2:] for r in lines if r.startswith("- ")]
     head, body = rows[0], rows[1:]
     out = "<table><tr>" + "".join(f"<th>{html.escape(c.strip())}</th>" for c in head) + "</tr>"
     for r in body:
         out += "<tr>" + "".join(f"<td>{html.escape(c.strip())}</td>" for c in r) + "</tr>"
-    return out + "</table>"
+    out += "</table>"
+    if notes:
+        out += "<ul>" + "".join(f"<li><b>{html.escape(n)}</b></li>" for n in notes) + "</ul>"
+    return out
 
 
-def write(out: Path, desc: Description, workspace: dict, setpoint: dict, tracking: dict) -> Path:
+def _render_section(out: Path, render: dict | None) -> str:
+    """The arm seen by MuJoCo's offscreen renderer, or why it could not be."""
+    if render is None:
+        return "<h3>The arm</h3><p>Not rendered in this run.</p>"
+    if "error" in render:
+        return f"<h3>The arm</h3><p>No render: {html.escape(render['error'])}. Everything else ran.</p>"
+    strip = Path(render["strip"]).relative_to(out)
+    gif = Path(render["gif"]).relative_to(out)
+    times = ", ".join(f"{t:.1f}" for t in render["strip_times_s"])
+    return (f"<h3>The arm ({html.escape(render['controller'])}, frames at {times} s)</h3>"
+            f"<img src='{html.escape(str(strip))}'><p>Animation: <a href='{html.escape(str(gif))}'>"
+            f"{html.escape(str(gif))}</a> (red: desired path, blue: tool trace).</p>")
+
+
+def write(out: Path, desc: Description, workspace: dict, setpoint: dict, tracking: dict,
+          robustness: dict | None = None) -> Path:
     """Writes ``out/report.html`` from the experiments' summaries and figures in ``out``."""
-    figs = sorted(p.relative_to(out) for p in out.rglob("*.png"))
+    figs = sorted(p.relative_to(out) for p in out.rglob("*.png") if p.name != "arm_strip.png")
     sp_rows = "".join(
         f"<tr><td>{k}</td><td>{v.get('overshoot_percent', float('nan')):.3f}</td>"
         f"<td>{v.get('steady_state_error_deg', float('nan')):.4f}</td></tr>"
@@ -40,6 +62,11 @@ def write(out: Path, desc: Description, workspace: dict, setpoint: dict, trackin
         "<h3>Table 2, ours beside the paper's NPSMC</h3>",
         _table(table_markdown(tracking["controllers"])),
         "<p>The tool point is the wrist centre, so joints 4-6 do not enter the end-effector error.</p>",
+        _render_section(out, tracking.get("render")),
+        *([f"<h2>Robustness: {robustness['samples']} plants, every physical parameter × U(1 ± "
+           f"{robustness['spread']:g}), plant: {html.escape(robustness['plant'])}</h2>",
+           "<p>Median [5th–95th percentile] over the stable runs.</p>",
+           _table(robustness_table(robustness))] if robustness else []),
         "<h2>Figures</h2>",
         *[f"<h3>{html.escape(str(f))}</h3><img src='{html.escape(str(f))}'>" for f in figs],
         "<h2>Parameters</h2><pre>", html.escape(json.dumps(desc, indent=1, default=str)), "</pre>",

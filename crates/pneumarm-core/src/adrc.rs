@@ -63,7 +63,8 @@ impl Controller for AdrcParams {
         let u = (r.acceleration + 2.0 * w * (r.velocity - leso.velocity)
             + w * w * (r.position - leso.position)
             - leso.disturbance)
-            / self.leso.input_gain();
+            / self.leso.input_gain()
+            + self.leso.spring_command(&leso);
         if !(u.is_finite() && leso.disturbance.is_finite()) {
             return self.limits.neutral();
         }

@@ -126,7 +126,8 @@ impl Controller for NpsmcParams {
             .clamp(-self.coupling_limit, self.coupling_limit);
         let proxy_velocity = (f - free_coupling) / self.stiffness;
         let proxy = s.proxy + t * proxy_velocity;
-        let u = (r.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / self.leso.input_gain();
+        let u = (r.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / self.leso.input_gain()
+            + self.leso.spring_command(&leso);
         if !(u.is_finite() && proxy.is_finite() && leso.disturbance.is_finite()) {
             return self.limits.neutral();
         }

@@ -15,6 +15,14 @@
 //! uses it, so `F̂` holds only the physical disturbance. Without it the observer is exactly
 //! the paper's (and `pyadrc`'s) discrete LESO.
 //!
+//! Second extension: *spring compensation*. A light joint on a stiff muscle pair (the hand:
+//! `k/J ≈ 1e5 s⁻²`, a natural frequency of 300 rad/s) puts a spring far faster than any
+//! usable ω_o into `f`, and the LESO cannot cancel it in time. With
+//! [`LesoParams::with_spring_compensation`] `g_s` (command per rad, the pair's stiffness
+//! over its torque gain) the controllers add `g_s x̂1` to their command and the observer
+//! takes it back out of the input it models, so it sees a joint that is again close to the
+//! double integrator of Eq. 13 and `F̂` holds only the residual.
+//!
 //! ```
 //! use pneumarm_core::observer::{LesoParams, LesoState};
 //! let leso = LesoParams::new(60.0, 2.0, 1e-3).unwrap();
@@ -44,6 +52,7 @@ pub struct LesoParams {
     gains: [f64; 3],
     input_lag_factor: f64,
     input_delay: usize,
+    spring_compensation: f64,
 }
 
 /// Estimates `(θ̂, θ̂', f̂)` = `(x̂1, x̂2, x̂3)` of Eq. 14.
@@ -94,7 +103,7 @@ impl LesoParams {
             1.5 / t * (1.0 - z) * (1.0 - z) * (1.0 + z),
             (1.0 - z) * (1.0 - z) * (1.0 - z) / (t * t),
         ];
-        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0 })
+        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0, spring_compensation: 0.0 })
     }
 
     /// The same observer with an input model: first-order `lag` (s, >= 0; 0 = none) after a
@@ -107,6 +116,20 @@ impl LesoParams {
             input_delay: round(delay / self.period) as usize,
             ..self
         })
+    }
+
+    /// The same observer with spring compensation `g_s` (command units per rad, >= 0; 0 = the
+    /// paper's LESO): the controllers' command carries `g_s x̂1` on top of their law, which
+    /// the observer removes from the input it models.
+    pub fn with_spring_compensation(self, spring_compensation: f64) -> Result<Self, ParamError> {
+        Ok(LesoParams { spring_compensation: non_negative("spring_compensation", spring_compensation)?, ..self })
+    }
+
+    /// The command that holds the estimated angle against the compensated spring, `g_s x̂1`;
+    /// controllers add it to their law.
+    #[inline]
+    pub fn spring_command(&self, state: &LesoState) -> f64 {
+        self.spring_compensation * state.position
     }
 
     /// Input-model delay in whole periods.
@@ -145,6 +168,7 @@ impl LesoParams {
     #[inline]
     pub fn update(&self, state: &mut LesoState, measurement: f64, previous_input: f64) {
         let t = self.period;
+        let previous_input = previous_input - self.spring_command(state);
         let delayed = if self.input_delay == 0 {
             previous_input
         } else {
@@ -190,6 +214,34 @@ mod tests {
         assert_eq!(&seen[..3], &[0.0, 0.0, 0.0]);
         let f = 1.0 - libm::exp(-1e-3 / 0.02);
         assert!((seen[3] - f).abs() < 1e-15 && seen[4] > seen[3]);
+    }
+
+    /// A damped spring-mass `θ'' = -ω_s² θ + b u` held at 0.5 rad by an ADRC-type law. The
+    /// plain observer's `F̂` holds the whole spring, `-ω_s² θ`; with `g_s = ω_s²/b` and the
+    /// law's command carrying `g_s x̂1`, `F̂` settles near 0 (only the x̂1-vs-θ residual).
+    #[test]
+    fn spring_compensation_removes_the_spring_from_the_estimate() {
+        let (ws2, b, t) = (1.0e4, 2.0, 1e-3);
+        let run = |g_s: f64| {
+            let p = LesoParams::new(200.0, b, t).unwrap().with_spring_compensation(g_s).unwrap();
+            let mut s = LesoState::at(0.0);
+            let (mut q, mut v, mut u) = (0.0, 0.0, 0.0);
+            for _ in 0..5000 {
+                p.update(&mut s, q, u);
+                u = (400.0 * (0.5 - s.position) - 40.0 * s.velocity - s.disturbance) / b + p.spring_command(&s);
+                for _ in 0..10 {
+                    let a = -ws2 * q + b * u - 40.0 * v;
+                    v += a * t / 10.0;
+                    q += v * t / 10.0;
+                }
+            }
+            (q, s.disturbance)
+        };
+        let (q_plain, f_plain) = run(0.0);
+        assert!((q_plain - 0.5).abs() < 1e-3 && (f_plain + ws2 * q_plain).abs() < 1e-3 * ws2, "plain: {q_plain} {f_plain}");
+        let (q_comp, f_comp) = run(ws2 / b);
+        assert!((q_comp - 0.5).abs() < 1e-3 && f_comp.abs() < 1e-3 * ws2 * q_comp, "compensated: {q_comp} {f_comp}");
+        assert!(LesoParams::new(50.0, 1.0, 1e-3).unwrap().with_spring_compensation(-1.0).is_err());
     }
 
     #[test]

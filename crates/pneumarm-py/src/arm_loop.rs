@@ -113,6 +113,33 @@ pub(crate) struct ArmLoop {
     controller_states: [JointControllerState; ARM_JOINTS],
     reference: Vec<[Reference; ARM_JOINTS]>,
     log: Vec<ArmSample>,
+    abort_error: f64,
+    stopped: Option<String>,
+}
+
+impl ArmLoop {
+    /// Logs `s` and decides whether the run goes on: not once the state stops being finite
+    /// or a joint's error passes `abort_error` (the run has gone unstable).
+    fn record(&mut self, s: ArmSample) -> bool {
+        let k = self.log.len();
+        for i in 0..ARM_JOINTS {
+            let (q, v) = (s.joint[i].angle, s.joint[i].velocity);
+            let error = (q - s.reference[i].position).abs();
+            if !q.is_finite() || !v.is_finite() {
+                self.stopped = Some(format!("joint {} state not finite at period {k}", i + 1));
+            } else if error > self.abort_error {
+                self.stopped = Some(format!(
+                    "joint {} error {:.1} deg passed abort_error {:.1} deg at period {k}",
+                    i + 1, error.to_degrees(), self.abort_error.to_degrees()
+                ));
+            }
+            if self.stopped.is_some() {
+                break;
+            }
+        }
+        self.log.push(s);
+        self.stopped.is_none()
+    }
 }
 
 const ARM_COLUMNS: [&str; 17] = [
@@ -158,14 +185,18 @@ fn six(name: &str, a: &[f64]) -> PyResult<[f64; ARM_JOINTS]> {
 #[pymethods]
 impl ArmLoop {
     #[new]
-    #[pyo3(signature = (plant, controllers, reference, initial_angles, seed=0))]
+    #[pyo3(signature = (plant, controllers, reference, initial_angles, seed=0, abort_error=f64::INFINITY))]
     fn new(
         plant: &ArmPlant,
         controllers: Vec<PyRef<'_, JointController>>,
         reference: PyReadonlyArray3<'_, f64>,
         initial_angles: Vec<f64>,
         seed: u64,
+        abort_error: f64,
     ) -> PyResult<Self> {
+        if abort_error.is_nan() || abort_error <= 0.0 {
+            return Err(PyValueError::new_err(format!("abort_error = {abort_error}: must be > 0 rad (inf to never abort)")));
+        }
         if controllers.len() != ARM_JOINTS {
             return Err(PyValueError::new_err(format!("controllers: expected {ARM_JOINTS}, got {}", controllers.len())));
         }
@@ -188,7 +219,16 @@ impl ArmLoop {
             controllers: ctrls,
             log: Vec::with_capacity(reference.len()),
             reference,
+            abort_error,
+            stopped: None,
         })
+    }
+
+    /// Why the run stopped early (non-finite state, or a joint's error past `abort_error`),
+    /// or None while it has not.
+    #[getter]
+    fn stopped(&self) -> Option<String> {
+        self.stopped.clone()
     }
 
     /// Periods run so far.
@@ -199,7 +239,8 @@ impl ArmLoop {
 
     /// One period against an external simulator: reads the joint angles `qpos` and
     /// velocities `qvel` (6 each), writes the actuator torques (N m) into `torque`. Returns
-    /// False, writing zero torque, once the reference is used up or the state is not finite.
+    /// False, writing zero torque, once the reference is used up, the state is not finite or
+    /// the run has been stopped (see `stopped`).
     fn step_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<bool> {
         let (q, v) = (qpos.as_slice()?, qvel.as_slice()?);
         let out = torque.as_slice_mut()?;
@@ -208,20 +249,25 @@ impl ArmLoop {
         }
         let k = self.log.len();
         let finite_state = q[..ARM_JOINTS].iter().chain(&v[..ARM_JOINTS]).all(|x| x.is_finite());
-        if k >= self.reference.len() || !finite_state {
+        if !finite_state && self.stopped.is_none() {
+            self.stopped = Some(format!("simulator state not finite at period {k}"));
+        }
+        if k >= self.reference.len() || self.stopped.is_some() {
             out[..ARM_JOINTS].fill(0.0);
             return Ok(false);
         }
         let states: [JointState; ARM_JOINTS] = core::array::from_fn(|i| JointState { angle: q[i], velocity: v[i] });
         let s = self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.reference[k], &Dynamics::External(states));
         out[..ARM_JOINTS].copy_from_slice(&s.torque);
-        self.log.push(s);
+        if !self.record(s) {
+            out[..ARM_JOINTS].fill(0.0);
+        }
         Ok(true)
     }
 
     /// The remaining periods on the decoupled plant with `disturbance` (N, 6) torques (N m)
-    /// acting on the joints. Returns the periods run in all; stops early if the state stops
-    /// being finite. Releases the GIL.
+    /// acting on the joints. Returns the periods run in all; stops early as `stopped` says.
+    /// Releases the GIL.
     fn run_decoupled(&mut self, py: Python<'_>, disturbance: PyReadonlyArray2<'_, f64>) -> PyResult<usize> {
         let d = disturbance.as_array();
         if d.shape() != [self.reference.len(), ARM_JOINTS] {
@@ -233,12 +279,11 @@ impl ArmLoop {
         let d: Vec<[f64; ARM_JOINTS]> = d.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
         py.detach(|| {
             for k in self.log.len()..self.reference.len() {
-                let s = self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.reference[k], &Dynamics::Decoupled(d[k]));
-                let ok = s.joint.iter().all(|j| j.angle.is_finite() && j.velocity.is_finite());
-                self.log.push(s);
-                if !ok {
+                if self.stopped.is_some() {
                     break;
                 }
+                let s = self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.reference[k], &Dynamics::Decoupled(d[k]));
+                self.record(s);
             }
         });
         Ok(self.log.len())

@@ -189,7 +189,7 @@ impl Leso {
     #[new]
     #[pyo3(signature = (observer_bandwidth, input_gain, period, initial_position=0.0, input_lag=0.0, input_delay=0.0))]
     fn new(observer_bandwidth: f64, input_gain: f64, period: f64, initial_position: f64, input_lag: f64, input_delay: f64) -> PyResult<Self> {
-        let params = leso(observer_bandwidth, input_gain, period, input_lag, input_delay)?;
+        let params = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, 0.0)?;
         Ok(Leso { params, state: LesoState::at(finite("initial_position", initial_position)?) })
     }
 
@@ -250,9 +250,10 @@ impl Leso {
     }
 }
 
-fn leso(observer_bandwidth: f64, input_gain: f64, period: f64, input_lag: f64, input_delay: f64) -> PyResult<LesoParams> {
+fn leso(observer_bandwidth: f64, input_gain: f64, period: f64, input_lag: f64, input_delay: f64, spring_compensation: f64) -> PyResult<LesoParams> {
     LesoParams::new(observer_bandwidth, input_gain, period)
         .and_then(|p| p.with_input_model(input_lag, input_delay))
+        .and_then(|p| p.with_spring_compensation(spring_compensation))
         .map_err(err)
 }
 
@@ -319,22 +320,23 @@ impl JointController {
         Ok(JointController::of(CoreController::Psmc(p)))
     }
 
-    /// The paper's LESO-NPSMC (Eqs. 21-29).
+    /// The paper's LESO-NPSMC (Eqs. 21-29); `spring_compensation` g_s (command per rad) as
+    /// in the core's `LesoParams::with_spring_compensation` (0: the paper's).
     #[staticmethod]
-    #[pyo3(signature = (kp, kd, lambda_h, coupling_limit, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0))]
+    #[pyo3(signature = (kp, kd, lambda_h, coupling_limit, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0, spring_compensation=0.0))]
     #[allow(clippy::too_many_arguments)]
-    fn npsmc(kp: f64, kd: f64, lambda_h: f64, coupling_limit: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64) -> PyResult<Self> {
-        let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay)?;
+    fn npsmc(kp: f64, kd: f64, lambda_h: f64, coupling_limit: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64, spring_compensation: f64) -> PyResult<Self> {
+        let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation)?;
         let p = NpsmcParams::new(kp, kd, lambda_h, coupling_limit, leso, limits(output_min, output_max)?).map_err(err)?;
         Ok(JointController::of(CoreController::Npsmc(p)))
     }
 
     /// Linear ADRC (LESO + PD at `closed_loop_bandwidth`).
     #[staticmethod]
-    #[pyo3(signature = (closed_loop_bandwidth, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0))]
+    #[pyo3(signature = (closed_loop_bandwidth, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0, spring_compensation=0.0))]
     #[allow(clippy::too_many_arguments)]
-    fn adrc(closed_loop_bandwidth: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64) -> PyResult<Self> {
-        let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay)?;
+    fn adrc(closed_loop_bandwidth: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64, spring_compensation: f64) -> PyResult<Self> {
+        let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation)?;
         let p = AdrcParams::new(closed_loop_bandwidth, leso, limits(output_min, output_max)?).map_err(err)?;
         Ok(JointController::of(CoreController::Adrc(p)))
     }

@@ -24,9 +24,14 @@ PAPER_TABLE2 = {"end_effector": (8.6751, 6.8802), "shoulder": (0.3302, 0.0194),
 
 
 def metrics(arm, ref: trajectory.JointReference, run: dict) -> dict:
-    """Table 2 for one run (path part only)."""
+    """Table 2 for one run (path part only). A run stopped as unstable keeps the metrics of
+    the part it ran (None if it never reached the path) and says why in ``stopped``."""
     k0 = ref.path_start
     angle, desired = run["angle"][k0:], run["reference"][k0:]
+    if len(angle) == 0:
+        empty = {n: {"max_abs_error_deg": None, "mse_deg2": None} for n in JOINT_NAMES}
+        return {**empty, "end_effector": {"max_error_mm": None, "mse_mm2": None},
+                "stable": run["stable"], "stopped": run["stopped"]}
     err = np.degrees(angle - desired)
     tool = arm.forward_batch(np.ascontiguousarray(angle))[:, :3, 3]
     ee = np.linalg.norm(tool - ref.path.position[: len(tool)], axis=1) * 1000
@@ -34,6 +39,7 @@ def metrics(arm, ref: trajectory.JointReference, run: dict) -> dict:
                "mse_deg2": float(np.mean(err[:, i] ** 2))} for i, n in enumerate(JOINT_NAMES)}
     out["end_effector"] = {"max_error_mm": float(ee.max()), "mse_mm2": float(np.mean(ee**2))}
     out["stable"] = run["stable"]
+    out["stopped"] = run["stopped"]
     return out
 
 
@@ -45,17 +51,24 @@ def table_markdown(results: dict[str, dict]) -> str:
             ("end effector MSE (mm²)", "end_effector", "mse_mm2", 1)]
     for n in JOINT_NAMES:
         rows += [(f"{n} max abs error (deg)", n, "max_abs_error_deg", 0), (f"{n} MSE (deg²)", n, "mse_deg2", 1)]
+    def cell(r: dict, key: str, field: str) -> str:
+        v = r[key][field]
+        text = "–" if v is None else f"{v:.4f}"
+        return text if r["stable"] else f"{text} (unstable)"
+
     for label, key, field, col in rows:
         paper = f"{PAPER_TABLE2[key][col]:.4f}" if key in PAPER_TABLE2 else "–"
-        ours = " | ".join(f"{r[key][field]:.4f}" for r in results.values())
+        ours = " | ".join(cell(r, key, field) for r in results.values())
         lines.append(f"| {label} | {paper} | {ours} |")
-    return "\n".join(lines) + "\n"
+    stops = [f"- {k}: stopped as unstable, {r['stopped']}" for k, r in results.items() if r["stopped"]]
+    return "\n".join(lines + ([""] + stops if stops else [])) + "\n"
 
 
 def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujoco",
-        progress: bool = True) -> dict:
+        progress: bool = True, render: bool = True) -> dict:
     """Tracks the description's path with each controller on ``plant``; writes
-    ``tracking.parquet``, ``table2.json``, ``table2.md`` and Figs. 13-17 into ``out``."""
+    ``tracking.parquet``, ``table2.json``, ``table2.md``, Figs. 13-17 and (``render``) a
+    MuJoCo frame strip and GIF of the first controller's run into ``out``."""
     if plant not in plants.PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(plants.PLANTS)}")
     arm = kinematics.arm(desc)
@@ -87,4 +100,12 @@ def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujo
              for k, r in runs.items()}
     plots.path_figure(ref.path.position, tools, out / "fig16_path.png")
     plots.end_effector_error_figure(ref.path.time, ref.path.position, tools, out / "fig17_ee_error.png")
+    if render:
+        from pneumarm import render as rendering
+        first = controllers[0]
+        angles = runs[first]["angle"]
+        trace = arm.forward_batch(np.ascontiguousarray(angles))[:, :3, 3]
+        summary["render"] = {"controller": first,
+                             **rendering.render_run(desc, angles, ref.path.position, trace, out)}
+        write_json(out / "table2.json", summary)
     return summary

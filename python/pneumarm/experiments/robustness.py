@@ -1,0 +1,116 @@
+"""Robustness sweep: Table 2 over many plants with every physical parameter perturbed.
+
+Sample ``k`` multiplies each parameter of :data:`pneumarm.tuning.PHYSICAL` by a factor drawn
+uniformly from ``[1 - spread, 1 + spread]`` (seeded by ``seed + k``); the controllers stay
+those designed from the nominal description, as on a real arm whose parameters are only known
+to within ``spread``. Samples run in parallel processes. Writes ``robustness.parquet`` (one
+row per sample and controller: the factors and the Table 2 metrics), ``robustness.json``
+(median, 5th and 95th percentiles, worst and the stable fraction per controller and metric)
+and ``robustness.png``.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pneumarm import kinematics, plots, trajectory
+from pneumarm.description import Description
+from pneumarm.experiments import tracking
+from pneumarm.models import JOINT_NAMES
+from pneumarm.results import write_json, write_table
+from pneumarm.tuning import PHYSICAL, perturb
+
+#: The Table 2 metrics summarised, as (group, field) of :func:`tracking.metrics`.
+METRICS = [("end_effector", "max_error_mm"), ("end_effector", "mse_mm2")] + [
+    (n, f) for n in JOINT_NAMES for f in ("max_abs_error_deg", "mse_deg2")]
+
+
+def factors(sample: int, spread: float, seed: int) -> dict[str, float]:
+    """The factor of each physical parameter for ``sample``."""
+    rng = np.random.default_rng(seed + sample)
+    return {key: float(rng.uniform(1.0 - spread, 1.0 + spread)) for key in PHYSICAL}
+
+
+def _one(desc: Description, plant: str, controllers: list[str], sample: int, spread: float, seed: int) -> list[dict]:
+    from pneumarm import plants
+
+    arm = kinematics.arm(desc)
+    ref = trajectory.from_description(desc, arm)
+    f = factors(sample, spread, seed)
+    plant_desc = perturb(desc, f)
+    rows = []
+    for kind in controllers:
+        r = plants.simulate(desc, plant, kind, ref.reference, seed=seed + sample, progress=False,
+                            plant_desc=plant_desc)
+        m = tracking.metrics(arm, ref, r)
+        row = {"sample": sample, "controller": kind, "stable": m["stable"], "stopped": m["stopped"] or ""}
+        row.update({f"{g}.{k}": m[g][k] for g, k in METRICS})
+        row.update({f"factor.{k}": v for k, v in f.items()})
+        rows.append(row)
+    return rows
+
+
+def summarise(rows: list[dict], controllers: list[str]) -> dict:
+    """Per controller and metric: median, 5th and 95th percentiles and worst (stable runs),
+    and the fraction of runs that stayed stable."""
+    out = {}
+    for kind in controllers:
+        mine = [r for r in rows if r["controller"] == kind]
+        ok = [r for r in mine if r["stable"]]
+        stats = {}
+        for g, k in METRICS:
+            v = np.array([r[f"{g}.{k}"] for r in ok], dtype=float)
+            stats[f"{g}.{k}"] = ({"median": float(np.median(v)), "p5": float(np.percentile(v, 5)),
+                                  "p95": float(np.percentile(v, 95)), "worst": float(v.max())}
+                                 if len(v) else None)
+        out[kind] = {"runs": len(mine), "stable_fraction": len(ok) / max(len(mine), 1), "metrics": stats}
+    return out
+
+
+def run(desc: Description, controllers: list[str], samples: int, spread: float, out: Path,
+        plant: str = "mujoco", seed: int = 100, workers: int | None = None, progress: bool = True) -> dict:
+    """Runs the sweep (see the module doc) and writes its files into ``out``."""
+    if samples < 1:
+        raise ValueError(f"samples = {samples}: must be >= 1")
+    if not 0.0 <= spread < 1.0:
+        raise ValueError(f"spread = {spread}: valid range is [0, 1)")
+    from pneumarm import plants
+    if plant not in plants.PLANTS:
+        raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(plants.PLANTS)}")
+    trajectory.from_description(desc, kinematics.arm(desc))  # refuse a bad path before forking
+    rows: list[dict] = []
+    workers = workers or os.cpu_count() or 1
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        jobs = [pool.submit(_one, desc, plant, controllers, k, spread, seed) for k in range(samples)]
+        for job in tqdm(as_completed(jobs), total=samples, desc=f"robustness ({plant})", unit="plant",
+                        disable=not progress):
+            rows.extend(job.result())
+    rows.sort(key=lambda r: (r["sample"], controllers.index(r["controller"])))
+    write_table(out / "robustness.parquet", {k: [r[k] for r in rows] for k in rows[0]})
+    summary = {"experiment": "robustness sweep (Table 2 over perturbed plants)", "plant": plant,
+               "samples": samples, "spread": spread, "seed": seed, "parameters": list(PHYSICAL),
+               "controllers": summarise(rows, controllers)}
+    write_json(out / "robustness.json", summary)
+    plots.robustness_figure(rows, controllers, out / "robustness.png")
+    return summary
+
+
+def table_markdown(summary: dict) -> str:
+    """Median [5th-95th percentile] of the end-effector and joint maximum errors per controller."""
+    kinds = list(summary["controllers"])
+    keys = [("end_effector.max_error_mm", "end effector max error (mm)")] + [
+        (f"{n}.max_abs_error_deg", f"{n} max abs error (deg)") for n in JOINT_NAMES]
+    lines = ["| metric | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds),
+             "| stable runs | " + " | ".join(f"{summary['controllers'][k]['stable_fraction']:.0%}" for k in kinds) + " |"]
+    for key, label in keys:
+        cells = []
+        for k in kinds:
+            s = summary["controllers"][k]["metrics"][key]
+            cells.append("–" if s is None else f"{s['median']:.3f} [{s['p5']:.3f}–{s['p95']:.3f}]")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

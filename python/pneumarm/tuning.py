@@ -1,0 +1,160 @@
+"""Per-joint gain tuning over a spread of plants (optuna), and perturbed plants.
+
+The arm's joints differ by orders of magnitude (the shoulder's inertia is 0.35 kg m², the
+hand's 9e-5 kg m² against the same 0.3 N m of friction and a stiffer muscle pair), so one set
+of normalised gains cannot serve them all. :func:`tune` searches each joint's gains of one
+controller with optuna's TPE sampler: six studies, one per joint, advance together, each trial
+running the six proposals at once on the decoupled arm (where the joints do not interact, so
+each study sees only its own joint). A trial's score for a joint is its worst maximum
+absolute tracking error (deg) along the description's tracking path (Table 2's measure; the
+approach from rest only has to stay stable) on every plant of
+:func:`spread`: the nominal plant and three off-nominal ones, as the reference material's
+design caution asks (slower valves, heavier and lighter loads with more and less friction).
+The description's current gains are the first trial, so tuning never reports worse gains.
+
+>>> from pneumarm.description import load
+>>> d = perturb(load(), {"friction.coulomb": 2.0})
+>>> d["friction"]["coulomb"]
+0.6
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pneumarm import kinematics, models, plants, trajectory
+from pneumarm.description import Description
+from pneumarm.results import write_json
+
+#: Search ranges (all log-uniform) of each controller's per-joint gains.
+SEARCH = {
+    "npsmc": {"kp": (10.0, 1e6), "kd": (1.0, 3000.0), "lambda_h": (0.5, 50.0), "coupling_limit": (10.0, 1e6),
+              "observer_bandwidth": (20.0, 1500.0)},
+    "pid": {"kp": (10.0, 1e6), "kd": (1.0, 3000.0), "ki_over_kp": (0.1, 100.0)},
+    "psmc": {"kp": (10.0, 1e6), "kd": (1.0, 3000.0), "ki_over_kp": (0.1, 100.0), "sliding_time_constant": (0.005, 1.0)},
+    "adrc": {"closed_loop_bandwidth": (1.0, 300.0), "observer_bandwidth": (20.0, 1500.0)},
+}
+
+#: The physical parameters a perturbation may scale (dotted keys of the description). The
+#: kinematics stay nominal: the controllers' references come from them.
+PHYSICAL = (
+    "valve.transport_delay", "valve.time_constant_short", "valve.time_constant_long",
+    "friction.coulomb", "friction.viscous", "hysteresis.half_width", "hysteresis.stroke",
+    "links.base_mass", "links.upper_arm_mass", "links.forearm_mass", "links.wrist_mass",
+    "links.payload_mass", "links.wrist_length", "links.link_radius",
+    "pneumatics.pre_contraction", "encoder.noise_std",
+    "joints.base.torque_constant", "joints.base.resistance", "joints.base.rotor_inertia",
+    "joints.shoulder.pulley_radius", "joints.elbow.pulley_radius", "joints.forearm.pulley_radius",
+    "joints.wrist.pulley_radius", "joints.hand.pulley_radius",
+)
+
+#: Score of a joint whose run did not finish (deg).
+UNSTABLE_SCORE = 1e3
+
+
+def perturb(desc: Description, factors: dict[str, float]) -> Description:
+    """A copy of ``desc`` with each dotted key's value multiplied by its factor."""
+    out = copy.deepcopy(desc)
+    for key, factor in factors.items():
+        if not math.isfinite(factor) or factor <= 0.0:
+            raise ValueError(f"perturbation factor for {key!r} = {factor}: must be finite and > 0")
+        *parents, leaf = key.split(".")
+        node = out
+        for p in parents:
+            node = node.get(p) if isinstance(node, dict) else None
+            if not isinstance(node, dict):
+                raise ValueError(f"unknown parameter {key!r}")
+        if not isinstance(node.get(leaf), (int, float)) or isinstance(node.get(leaf), bool):
+            raise ValueError(f"parameter {key!r} is not a number")
+        node[leaf] = float(node[leaf]) * factor
+    return out
+
+
+def spread(desc: Description) -> list[Description]:
+    """The plants every tuning is judged on: nominal, slow valves (lag and delay × 1.5),
+    heavy (payload × 2.5, friction and hysteresis × 1.5) and light (payload × 0.25, wrist
+    × 0.7, friction × 0.5)."""
+    return [
+        desc,
+        perturb(desc, {"valve.time_constant_short": 1.5, "valve.time_constant_long": 1.5,
+                       "valve.transport_delay": 1.5}),
+        perturb(desc, {"links.payload_mass": 2.5, "friction.coulomb": 1.5, "hysteresis.half_width": 1.5}),
+        perturb(desc, {"links.payload_mass": 0.25, "links.wrist_mass": 0.7, "friction.coulomb": 0.5}),
+    ]
+
+
+def joint_errors(desc: Description, kind: str, reference: np.ndarray, plant_desc: Description,
+                 gains: dict[str, dict] | None = None, seed: int = 0, start: int = 0) -> np.ndarray:
+    """Each joint's maximum absolute error (deg) along ``reference[start:]`` on the
+    decoupled arm of ``plant_desc`` under ``kind`` designed from ``desc``;
+    :data:`UNSTABLE_SCORE` for all if the run did not finish."""
+    nominal = dict(desc)
+    nominal["experiments"] = {**desc["experiments"],
+                              "tracking": {**desc["experiments"]["tracking"], "abort_error": math.inf}}
+    r = plants.simulate(nominal, "decoupled", kind, reference, seed=seed, progress=False,
+                        plant_desc=plant_desc, gains=gains)
+    if not r["stable"]:
+        return np.full(len(models.JOINT_NAMES), UNSTABLE_SCORE)
+    return np.degrees(np.abs(r["angle"] - r["reference"])[start:].max(axis=0))
+
+
+def tune(desc: Description, kind: str, trials: int, out: Path | None = None, seed: int = 0,
+         progress: bool = True) -> dict:
+    """Tunes ``kind``'s gains of every joint (see the module doc). Returns, and writes into
+    ``out`` as ``tuning.json`` and ``gains.toml`` (a ``--config`` file), the best gains and
+    their per-plant scores."""
+    import optuna
+
+    if kind not in SEARCH:
+        raise ValueError(f"unknown controller {kind!r}: expected one of {', '.join(SEARCH)}")
+    if trials < 1:
+        raise ValueError(f"trials = {trials}: must be >= 1")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    ref = trajectory.from_description(desc, kinematics.arm(desc))
+    plant_set = spread(desc)
+    names = models.JOINT_NAMES
+    studies = {n: optuna.create_study(sampler=optuna.samplers.TPESampler(seed=seed + i))
+               for i, n in enumerate(names)}
+    for n in names:
+        studies[n].enqueue_trial(models.gains(desc, kind, n))
+    best: dict[str, tuple[float, dict, list]] = {}
+    bar = tqdm(range(trials), desc=f"tuning {kind}", unit="trial", disable=not progress)
+    for _ in bar:
+        asked = {n: studies[n].ask() for n in names}
+        proposal = {n: {key: t.suggest_float(key, lo, hi, log=True) for key, (lo, hi) in SEARCH[kind].items()}
+                    for n, t in asked.items()}
+        per_plant = np.array([joint_errors(desc, kind, ref.reference, p, proposal, start=ref.path_start)
+                              for p in plant_set])
+        for i, n in enumerate(names):
+            score = float(per_plant[:, i].max())
+            studies[n].tell(asked[n], score)
+            if n not in best or score < best[n][0]:
+                best[n] = (score, proposal[n], per_plant[:, i].tolist())
+        bar.set_postfix(worst=f"{max(b[0] for b in best.values()):.3f} deg")
+    result = {
+        "controller": kind, "trials": trials, "plant": "decoupled",
+        "spread": ["nominal", "slow valves", "heavy", "light"],
+        "score": "worst over the spread of the joint's max |error| along the tracking reference (deg)",
+        "joints": {n: {"gains": best[n][1], "score_deg": best[n][0], "per_plant_deg": best[n][2]} for n in names},
+    }
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "tuning.json", result)
+        (out / "gains.toml").write_text(gains_toml({kind: {n: best[n][1] for n in names}}))
+    return result
+
+
+def gains_toml(tuned: dict[str, dict[str, dict]]) -> str:
+    """``[controllers.<kind>.gains]`` tables for ``{kind: {joint: gains}}``, ready for ``--config``."""
+    lines = []
+    for kind, joints in tuned.items():
+        lines.append(f"[controllers.{kind}.gains]")
+        for joint, g in joints.items():
+            lines.append(f"{joint} = {{ " + ", ".join(f"{k} = {float(f'{v:.6g}')!r}" for k, v in g.items()) + " }")
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,39 @@
+"""The robustness sweep: perturbed plants under nominal controllers, results per sample."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pneumarm import tuning
+from pneumarm.experiments import robustness
+from pneumarm.results import read_table
+
+
+def test_sweep_writes_every_sample_with_its_factors(desc, tmp_path):
+    summary = robustness.run(desc, ["npsmc", "pid"], 3, 0.2, tmp_path, plant="decoupled", workers=2,
+                             progress=False)
+    rows = read_table(tmp_path / "robustness.parquet")
+    assert list(rows["controller"]) == ["npsmc", "pid"] * 3 and list(rows["sample"]) == [0, 0, 1, 1, 2, 2]
+    for k in range(3):
+        f = robustness.factors(k, 0.2, 100)
+        assert all(0.8 <= v <= 1.2 for v in f.values()) and set(f) == set(tuning.PHYSICAL)
+        for key, v in f.items():
+            assert rows[f"factor.{key}"][2 * k] == v
+    assert robustness.factors(0, 0.2, 100) != robustness.factors(1, 0.2, 100)
+    for kind in ("npsmc", "pid"):
+        s = summary["controllers"][kind]
+        assert s["runs"] == 3 and 0.0 <= s["stable_fraction"] <= 1.0
+        ee = s["metrics"]["end_effector.max_error_mm"]
+        mine = rows["end_effector.max_error_mm"][rows["controller"] == kind]
+        assert ee["worst"] == pytest.approx(np.nanmax(mine)) and ee["p5"] <= ee["median"] <= ee["p95"]
+    assert json.loads((tmp_path / "robustness.json").read_text())["samples"] == 3
+    assert (tmp_path / "robustness.png").is_file()
+    assert "stable runs" in robustness.table_markdown(summary)
+
+
+def test_bad_sweep_arguments(desc, tmp_path):
+    with pytest.raises(ValueError, match="spread = 1.0"):
+        robustness.run(desc, ["pid"], 2, 1.0, tmp_path)
+    with pytest.raises(ValueError, match="samples = 0"):
+        robustness.run(desc, ["pid"], 0, 0.1, tmp_path)
