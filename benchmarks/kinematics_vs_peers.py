@@ -8,26 +8,17 @@ median times over repeats and ratios, and the IK success rates on the same reach
 
 from __future__ import annotations
 
-import math
-import statistics
-import time
-
 import numpy as np
 import pinocchio as pin
 import roboticstoolbox as rtb
 
+from timing import per_call
+
 from pneumarm import description, export, kinematics
 
-REPEATS, N_FK, N_IK, N_BATCH = 7, 20000, 300, 4096
+N_FK, N_IK, N_BATCH = 20000, 300, 4096
 
 
-def median_per_call(fn, n: int) -> float:
-    times = []
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) / n)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -65,12 +56,12 @@ def main() -> None:
     batch = q[:N_BATCH].copy()
     big = rng.uniform(limits[:, 0], limits[:, 1], size=(1_000_000, 6))
     fk = {
-        "pneumarm Arm.forward (one call, list in, 4x4 list out)": median_per_call(ours_fk, N_FK),
-        "pinocchio forwardKinematics + oMi[6].homogeneous": median_per_call(pin_fk, N_FK),
-        "roboticstoolbox ets.fkine (C++, SE3 out)": median_per_call(rtb_fk, N_FK),
-        f"pneumarm Arm.forward_batch, {N_BATCH} poses (one core)": median_per_call(lambda: arm.forward_batch(batch), N_BATCH),
-        f"roboticstoolbox ets.fkine, {N_BATCH} poses in one call": median_per_call(lambda: ets.fkine(batch), N_BATCH),
-        "pneumarm Arm.forward_batch, 1,000,000 poses (all cores)": median_per_call(lambda: arm.forward_batch(big), len(big)),
+        "pneumarm Arm.forward (one call, list in, 4x4 list out)": per_call(ours_fk, N_FK),
+        "pinocchio forwardKinematics + oMi[6].homogeneous": per_call(pin_fk, N_FK),
+        "roboticstoolbox ets.fkine (C++, SE3 out)": per_call(rtb_fk, N_FK),
+        f"pneumarm Arm.forward_batch, {N_BATCH} poses (one core)": per_call(lambda: arm.forward_batch(batch), N_BATCH),
+        f"roboticstoolbox ets.fkine, {N_BATCH} poses in one call": per_call(lambda: ets.fkine(batch), N_BATCH),
+        "pneumarm Arm.forward_batch, 1,000,000 poses (all cores)": per_call(lambda: arm.forward_batch(big), len(big)),
     }
 
     targets = [arm.forward(v) for v in q[:N_IK].tolist()]
@@ -100,11 +91,11 @@ def main() -> None:
     rtb_ok = {name: sum(bool(s.success) and reached(s.q, t) for t in targets for s in [ets.ik_LM(np.array(t), **kw)])
               for name, kw in (("default", {}), ("tight", tight))}
     ik = {
-        "pneumarm Arm.inverse (every branch, dict out)": (median_per_call(ours_ik, N_IK), ours_ok),
-        "pneumarm Arm.nearest (one branch, nearest a seed)": (median_per_call(ours_nearest, N_IK), ours_ok),
-        f"pneumarm Arm.inverse_batch, {N_IK} poses (every branch)": (median_per_call(lambda: arm.inverse_batch(stacked), N_IK), ours_ok),
-        "roboticstoolbox ets.ik_LM, default tol (C++, one solution)": (median_per_call(rtb_ik, N_IK), rtb_ok["default"]),
-        "roboticstoolbox ets.ik_LM, tol=1e-14": (median_per_call(lambda: rtb_ik(**tight), N_IK), rtb_ok["tight"]),
+        "pneumarm Arm.inverse (every branch, dict out)": (per_call(ours_ik, N_IK), ours_ok),
+        "pneumarm Arm.nearest (one branch, nearest a seed)": (per_call(ours_nearest, N_IK), ours_ok),
+        f"pneumarm Arm.inverse_batch, {N_IK} poses (every branch)": (per_call(lambda: arm.inverse_batch(stacked), N_IK), ours_ok),
+        "roboticstoolbox ets.ik_LM, default tol (C++, one solution)": (per_call(rtb_ik, N_IK), rtb_ok["default"]),
+        "roboticstoolbox ets.ik_LM, tol=1e-14": (per_call(lambda: rtb_ik(**tight), N_IK), rtb_ok["tight"]),
     }
 
     base = fk["pinocchio forwardKinematics + oMi[6].homogeneous"]

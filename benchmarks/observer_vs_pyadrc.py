@@ -9,25 +9,15 @@ median of several repeats for each, and their ratio. pyadrc is timed on its obse
 
 from __future__ import annotations
 
-import statistics
-import time
-
 import numpy as np
 import pyadrc
 
+from timing import per_call
+
 from pneumarm import JointController, Leso
 
-N, REPEATS = 20000, 7
+N = 20000
 T, B0, WO, WC = 1e-3, 2.0, 60.0, 10.0
-
-
-def per_step(fn) -> float:
-    times = []
-    for _ in range(REPEATS):
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) / N)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -60,11 +50,11 @@ def main() -> None:
             c.step(0.1, a)
 
     rows = [
-        ("pyadrc StateSpace._update_eso", per_step(pyadrc_eso)),
-        ("pyadrc StateSpace.__call__ (ESO + control)", per_step(pyadrc_call)),
-        ("pneumarm Leso.update", per_step(ours_update)),
-        ("pneumarm Leso.run (batch, per sample)", per_step(ours_run)),
-        ("pneumarm JointController.step (LESO + NPSMC)", per_step(ours_npsmc)),
+        ("pyadrc StateSpace._update_eso", per_call(pyadrc_eso)),
+        ("pyadrc StateSpace.__call__ (ESO + control)", per_call(pyadrc_call)),
+        ("pneumarm Leso.update", per_call(ours_update)),
+        ("pneumarm Leso.run (batch, per sample)", per_call(ours_run)),
+        ("pneumarm JointController.step (LESO + NPSMC)", per_call(ours_npsmc)),
     ]
     base = rows[0][1]
     print(f"{'what':<48} {'median ns/step':>15} {'pyadrc ESO / this':>18}")

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pneumarm import JointController, models
+from pneumarm import JointController
 
 T = 1e-3
 LIMIT = 3e5

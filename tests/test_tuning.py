@@ -25,11 +25,14 @@ def test_every_physical_parameter_exists(desc):
 def test_tuning_is_never_worse_than_the_description_and_writes_a_config(desc, tmp_path):
     result = tuning.tune(desc, "pid", 3, tmp_path, progress=False)
     ref = trajectory.from_description(desc, kinematics.arm(desc))
-    default = np.max([tuning.joint_errors(desc, "pid", ref.reference, p, start=ref.path_start)
-                      for p in tuning.spread(desc)], axis=0)
+    default = np.max([tuning.joint_errors(desc, "pid", ref.reference, p, seed=k, start=ref.path_start, plant=name)
+                      for k, (name, p) in enumerate(tuning.spread(desc))], axis=0)
+    joints = result["joints"]
     for i, n in enumerate(models.JOINT_NAMES):
-        assert result["joints"][n]["score_deg"] <= default[i] + 1e-12
-        assert max(result["joints"][n]["per_plant_deg"]) == pytest.approx(result["joints"][n]["score_deg"])
+        assert result["description_score_deg"][n] == pytest.approx(default[i], rel=1e-12)
+        assert joints[n]["best_alone_deg"] <= default[i] + 1e-12
+        assert max(joints[n]["per_plant_deg"]) == pytest.approx(joints[n]["score_deg"])
+    assert sum(j["score_deg"] for j in joints.values()) <= default.sum() + 1e-9
     tuned = description.load(tmp_path / "gains.toml")
     for n in models.JOINT_NAMES:
         assert tuned["controllers"]["pid"]["gains"][n] == pytest.approx(result["joints"][n]["gains"], rel=1e-5)

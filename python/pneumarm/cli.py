@@ -52,9 +52,9 @@ def _parser() -> argparse.ArgumentParser:
     _common(tp)
 
     up = sub.add_parser("tune", help="tune each joint's gains over a spread of plants (optuna)",
-                        description="Searches every joint's gains of each controller on the decoupled arm, "
-                                    "scored by the worst max |error| along the tracking reference over "
-                                    "nominal, slow-valve, heavy and light plants; writes gains.toml "
+                        description="Searches every joint's gains of each controller, scored by the worst "
+                                    "max |error| along the tracking path over nominal, slow-valve, heavy and "
+                                    "light decoupled plants and the nominal MuJoCo arm; writes gains.toml "
                                     "(use it with --config) and tuning.json.")
     up.add_argument("--controller", action="append", choices=models.CONTROLLERS,
                     help="controller to tune (repeatable; default: all)")

@@ -84,11 +84,12 @@ def _masses(desc: Description) -> list[list[tuple[str, float, np.ndarray, np.nda
 
 
 def mjcf(desc: Description) -> str:
-    """The arm as an MJCF model: six hinges named after ``JOINT_NAMES``, timestep = T."""
+    """The arm as an MJCF model: six hinges named after ``JOINT_NAMES``, timestep = T /
+    substeps (the actuator torques are recomputed every sub-step, see ``plants.simulate``)."""
     m, fr = desc["links"], desc["friction"]
     root = ET.Element("mujoco", model="pneumarm")
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
-    ET.SubElement(root, "option", timestep=f"{desc['control']['period']:.17g}",
+    ET.SubElement(root, "option", timestep=f"{desc['control']['period'] / desc['control']['substeps']:.17g}",
                   gravity=_fmt([0, 0, -m["gravity"]]), integrator="implicitfast")
     visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "global", offwidth="960", offheight="720")
@@ -144,7 +145,7 @@ def _inertia(shape: str, mass: float, a: np.ndarray, b: np.ndarray, radius: floa
 def urdf(desc: Description) -> str:
     """The arm as URDF: links ``link0`` (base) to ``link6``, revolute joints named after
     ``JOINT_NAMES``, inertias of the same solids as :func:`mjcf`."""
-    m, fr = desc["links"], desc["friction"]
+    fr = desc["friction"]
     robot = ET.Element("robot", name="pneumarm")
     ET.SubElement(robot, "link", name="link0")
     limits = joint_limits(desc)

@@ -1,9 +1,11 @@
 """The arm's plants behind one call: MuJoCo multibody dynamics or the decoupled Rust model.
 
 Both run the same Rust decentralized loop (``ArmLoop``: six encoders, six controllers, the
-valves, muscles with hysteresis, and the motor). With ``mujoco`` the loop hands MuJoCo the
-actuator torques each 1 ms step (``qfrc_applied``) and MuJoCo adds gravity, coupling,
-joint friction, armature and hard stops; rigid-body dynamics are MuJoCo's, none of ours.
+valves, muscles with hysteresis, and the motor). With ``mujoco`` the controllers run every
+period T and the loop hands MuJoCo the actuator torques every sub-step (``qfrc_applied``,
+MuJoCo's timestep T / substeps, the valves and muscles advanced in between, so a stiff muscle
+pair acts on the current angle rather than one held for 1 ms); MuJoCo adds gravity, coupling,
+joint friction, armature and hard stops. Rigid-body dynamics are MuJoCo's, none of ours.
 With ``decoupled`` each joint integrates the paper's Eq. 2 alone (coupling absent unless
 given as a disturbance), fast enough for sweeps.
 """
@@ -71,12 +73,16 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
         mujoco.mj_forward(model, data)
         bar = tqdm(total=n, desc=f"mujoco {controller}", unit="step", disable=not progress,
                    mininterval=0.5, leave=False)
-        step, run = mujoco.mj_step, loop.step_external
+        step, run, sub = mujoco.mj_step, loop.step_external, loop.substep_external
         qpos, qvel, torque = data.qpos, data.qvel, data.qfrc_applied
+        extra = range(desc["control"]["substeps"] - 1)
         for k in range(n):
             if not run(qpos, qvel, torque):
                 break
             step(model, data)
+            for _ in extra:
+                sub(qpos, qvel, torque)
+                step(model, data)
             if k % 1000 == 999:
                 bar.update(1000)
         bar.close()

@@ -4,13 +4,18 @@ The arm's joints differ by orders of magnitude (the shoulder's inertia is 0.35 k
 hand's 9e-5 kg m² against the same 0.3 N m of friction and a stiffer muscle pair), so one set
 of normalised gains cannot serve them all. :func:`tune` searches each joint's gains of one
 controller with optuna's TPE sampler: six studies, one per joint, advance together, each trial
-running the six proposals at once on the decoupled arm (where the joints do not interact, so
-each study sees only its own joint). A trial's score for a joint is its worst maximum
+running the six proposals at once (on the decoupled arm the joints do not interact, so each
+study sees only its own joint; on MuJoCo the others' proposals are a small disturbance). A trial's score for a joint is its worst maximum
 absolute tracking error (deg) along the description's tracking path (Table 2's measure; the
 approach from rest only has to stay stable) on every plant of
 :func:`spread`: the nominal plant and three off-nominal ones, as the reference material's
-design caution asks (slower valves, heavier and lighter loads with more and less friction).
-The description's current gains are the first trial, so tuning never reports worse gains.
+design caution asks (slower valves, heavier and lighter loads with more and less friction,
+and the coupled MuJoCo arm).
+The per-joint bests come from different trials and on the coupled MuJoCo arm may not work
+together, so a second stage runs each joint's best few candidates with the others fixed
+(coordinate descent) and keeps what lowers the sum of the joints' worst-case scores. The
+description's current gains are the first trial, and the result falls back to them if the
+tuned set, run together, scores worse: tuning never reports worse gains.
 
 >>> from pneumarm.description import load
 >>> d = perturb(load(), {"friction.coulomb": 2.0})
@@ -53,6 +58,9 @@ PHYSICAL = (
     "joints.wrist.pulley_radius", "joints.hand.pulley_radius",
 )
 
+#: Candidates per joint tried together with the others in the second, coupled stage.
+COMBINE_CANDIDATES = 6
+
 #: Score of a joint whose run did not finish (deg).
 UNSTABLE_SCORE = 1e3
 
@@ -75,32 +83,45 @@ def perturb(desc: Description, factors: dict[str, float]) -> Description:
     return out
 
 
-def spread(desc: Description) -> list[Description]:
-    """The plants every tuning is judged on: nominal, slow valves (lag and delay × 1.5),
-    heavy (payload × 2.5, friction and hysteresis × 1.5) and light (payload × 0.25, wrist
-    × 0.7, friction × 0.5)."""
+#: Names of the :func:`spread` plants, in order.
+SPREAD = ("nominal", "slow valves", "heavy", "light", "nominal on MuJoCo")
+
+
+def spread(desc: Description) -> list[tuple[str, Description]]:
+    """The (plant, description) pairs every tuning is judged on: on the decoupled arm the
+    nominal plant, slow valves (lag and delay × 1.5), heavy (payload × 2.5, friction and
+    hysteresis × 1.5) and light (payload × 0.25, wrist × 0.7, friction × 0.5); and the nominal
+    plant on MuJoCo, where coupling limits how stiff the light wrist joints may be tuned.
+    Plant ``k`` of the list draws its sensor noise from seed ``k``."""
     return [
-        desc,
-        perturb(desc, {"valve.time_constant_short": 1.5, "valve.time_constant_long": 1.5,
-                       "valve.transport_delay": 1.5}),
-        perturb(desc, {"links.payload_mass": 2.5, "friction.coulomb": 1.5, "hysteresis.half_width": 1.5}),
-        perturb(desc, {"links.payload_mass": 0.25, "links.wrist_mass": 0.7, "friction.coulomb": 0.5}),
+        ("decoupled", desc),
+        ("decoupled", perturb(desc, {"valve.time_constant_short": 1.5, "valve.time_constant_long": 1.5,
+                                     "valve.transport_delay": 1.5})),
+        ("decoupled", perturb(desc, {"links.payload_mass": 2.5, "friction.coulomb": 1.5,
+                                     "hysteresis.half_width": 1.5})),
+        ("decoupled", perturb(desc, {"links.payload_mass": 0.25, "links.wrist_mass": 0.7, "friction.coulomb": 0.5})),
+        ("mujoco", desc),
     ]
 
 
 def joint_errors(desc: Description, kind: str, reference: np.ndarray, plant_desc: Description,
-                 gains: dict[str, dict] | None = None, seed: int = 0, start: int = 0) -> np.ndarray:
-    """Each joint's maximum absolute error (deg) along ``reference[start:]`` on the
-    decoupled arm of ``plant_desc`` under ``kind`` designed from ``desc``;
-    :data:`UNSTABLE_SCORE` for all if the run did not finish."""
+                 gains: dict[str, dict] | None = None, seed: int = 0, start: int = 0,
+                 plant: str = "decoupled") -> np.ndarray:
+    """Each joint's maximum absolute error (deg) along ``reference[start:]`` on ``plant``
+    (of ``plant_desc``) under ``kind`` designed from ``desc``. A joint whose error anywhere
+    (the approach included) passes ``experiments.tracking.abort_error`` scores
+    :data:`UNSTABLE_SCORE`, as do all if the run did not finish; the run itself goes on, so
+    on the decoupled arm the other joints' scores stay exact."""
     nominal = dict(desc)
+    abort = desc["experiments"]["tracking"]["abort_error"]
     nominal["experiments"] = {**desc["experiments"],
                               "tracking": {**desc["experiments"]["tracking"], "abort_error": math.inf}}
-    r = plants.simulate(nominal, "decoupled", kind, reference, seed=seed, progress=False,
+    r = plants.simulate(nominal, plant, kind, reference, seed=seed, progress=False,
                         plant_desc=plant_desc, gains=gains)
     if not r["stable"]:
         return np.full(len(models.JOINT_NAMES), UNSTABLE_SCORE)
-    return np.degrees(np.abs(r["angle"] - r["reference"])[start:].max(axis=0))
+    error = np.abs(r["angle"] - r["reference"])
+    return np.where(error.max(axis=0) > abort, UNSTABLE_SCORE, np.degrees(error[start:].max(axis=0)))
 
 
 def tune(desc: Description, kind: str, trials: int, out: Path | None = None, seed: int = 0,
@@ -122,30 +143,61 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
                for i, n in enumerate(names)}
     for n in names:
         studies[n].enqueue_trial(models.gains(desc, kind, n))
-    best: dict[str, tuple[float, dict, list]] = {}
+    def together(gains: dict[str, dict]) -> np.ndarray:
+        """(plant, joint) scores of ``gains`` run together."""
+        return np.array([joint_errors(desc, kind, ref.reference, p, gains, seed=k, start=ref.path_start, plant=name)
+                         for k, (name, p) in enumerate(plant_set)])
+
+    best: dict[str, tuple[float, dict]] = {}
+    default_scores = None
     bar = tqdm(range(trials), desc=f"tuning {kind}", unit="trial", disable=not progress)
     for _ in bar:
         asked = {n: studies[n].ask() for n in names}
         proposal = {n: {key: t.suggest_float(key, lo, hi, log=True) for key, (lo, hi) in SEARCH[kind].items()}
                     for n, t in asked.items()}
-        per_plant = np.array([joint_errors(desc, kind, ref.reference, p, proposal, start=ref.path_start)
-                              for p in plant_set])
+        per_plant = together(proposal)
+        default_scores = per_plant if default_scores is None else default_scores
         for i, n in enumerate(names):
             score = float(per_plant[:, i].max())
             studies[n].tell(asked[n], score)
             if n not in best or score < best[n][0]:
-                best[n] = (score, proposal[n], per_plant[:, i].tolist())
+                best[n] = (score, proposal[n])
         bar.set_postfix(worst=f"{max(b[0] for b in best.values()):.3f} deg")
+    chosen = {n: best[n][1] for n in names}
+    combined = together(chosen)
+    # Stage 2, coordinate descent: each joint's best came from its own trial; on the coupled
+    # arm they may not work together. Try each joint's top candidates with the others fixed,
+    # worst joint first, and keep a change when the sum of worst-case scores falls.
+    total = lambda scores: float(scores.max(axis=0).sum())  # noqa: E731
+    order = sorted(names, key=lambda n: -combined[:, names.index(n)].max())
+    steps = tqdm(total=len(names) * COMBINE_CANDIDATES, desc=f"combining {kind}", unit="run",
+                 disable=not progress)
+    for n in order:
+        done = [t for t in studies[n].trials if t.value is not None]
+        for t in sorted(done, key=lambda t: t.value)[:COMBINE_CANDIDATES]:
+            steps.update()
+            if t.params == chosen[n]:
+                continue
+            trial = {**chosen, n: t.params}
+            scores = together(trial)
+            if total(scores) < total(combined):
+                chosen, combined = trial, scores
+    steps.close()
+    if total(combined) > total(default_scores):
+        chosen, combined = {n: models.gains(desc, kind, n) for n in names}, default_scores
     result = {
-        "controller": kind, "trials": trials, "plant": "decoupled",
-        "spread": ["nominal", "slow valves", "heavy", "light"],
-        "score": "worst over the spread of the joint's max |error| along the tracking reference (deg)",
-        "joints": {n: {"gains": best[n][1], "score_deg": best[n][0], "per_plant_deg": best[n][2]} for n in names},
+        "controller": kind, "trials": trials, "spread": list(SPREAD),
+        "score": "worst over the spread of the joint's max |error| along the tracking path (deg), all joints "
+                 "with the chosen gains together",
+        "description_score_deg": {n: float(default_scores[:, i].max()) for i, n in enumerate(names)},
+        "joints": {n: {"gains": chosen[n], "score_deg": float(combined[:, i].max()),
+                       "per_plant_deg": combined[:, i].tolist(), "best_alone_deg": best[n][0]}
+                   for i, n in enumerate(names)},
     }
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         write_json(out / "tuning.json", result)
-        (out / "gains.toml").write_text(gains_toml({kind: {n: best[n][1] for n in names}}))
+        (out / "gains.toml").write_text(gains_toml({kind: chosen}))
     return result
 
 

@@ -85,8 +85,8 @@ pub struct ArmSample {
     pub command: [f64; ARM_JOINTS],
     /// What reached each actuator.
     pub actuation: [Actuation; ARM_JOINTS],
-    /// Actuator torque for [`Dynamics::External`] (N m); the external torque for
-    /// [`Dynamics::Decoupled`].
+    /// Actuator torque of the period's first sub-step for [`Dynamics::External`] (N m); the
+    /// external torque for [`Dynamics::Decoupled`].
     pub torque: [f64; ARM_JOINTS],
     /// Controller terms.
     pub terms: [Terms; ARM_JOINTS],
@@ -140,6 +140,20 @@ impl ArmPlant {
         })
     }
 
+    /// The actuator torques (N m) of one further sub-step of the period under
+    /// [`Dynamics::External`], at the simulator's joint states `q`. A period is
+    /// [`period_step`](Self::period_step) (its first sub-step) and then this, `substeps - 1`
+    /// times, each followed by one simulator step of `period / substeps`: the muscles' springs
+    /// then act on the sub-step's angle, not one held for the whole period.
+    pub fn external_substep(&self, s: &mut ArmState, q: &[JointState; ARM_JOINTS]) -> [f64; ARM_JOINTS] {
+        core::array::from_fn(|i| {
+            dispatch!(&self.joints[i], &mut s.joints[i], |p, st| {
+                *p.joint_mut(st) = q[i];
+                p.actuator_substep(st)
+            }, 0.0)
+        })
+    }
+
     /// One control period of decentralized control: every joint reads its encoder, its
     /// controller steps, its actuator acts under `dynamics`.
     #[inline]
@@ -167,8 +181,8 @@ impl ArmPlant {
                     let (a, tau) = match dynamics {
                         Dynamics::Decoupled(ext) => (p.actuate(st, u, ext[i]), ext[i]),
                         Dynamics::External(_) => {
-                            let (tau, a) = p.actuator_torque(st, u);
-                            (a, tau)
+                            let a = p.command_actuator(st, u);
+                            (a, p.actuator_substep(st))
                         }
                     };
                     (joint, y, u, a, tau)
@@ -256,5 +270,39 @@ mod tests {
         // Joint 2 is displaced: its muscles (a spring) and its controller both push back.
         assert!(out.torque[1] < 0.0 && out.command[1] < 0.0);
         assert_eq!(out.torque[2], 0.0);
+    }
+
+    /// Periods under external dynamics, each `period_step` and three `external_substep`s (the
+    /// plants have 4 sub-steps), leave the valves exactly where the decoupled plant's periods
+    /// leave them for the same commands (the joints held still in both).
+    #[test]
+    fn external_substeps_advance_the_valves_like_a_decoupled_period() {
+        let (arm, ctrls) = arm();
+        let q = [0.1; ARM_JOINTS];
+        let mut ext = arm.initial_state(&q, 3);
+        let mut dec = arm.initial_state(&q, 3);
+        let mut ce: [JointControllerState; ARM_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.1));
+        let mut cd = ce;
+        let r = [Reference::hold(0.3); ARM_JOINTS];
+        let states = arm.joint_states(&ext);
+        for _ in 0..20 {
+            let a = arm.period_step(&mut ext, &ctrls, &mut ce, &r, &Dynamics::External(states));
+            for _ in 0..3 {
+                arm.external_substep(&mut ext, &states);
+            }
+            let b = arm.period_step(&mut dec, &ctrls, &mut cd, &r, &Dynamics::Decoupled([0.0; ARM_JOINTS]));
+            assert_eq!(a.command, b.command);
+            for (i, j) in dec.joints.iter_mut().enumerate() {
+                let JointPlantState::Pma(d) = j else { continue };
+                d.joint = states[i];
+            }
+            let JointPlantState::Motor(m) = &mut dec.joints[0] else { panic!() };
+            m.joint = states[0];
+        }
+        for i in 1..ARM_JOINTS {
+            let (JointPlantState::Pma(e), JointPlantState::Pma(d)) = (&ext.joints[i], &dec.joints[i]) else { panic!() };
+            assert_eq!((e.left.pressure, e.right.pressure), (d.left.pressure, d.right.pressure));
+            assert!(e.left.pressure != 3e5, "the valves moved");
+        }
     }
 }

@@ -37,10 +37,13 @@ pub trait Plant {
     fn joint<'a>(&self, state: &'a Self::State) -> &'a JointState;
     /// The true joint state, to set it where another simulator integrates the dynamics.
     fn joint_mut<'a>(&self, state: &'a mut Self::State) -> &'a mut JointState;
-    /// Applies `command` (saturated) for one period without integrating the joint: returns
-    /// the actuator torque (N m) at the end of the period at the state's joint angle and
-    /// velocity, for a multibody simulator that adds gravity, friction and coupling itself.
-    fn actuator_torque(&self, state: &mut Self::State, command: f64) -> (f64, Actuation);
+    /// Latches `command` (saturated) for the coming period without integrating the joint,
+    /// for a multibody simulator that adds gravity, friction and coupling itself; then call
+    /// [`actuator_substep`](Self::actuator_substep) once per sub-step of the period.
+    fn command_actuator(&self, state: &mut Self::State, command: f64) -> Actuation;
+    /// Advances the actuator (valves) by one sub-step (`period / substeps`) and returns its
+    /// torque (N m) at the state's joint angle and velocity, which the simulator sets first.
+    fn actuator_substep(&self, state: &mut Self::State) -> f64;
 }
 
 /// An antagonistic PMA joint with its two valves and encoder; the command is ΔP (Pa).
@@ -165,18 +168,19 @@ impl Plant for PmaJointPlant {
     }
 
     #[inline]
-    fn actuator_torque(&self, s: &mut PmaJointPlantState, command: f64) -> (f64, Actuation) {
+    fn command_actuator(&self, s: &mut PmaJointPlantState, command: f64) -> Actuation {
         let voltages = self.voltages(command);
         self.left.latch(&mut s.left, voltages[0]);
         self.right.latch(&mut s.right, voltages[1]);
-        for _ in 0..self.substeps {
-            self.left.advance(&mut s.left);
-            self.right.advance(&mut s.right);
-        }
+        Actuation { voltages, pressures: [s.left.pressure, s.right.pressure] }
+    }
+
+    fn actuator_substep(&self, s: &mut PmaJointPlantState) -> f64 {
+        self.left.advance(&mut s.left);
+        self.right.advance(&mut s.right);
         let supply = self.joint.supply_pressure();
         let (pl, pr) = (s.left.pressure.min(supply), s.right.pressure.min(supply));
-        let torque = self.joint.pair_torque(&mut s.hysteresis, s.joint.angle, pl, pr);
-        (torque, Actuation { voltages, pressures: [s.left.pressure, s.right.pressure] })
+        self.joint.pair_torque(&mut s.hysteresis, s.joint.angle, pl, pr)
     }
 }
 
@@ -195,6 +199,8 @@ pub struct MotorJointPlant {
 pub struct MotorJointPlantState {
     /// True angle and velocity.
     pub joint: JointState,
+    /// Armature voltage latched by the last external-dynamics command, V.
+    pub voltage: f64,
     /// Sensor noise source.
     pub rng: SensorRng,
 }
@@ -214,7 +220,7 @@ impl MotorJointPlant {
 
     /// A motor joint at rest at `angle`, noise seeded by `seed`.
     pub fn initial_state(&self, angle: f64, seed: u64) -> MotorJointPlantState {
-        MotorJointPlantState { joint: JointState { angle, velocity: 0.0 }, rng: SensorRng::seed_from_u64(seed) }
+        MotorJointPlantState { joint: JointState { angle, velocity: 0.0 }, voltage: 0.0, rng: SensorRng::seed_from_u64(seed) }
     }
 }
 
@@ -250,9 +256,13 @@ impl Plant for MotorJointPlant {
         &mut s.joint
     }
 
-    fn actuator_torque(&self, s: &mut MotorJointPlantState, command: f64) -> (f64, Actuation) {
-        let v = self.limits.saturate(command);
-        (self.motor.torque(v, s.joint.velocity), Actuation { voltages: [v, 0.0], pressures: [0.0, 0.0] })
+    fn command_actuator(&self, s: &mut MotorJointPlantState, command: f64) -> Actuation {
+        s.voltage = self.limits.saturate(command);
+        Actuation { voltages: [s.voltage, 0.0], pressures: [0.0, 0.0] }
+    }
+
+    fn actuator_substep(&self, s: &mut MotorJointPlantState) -> f64 {
+        self.motor.torque(s.voltage, s.joint.velocity)
     }
 }
 

@@ -265,6 +265,24 @@ impl ArmLoop {
         Ok(true)
     }
 
+    /// One further sub-step of the current period against the external simulator (call it
+    /// `substeps - 1` times after `step_external`, each followed by a simulator step of
+    /// `period / substeps`): writes the actuator torques at `qpos`, `qvel` into `torque`.
+    fn substep_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<()> {
+        let (q, v) = (qpos.as_slice()?, qvel.as_slice()?);
+        let out = torque.as_slice_mut()?;
+        if q.len() < ARM_JOINTS || v.len() < ARM_JOINTS || out.len() < ARM_JOINTS {
+            return Err(PyValueError::new_err("qpos, qvel and torque need 6 entries each"));
+        }
+        if self.stopped.is_some() || !q[..ARM_JOINTS].iter().chain(&v[..ARM_JOINTS]).all(|x| x.is_finite()) {
+            out[..ARM_JOINTS].fill(0.0);
+            return Ok(());
+        }
+        let states: [JointState; ARM_JOINTS] = core::array::from_fn(|i| JointState { angle: q[i], velocity: v[i] });
+        out[..ARM_JOINTS].copy_from_slice(&self.plant.external_substep(&mut self.state, &states));
+        Ok(())
+    }
+
     /// The remaining periods on the decoupled plant with `disturbance` (N, 6) torques (N m)
     /// acting on the joints. Returns the periods run in all; stops early as `stopped` says.
     /// Releases the GIL.
