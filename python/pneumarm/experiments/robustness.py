@@ -11,6 +11,7 @@ and ``robustness.png``.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -85,7 +86,9 @@ def run(desc: Description, controllers: list[str], samples: int, spread: float, 
     trajectory.from_description(desc, kinematics.arm(desc))  # refuse a bad path before forking
     rows: list[dict] = []
     workers = workers or os.cpu_count() or 1
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    # "spawn", not fork: a forked child inherits the parent's rayon pool (batch kinematics) and
+    # GL context only in name, and deadlocks on first use.
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         jobs = [pool.submit(_one, desc, plant, controllers, k, spread, seed) for k in range(samples)]
         for job in tqdm(as_completed(jobs), total=samples, desc=f"robustness ({plant})", unit="plant",
                         disable=not progress):
