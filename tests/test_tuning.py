@@ -38,3 +38,12 @@ def test_tuning_is_never_worse_than_the_description_and_writes_a_config(desc, tm
         assert tuned["controllers"]["pid"]["gains"][n] == pytest.approx(result["joints"][n]["gains"], rel=1e-5)
     with pytest.raises(ValueError, match="trials = 0"):
         tuning.tune(desc, "pid", 0)
+
+
+def test_robust_preset_loads_by_name_and_changes_only_gains(desc):
+    robust = description.load("robust")
+    assert robust["controllers"]["npsmc"]["gains"] != desc["controllers"]["npsmc"]["gains"]
+    assert {k: v for k, v in robust.items() if k != "controllers"} == {k: v for k, v in desc.items() if k != "controllers"}
+    with pytest.raises(ValueError, match="presets: robust"):
+        description.load("no-such-preset")
+    assert len(tuning.spread(desc, robust=True)) == len(tuning.SPREAD) == len(tuning.spread(desc)) + 3

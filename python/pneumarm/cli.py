@@ -17,7 +17,8 @@ from pneumarm import description, models
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="FILE", help="robot description (TOML) merged over the reference arm")
+    p.add_argument("--config", metavar="FILE", help="robot description (TOML) merged over the reference arm, "
+                   "or a shipped preset: robust (gains tuned over a wider spread of plants)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
                    help="override one parameter, e.g. --set control.substeps=8 (repeatable)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -60,6 +61,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="controller to tune (repeatable; default: all)")
     up.add_argument("--trials", type=int, default=200, help="trials per joint (default: 200)")
     up.add_argument("--seed", type=int, default=0, help="sampler seed (default: 0)")
+    up.add_argument("--robust", action="store_true",
+                    help="also judge on MuJoCo with slow valves and two ±20%% random plants (slower; "
+                         "more robust, less accurate gains)")
     up.add_argument("--out", default="out/tune", type=Path, help="output folder")
     _common(up)
 
@@ -218,7 +222,8 @@ def main(argv: list[str] | None = None) -> int:
             from pneumarm import tuning
             tuned = {}
             for kind in args.controller or list(models.CONTROLLERS):
-                r = tuning.tune(desc, kind, args.trials, args.out / kind, seed=args.seed, progress=not args.quiet)
+                r = tuning.tune(desc, kind, args.trials, args.out / kind, seed=args.seed,
+                                progress=not args.quiet, robust=args.robust)
                 tuned[kind] = {n: j["gains"] for n, j in r["joints"].items()}
                 print(f"{kind}: " + ", ".join(f"{n} {j['score_deg']:.3f}" for n, j in r["joints"].items())
                       + " (worst max |error| over the spread, deg)")

@@ -52,13 +52,20 @@ def _check_finite(value: Any, where: str) -> None:
         raise ValueError(f"invalid {where} = {value}: must be finite")
 
 
+#: Shipped configs that ``--config NAME`` finds by name.
+PRESETS = {"robust": "data/gains_robust.toml"}
+
+
 def load(config: str | Path | None = None, overrides: list[str] | None = None) -> Description:
-    """The reference description, with ``config`` merged over it and ``overrides`` applied."""
+    """The reference description, with ``config`` (a TOML file, or a name of :data:`PRESETS`)
+    merged over it and ``overrides`` applied."""
     desc = tomllib.loads(_default_text())
     if config is not None:
         path = Path(config)
+        if not path.is_file() and str(config) in PRESETS:
+            path = Path(str(resources.files("pneumarm").joinpath(PRESETS[str(config)])))
         if not path.is_file():
-            raise ValueError(f"config file {str(path)!r} does not exist")
+            raise ValueError(f"config file {str(path)!r} does not exist (presets: {', '.join(PRESETS)})")
         try:
             user = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as exc:

@@ -35,11 +35,13 @@ def _clean(value: Any) -> Any:
         return f if math.isfinite(f) else None
     if isinstance(value, np.integer):
         return int(value)
+    if isinstance(value, Path):
+        return str(value)
     return value
 
 
 def write_json(path: Path, data: dict[str, Any]) -> Path:
-    """Writes ``data`` as indented JSON; non-finite floats become ``null``."""
+    """Writes ``data`` as indented JSON; non-finite floats become ``null``, paths strings."""
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(_clean(data), indent=2, sort_keys=True) + "\n")
     return path

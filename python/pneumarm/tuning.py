@@ -83,25 +83,38 @@ def perturb(desc: Description, factors: dict[str, float]) -> Description:
     return out
 
 
-#: Names of the :func:`spread` plants, in order.
-SPREAD = ("nominal", "slow valves", "heavy", "light", "nominal on MuJoCo")
+#: Names of the :func:`spread` plants, in order (the robust spread adds the last three).
+SPREAD = ("nominal", "slow valves", "heavy", "light", "nominal on MuJoCo", "slow valves on MuJoCo",
+          "random ±20 % on MuJoCo (seed 900)", "random ±20 % on MuJoCo (seed 901)")
 
 
-def spread(desc: Description) -> list[tuple[str, Description]]:
-    """The (plant, description) pairs every tuning is judged on: on the decoupled arm the
+def random_factors(seed: int, spread: float) -> dict[str, float]:
+    """A factor uniform in ``[1 - spread, 1 + spread]`` for every :data:`PHYSICAL` parameter."""
+    rng = np.random.default_rng(seed)
+    return {key: float(rng.uniform(1.0 - spread, 1.0 + spread)) for key in PHYSICAL}
+
+
+def spread(desc: Description, robust: bool = False) -> list[tuple[str, Description]]:
+    """The (plant, description) pairs a tuning is judged on: on the decoupled arm the
     nominal plant, slow valves (lag and delay × 1.5), heavy (payload × 2.5, friction and
-    hysteresis × 1.5) and light (payload × 0.25, wrist × 0.7, friction × 0.5); and the nominal
-    plant on MuJoCo, where coupling limits how stiff the light wrist joints may be tuned.
-    Plant ``k`` of the list draws its sensor noise from seed ``k``."""
-    return [
+    hysteresis × 1.5) and light (payload × 0.25, wrist × 0.7, friction × 0.5); and the
+    nominal MuJoCo arm, where coupling limits how stiff the light wrist joints may be tuned.
+    ``robust`` adds MuJoCo with slow valves and two MuJoCo plants with every physical
+    parameter off by up to ±20 % (seeds 900 and 901, apart from the robustness sweep's, which
+    stays an independent check). Plant ``k`` of the list draws its sensor noise from seed ``k``."""
+    slow = {"valve.time_constant_short": 1.5, "valve.time_constant_long": 1.5, "valve.transport_delay": 1.5}
+    plants_ = [
         ("decoupled", desc),
-        ("decoupled", perturb(desc, {"valve.time_constant_short": 1.5, "valve.time_constant_long": 1.5,
-                                     "valve.transport_delay": 1.5})),
+        ("decoupled", perturb(desc, slow)),
         ("decoupled", perturb(desc, {"links.payload_mass": 2.5, "friction.coulomb": 1.5,
                                      "hysteresis.half_width": 1.5})),
         ("decoupled", perturb(desc, {"links.payload_mass": 0.25, "links.wrist_mass": 0.7, "friction.coulomb": 0.5})),
         ("mujoco", desc),
     ]
+    if robust:
+        plants_ += [("mujoco", perturb(desc, slow)), ("mujoco", perturb(desc, random_factors(900, 0.2))),
+                    ("mujoco", perturb(desc, random_factors(901, 0.2)))]
+    return plants_
 
 
 def joint_errors(desc: Description, kind: str, reference: np.ndarray, plant_desc: Description,
@@ -125,7 +138,7 @@ def joint_errors(desc: Description, kind: str, reference: np.ndarray, plant_desc
 
 
 def tune(desc: Description, kind: str, trials: int, out: Path | None = None, seed: int = 0,
-         progress: bool = True) -> dict:
+         progress: bool = True, robust: bool = False) -> dict:
     """Tunes ``kind``'s gains of every joint (see the module doc). Returns, and writes into
     ``out`` as ``tuning.json`` and ``gains.toml`` (a ``--config`` file), the best gains and
     their per-plant scores."""
@@ -137,7 +150,7 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
         raise ValueError(f"trials = {trials}: must be >= 1")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     ref = trajectory.from_description(desc, kinematics.arm(desc))
-    plant_set = spread(desc)
+    plant_set = spread(desc, robust)
     names = models.JOINT_NAMES
     studies = {n: optuna.create_study(sampler=optuna.samplers.TPESampler(seed=seed + i))
                for i, n in enumerate(names)}
@@ -186,7 +199,7 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
     if total(combined) > total(default_scores):
         chosen, combined = {n: models.gains(desc, kind, n) for n in names}, default_scores
     result = {
-        "controller": kind, "trials": trials, "spread": list(SPREAD),
+        "controller": kind, "trials": trials, "spread": list(SPREAD[: len(plant_set)]),
         "score": "worst over the spread of the joint's max |error| along the tracking path (deg), all joints "
                  "with the chosen gains together",
         "description_score_deg": {n: float(default_scores[:, i].max()) for i, n in enumerate(names)},

@@ -24,7 +24,7 @@ from pneumarm.description import Description
 from pneumarm.experiments import tracking
 from pneumarm.models import JOINT_NAMES
 from pneumarm.results import write_json, write_table
-from pneumarm.tuning import PHYSICAL, perturb
+from pneumarm.tuning import PHYSICAL, perturb, random_factors
 
 #: The Table 2 metrics summarised, as (group, field) of :func:`tracking.metrics`.
 METRICS = [("end_effector", "max_error_mm"), ("end_effector", "mse_mm2")] + [
@@ -33,8 +33,7 @@ METRICS = [("end_effector", "max_error_mm"), ("end_effector", "mse_mm2")] + [
 
 def factors(sample: int, spread: float, seed: int) -> dict[str, float]:
     """The factor of each physical parameter for ``sample``."""
-    rng = np.random.default_rng(seed + sample)
-    return {key: float(rng.uniform(1.0 - spread, 1.0 + spread)) for key in PHYSICAL}
+    return random_factors(seed + sample, spread)
 
 
 def _one(desc: Description, plant: str, controllers: list[str], sample: int, spread: float, seed: int) -> list[dict]:
