@@ -44,6 +44,27 @@ def arm_loop(desc: Description, controller: str, reference: np.ndarray, seed: in
                    abort_error=abort)
 
 
+def run_mujoco(loop: ArmLoop, model, data, periods: int, substeps: int, progress=None) -> None:
+    """Up to ``periods`` control periods of ``loop`` on MuJoCo's ``model``/``data`` (timestep
+    T / ``substeps``): the controllers and the first sub-step's torques, then ``substeps - 1``
+    more sub-steps, one ``mj_step`` each. Stops when the loop does; ``progress(1000)`` every
+    1000 periods."""
+    import mujoco
+
+    step, run, sub = mujoco.mj_step, loop.step_external, loop.substep_external
+    qpos, qvel, torque = data.qpos, data.qvel, data.qfrc_applied
+    extra = range(substeps - 1)
+    for k in range(periods):
+        if not run(qpos, qvel, torque):
+            break
+        step(model, data)
+        for _ in extra:
+            sub(qpos, qvel, torque)
+            step(model, data)
+        if progress is not None and k % 1000 == 999:
+            progress(1000)
+
+
 def simulate(desc: Description, plant: str, controller: str, reference: np.ndarray,
              seed: int = 0, progress: bool = True, disturbance: np.ndarray | None = None,
              plant_desc: Description | None = None, gains: dict[str, dict] | None = None) -> dict:
@@ -73,18 +94,7 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
         mujoco.mj_forward(model, data)
         bar = tqdm(total=n, desc=f"mujoco {controller}", unit="step", disable=not progress,
                    mininterval=0.5, leave=False)
-        step, run, sub = mujoco.mj_step, loop.step_external, loop.substep_external
-        qpos, qvel, torque = data.qpos, data.qvel, data.qfrc_applied
-        extra = range(desc["control"]["substeps"] - 1)
-        for k in range(n):
-            if not run(qpos, qvel, torque):
-                break
-            step(model, data)
-            for _ in extra:
-                sub(qpos, qvel, torque)
-                step(model, data)
-            if k % 1000 == 999:
-                bar.update(1000)
+        run_mujoco(loop, model, data, n, desc["control"]["substeps"], bar.update)
         bar.close()
     out = loop.results()
     completed = loop.steps
