@@ -323,13 +323,11 @@ impl Arm {
                 count += 1;
                 continue;
             }
-            for sign in [1.0, -1.0] {
-                let sb = sign * s5;
-                let q5 = atan2(sb, m[1][1]);
-                // atan2 is invariant to a positive common factor: divide by sign, not sb.
-                let q4 = atan2(sign * m[2][1], -sign * m[0][1]);
-                let q6 = atan2(sign * m[1][2], sign * m[1][0]);
-                let q = [b[0], b[1], b[2], q4, q5, q6];
+            let q5 = atan2(s5, m[1][1]);
+            let q4 = atan2(m[2][1], -m[0][1]);
+            let q6 = atan2(m[1][2], m[1][0]);
+            // The other wrist branch flips sin θ5: θ5 → -θ5, θ4 and θ6 → themselves + π.
+            for q in [[b[0], b[1], b[2], q4, q5, q6], [b[0], b[1], b[2], opposite(q4), -q5, opposite(q6)]] {
                 solutions[count] = IkSolution { angles: q, within_limits: self.within(&q), wrist_singular: false };
                 count += 1;
             }
@@ -413,6 +411,11 @@ fn dedup(v: [f64; 2]) -> impl Iterator<Item = f64> {
 
 fn wrap(a: f64) -> f64 {
     atan2(sin(a), cos(a))
+}
+
+/// `wrap(a + π)` for `a` in (-π, π], without trigonometry.
+fn opposite(a: f64) -> f64 {
+    if a > 0.0 { a - PI } else { a + PI }
 }
 
 #[derive(Default)]

@@ -614,9 +614,10 @@ impl Arm {
         if let Some(v) = q.iter().find(|v| !v.is_finite()) {
             return Err(PyValueError::new_err(format!("joint angles must be finite; found {v}")));
         }
-        let rows: Vec<[f64; JOINTS]> = q.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
+        let q = q.as_standard_layout();
+        let (rows, _) = q.as_slice().expect("standard layout").as_chunks::<JOINTS>();
         let arm = self.0;
-        let out = map_rows(py, &rows, 16, |r, chunk| chunk.copy_from_slice(matrix(&arm.forward(r)).as_flattened()));
+        let out = map_rows(py, rows, 16, |r, chunk| chunk.copy_from_slice(matrix(&arm.forward(r)).as_flattened()));
         Ok(numpy::ndarray::Array3::from_shape_vec((rows.len(), 4, 4), out).expect("shape").into_pyarray(py))
     }
 
