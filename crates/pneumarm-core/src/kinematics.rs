@@ -14,7 +14,8 @@
 //! - `ρ = -(a2 + d4 c3) s2 + d4 s3 c2`, `p_z = -(a2 + d4 c3) c2 - d4 s3 s2` is linear in
 //!   `(s2, c2)` and gives θ2;
 //! - the wrist (Eq. 12): `R_3^6 = R_y(θ4) R_z(θ5) R_y(θ6) R_x(-90°)`, a Y-Z-Y Euler set. At
-//!   the singularities `θ5 = 0` and `180°` we set `θ4 = 0` as the paper does.
+//!   the singularities `θ5 = 0` and `180°` we set `θ4 = 0` as the paper does. The second
+//!   wrist branch of each arm branch is the first with `θ5 → -θ5`, `θ4, θ6 → +π`.
 //!
 //! ```
 //! use pneumarm_core::kinematics::Arm;
