@@ -58,6 +58,10 @@ PHYSICAL = (
     "joints.wrist.pulley_radius", "joints.hand.pulley_radius",
 )
 
+#: Weight of each :data:`SPREAD` plant in a score: the robust spread's extra plants are
+#: constraints more than targets, allowed four times the error (instability still dominates).
+SPREAD_WEIGHTS = (1.0, 1.0, 1.0, 1.0, 1.0, 0.25, 0.25, 0.25)
+
 #: Candidates per joint tried together with the others in the second, coupled stage.
 COMBINE_CANDIDATES = 6
 
@@ -101,7 +105,7 @@ def spread(desc: Description, robust: bool = False) -> list[tuple[str, Descripti
     nominal MuJoCo arm, where coupling limits how stiff the light wrist joints may be tuned.
     ``robust`` adds MuJoCo with slow valves and two MuJoCo plants with every physical
     parameter off by up to ±20 % (seeds 900 and 901, apart from the robustness sweep's, which
-    stays an independent check). Plant ``k`` of the list draws its sensor noise from seed ``k``."""
+    stays an independent check), weighted by :data:`SPREAD_WEIGHTS` in the score. Plant ``k`` of the list draws its sensor noise from seed ``k``."""
     slow = {"valve.time_constant_short": 1.5, "valve.time_constant_long": 1.5, "valve.transport_delay": 1.5}
     plants_ = [
         ("decoupled", desc),
@@ -151,6 +155,12 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     ref = trajectory.from_description(desc, kinematics.arm(desc))
     plant_set = spread(desc, robust)
+    weights = np.array(SPREAD_WEIGHTS[: len(plant_set)])[:, None]
+
+    def worst(scores: np.ndarray) -> np.ndarray:
+        """Per joint, the largest weighted score over the plants."""
+        return (weights * scores).max(axis=0)
+
     names = models.JOINT_NAMES
     studies = {n: optuna.create_study(sampler=optuna.samplers.TPESampler(seed=seed + i))
                for i, n in enumerate(names)}
@@ -171,7 +181,7 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
         per_plant = together(proposal)
         default_scores = per_plant if default_scores is None else default_scores
         for i, n in enumerate(names):
-            score = float(per_plant[:, i].max())
+            score = float(worst(per_plant)[i])
             studies[n].tell(asked[n], score)
             if n not in best or score < best[n][0]:
                 best[n] = (score, proposal[n])
@@ -181,8 +191,8 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
     # Stage 2, coordinate descent: each joint's best came from its own trial; on the coupled
     # arm they may not work together. Try each joint's top candidates with the others fixed,
     # worst joint first, and keep a change when the sum of worst-case scores falls.
-    total = lambda scores: float(scores.max(axis=0).sum())  # noqa: E731
-    order = sorted(names, key=lambda n: -combined[:, names.index(n)].max())
+    total = lambda scores: float(worst(scores).sum())  # noqa: E731
+    order = sorted(names, key=lambda n: -worst(combined)[names.index(n)])
     steps = tqdm(total=len(names) * COMBINE_CANDIDATES, desc=f"combining {kind}", unit="run",
                  disable=not progress)
     for n in order:
@@ -200,10 +210,11 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
         chosen, combined = {n: models.gains(desc, kind, n) for n in names}, default_scores
     result = {
         "controller": kind, "trials": trials, "spread": list(SPREAD[: len(plant_set)]),
-        "score": "worst over the spread of the joint's max |error| along the tracking path (deg), all joints "
-                 "with the chosen gains together",
-        "description_score_deg": {n: float(default_scores[:, i].max()) for i, n in enumerate(names)},
-        "joints": {n: {"gains": chosen[n], "score_deg": float(combined[:, i].max()),
+        "score": "largest weighted max |error| of the joint along the tracking path over the spread (deg), "
+                 "all joints with the chosen gains together",
+        "weights": weights[:, 0].tolist(),
+        "description_score_deg": {n: float(worst(default_scores)[i]) for i, n in enumerate(names)},
+        "joints": {n: {"gains": chosen[n], "score_deg": float(worst(combined)[i]),
                        "per_plant_deg": combined[:, i].tolist(), "best_alone_deg": best[n][0]}
                    for i, n in enumerate(names)},
     }
