@@ -40,10 +40,10 @@ def test_tuning_is_never_worse_than_the_description_and_writes_a_config(desc, tm
         tuning.tune(desc, "pid", 0)
 
 
-def test_robust_preset_loads_by_name_and_changes_only_gains(desc):
-    robust = description.load("robust")
+def test_accurate_preset_loads_by_name_and_changes_only_gains(desc):
+    robust = description.load("accurate")
     assert robust["controllers"]["npsmc"]["gains"] != desc["controllers"]["npsmc"]["gains"]
     assert {k: v for k, v in robust.items() if k != "controllers"} == {k: v for k, v in desc.items() if k != "controllers"}
-    with pytest.raises(ValueError, match="presets: robust"):
+    with pytest.raises(ValueError, match="presets: accurate"):
         description.load("no-such-preset")
     assert len(tuning.spread(desc, robust=True)) == len(tuning.SPREAD) == len(tuning.spread(desc)) + 3

@@ -18,7 +18,7 @@ from pneumarm import description, models
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="robot description (TOML) merged over the reference arm, "
-                   "or a shipped preset: robust (gains tuned over a wider spread of plants)")
+                   "or a shipped preset: accurate (gains tuned on the nominal plants only)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
                    help="override one parameter, e.g. --set control.substeps=8 (repeatable)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -62,8 +62,8 @@ def _parser() -> argparse.ArgumentParser:
     up.add_argument("--trials", type=int, default=200, help="trials per joint (default: 200)")
     up.add_argument("--seed", type=int, default=0, help="sampler seed (default: 0)")
     up.add_argument("--robust", action="store_true",
-                    help="also judge on MuJoCo with slow valves and two ±20%% random plants (slower; "
-                         "more robust, less accurate gains)")
+                    help="also judge on MuJoCo with slow valves and two ±20%% random plants, weighted "
+                         "0.25 (slower; how the shipped gains were tuned)")
     up.add_argument("--out", default="out/tune", type=Path, help="output folder")
     _common(up)
 

@@ -53,7 +53,7 @@ def _check_finite(value: Any, where: str) -> None:
 
 
 #: Shipped configs that ``--config NAME`` finds by name.
-PRESETS = {"robust": "data/gains_robust.toml"}
+PRESETS = {"accurate": "data/gains_accurate.toml"}
 
 
 def load(config: str | Path | None = None, overrides: list[str] | None = None) -> Description:
