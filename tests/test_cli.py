@@ -54,3 +54,9 @@ def test_robustness_rejects_a_bad_spread():
     p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "robustness", "--spread", "1.5", "--quiet"],
                        capture_output=True, text=True)
     assert p.returncode == 2 and "spread = 1.5" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_output_piped_into_a_reader_that_stops_early_is_not_an_error():
+    p = subprocess.run(f"{sys.executable} -m pneumarm.cli export urdf | head -1", shell=True,
+                       capture_output=True, text=True)
+    assert p.stdout.startswith("<robot") and "Traceback" not in p.stderr

@@ -205,3 +205,34 @@ def test_inverse_batch_equals_single_calls(arm):
     assert batch["count"][7] == 0 and batch["distance"][7] > 1.0
     with pytest.raises(ValueError, match=r"\(N, 4, 4\)"):
         arm.inverse_batch(np.zeros((3, 3, 3)))
+
+
+def test_nearest_position_is_the_closest_within_limits_branch():
+    from pneumarm import description, kinematics
+
+    limited = kinematics.arm(description.load())
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        target = np.array(limited.forward(rng.uniform(-1.0, 1.0, 6).tolist()))[:3, 3].tolist()
+        seed = rng.uniform(-1.0, 1.0, 6).tolist()
+        ok = [s["angles"] for s in limited.inverse_position(target)["solutions"] if s["within_limits"]]
+        got = limited.nearest_position(target, seed)
+        if not ok:
+            assert got is None
+            continue
+        dist = lambda q: np.abs(np.angle(np.exp(1j * (np.array(q) - seed)))).sum()  # noqa: E731
+        assert dist(got) == pytest.approx(min(dist(q) for q in ok), abs=1e-12) and got in ok
+    assert limited.nearest_position([2.0, 0.0, 0.0], [0.0] * 6) is None
+
+
+def test_pose_from_rpy_matches_scipy_extrinsic_xyz():
+    from scipy.spatial.transform import Rotation
+
+    from pneumarm import pose_from_rpy
+
+    for roll, pitch, yaw in np.random.default_rng(12).uniform(-math.pi, math.pi, size=(100, 3)):
+        pose = np.array(pose_from_rpy([0.1, -0.2, 0.3], roll, pitch, yaw))
+        np.testing.assert_allclose(pose[:3, :3], Rotation.from_euler("xyz", [roll, pitch, yaw]).as_matrix(), atol=1e-14)
+        np.testing.assert_array_equal(pose[:3, 3], [0.1, -0.2, 0.3])
+    with pytest.raises(ValueError, match="pitch"):
+        pose_from_rpy([0.0, 0.0, 0.0], 0.0, float("nan"), 0.0)

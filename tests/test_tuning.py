@@ -26,7 +26,7 @@ def test_tuning_is_never_worse_than_the_description_and_writes_a_config(desc, tm
     result = tuning.tune(desc, "pid", 3, tmp_path, progress=False)
     ref = trajectory.from_description(desc, kinematics.arm(desc))
     default = np.max([tuning.joint_errors(desc, "pid", ref.reference, p, seed=k, start=ref.path_start, plant=name)
-                      for k, (name, p) in enumerate(tuning.spread(desc))], axis=0)
+                      for k, (_, name, p, _) in enumerate(tuning.spread(desc))], axis=0)
     joints = result["joints"]
     for i, n in enumerate(models.JOINT_NAMES):
         assert result["description_score_deg"][n] == pytest.approx(default[i], rel=1e-12)
@@ -46,4 +46,6 @@ def test_accurate_preset_loads_by_name_and_changes_only_gains(desc):
     assert {k: v for k, v in robust.items() if k != "controllers"} == {k: v for k, v in desc.items() if k != "controllers"}
     with pytest.raises(ValueError, match="presets: accurate"):
         description.load("no-such-preset")
-    assert len(tuning.spread(desc, robust=True)) == len(tuning.SPREAD) == len(tuning.spread(desc)) + 3
+    robust_spread = tuning.spread(desc, robust=True)
+    assert len(robust_spread) == len(tuning.spread(desc)) + 3
+    assert [w for *_, w in robust_spread] == [1.0] * 5 + [tuning.ROBUST_WEIGHT] * 3

@@ -17,6 +17,7 @@ from pneumarm._core import (
     dh_to_modified,
     dh_to_standard,
     leso_lyapunov,
+    pose_from_rpy,
 )
 
 __all__ = [
@@ -30,4 +31,5 @@ __all__ = [
     "dh_to_modified",
     "dh_to_standard",
     "leso_lyapunov",
+    "pose_from_rpy",
 ]

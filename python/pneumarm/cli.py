@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -123,14 +124,6 @@ def _print_setpoint(summary: dict) -> None:
               f"{m['steady_state_error_deg']:>11.4f} {m['peak_velocity_deg_s']:>11.1f} {m['rms_error_deg']:>8.3f}")
 
 
-def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
-
-
 def _kinematics(args: argparse.Namespace, desc: dict) -> int:
     from pneumarm import kinematics
 
@@ -169,10 +162,8 @@ def _kinematics(args: argparse.Namespace, desc: dict) -> int:
     if len(args.values) == 3:
         result = a.inverse_position(xyz)
     else:
-        pose = np.eye(4)
-        pose[:3, :3] = _rpy(*[math.radians(v) for v in args.values[3:]])
-        pose[:3, 3] = xyz
-        result = a.inverse(pose.tolist())
+        from pneumarm import pose_from_rpy
+        result = a.inverse(pose_from_rpy(xyz, *[math.radians(v) for v in args.values[3:]]))
     if not result["reachable"]:
         print(f"unreachable: the target lies {result['distance'] * 1000:.1f} mm outside the workspace")
         return 0
@@ -246,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"pneumarm: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader (e.g. `| head`) stopped early: not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

@@ -21,22 +21,15 @@ from pneumarm.description import Description
 from pneumarm.models import JOINT_NAMES, is_motor, joint_limits
 
 
-def _rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def _rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-
-
 def _link_offsets(desc: Description) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(position, rotation) of each DH frame in its parent, at θ = 0."""
+    """(position, rotation) of each DH frame in its parent at θ = 0, from the Rust chain's
+    frames (so the exported bodies cannot drift from our kinematics)."""
     from pneumarm.kinematics import arm
+    frames = [np.eye(4)] + [np.array(f) for f in arm(desc).frames([0.0] * 6)]
     out = []
-    for alpha, a, d, offset, _, _ in arm(desc).dh_table():
-        out.append((np.array([a, -math.sin(alpha) * d, math.cos(alpha) * d]), _rot_x(alpha) @ _rot_z(offset)))
+    for parent, child in zip(frames, frames[1:]):
+        r = parent[:3, :3].T
+        out.append((r @ (child[:3, 3] - parent[:3, 3]), r @ child[:3, :3]))
     return out
 
 

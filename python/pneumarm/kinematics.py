@@ -22,20 +22,9 @@ def arm(desc: Description) -> Arm:
     return Arm(k["d2"], k["a2"], k["d4"], joint_limits(desc))
 
 
-def nearest(solutions: list[dict], seed: list[float]) -> dict | None:
-    """The within-limits branch closest to ``seed`` (angle differences wrapped to ±π)."""
-    ok = [s for s in solutions if s["within_limits"]]
-    if not ok:
-        return None
-    def distance(s):
-        d = np.asarray(s["angles"]) - np.asarray(seed)
-        return float(np.abs(np.angle(np.exp(1j * d))).sum())
-    return min(ok, key=distance)
-
-
 def verify(desc: Description, n: int = 400) -> dict:
-    """Fig. 5: ``n`` points of the tracking experiment's path → position IK (branch nearest
-    the previous) → FK → error (m)."""
+    """Fig. 5: ``n`` points of the tracking experiment's path → position IK (the within-limits
+    branch nearest the previous, ``Arm.nearest_position``) → FK → error (m)."""
     from pneumarm.trajectory import from_description
     a = arm(desc)
     ref = from_description(desc, a)
@@ -43,10 +32,9 @@ def verify(desc: Description, n: int = 400) -> dict:
     seed = [float(v) for v in ref.reference[ref.path_start, :3, 0]] + [0.0, 0.0, 0.0]
     errors = []
     for target in path:
-        result = a.inverse_position(target.tolist())
-        best = nearest(result["solutions"], seed) if result["reachable"] else None
+        best = a.nearest_position(target.tolist(), seed)
         if best is None:
             raise ValueError(f"path point {target.tolist()} is not reachable within the joint limits")
-        seed = best["angles"]
+        seed = best
         errors.append(np.linalg.norm(np.array(a.forward(seed))[:3, 3] - target))
     return {"points": len(path), "max_error_m": float(max(errors)), "mean_error_m": float(np.mean(errors))}

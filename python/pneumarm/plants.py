@@ -32,14 +32,15 @@ def mujoco_model(desc: Description):
 
 def arm_loop(desc: Description, controller: str, reference: np.ndarray, seed: int,
              coupled: bool = True, plant_desc: Description | None = None,
-             gains: dict[str, dict] | None = None) -> ArmLoop:
+             gains: dict[str, dict] | None = None, abort_error: float | None = None) -> ArmLoop:
     """Six controllers of kind ``controller`` (designed from ``desc``, b0 from the apparent
     inertia when ``coupled``; ``gains`` per joint name overrides the description's) on the
-    plants of ``plant_desc`` (default ``desc``), starting at rest at the first reference sample."""
+    plants of ``plant_desc`` (default ``desc``), starting at rest at the first reference
+    sample, stopping past ``abort_error`` (rad; default ``experiments.tracking.abort_error``)."""
     ctrls = [models.controller(desc, controller, n, coupled=coupled,
                                joint_gains=None if gains is None else gains.get(n))
              for n in models.JOINT_NAMES]
-    abort = desc["experiments"]["tracking"]["abort_error"]
+    abort = desc["experiments"]["tracking"]["abort_error"] if abort_error is None else abort_error
     return ArmLoop(models.arm_plant(plant_desc or desc), ctrls, reference, list(reference[0, :, 0]), seed,
                    abort_error=abort)
 
@@ -67,7 +68,8 @@ def run_mujoco(loop: ArmLoop, model, data, periods: int, substeps: int, progress
 
 def simulate(desc: Description, plant: str, controller: str, reference: np.ndarray,
              seed: int = 0, progress: bool = True, disturbance: np.ndarray | None = None,
-             plant_desc: Description | None = None, gains: dict[str, dict] | None = None) -> dict:
+             plant_desc: Description | None = None, gains: dict[str, dict] | None = None,
+             abort_error: float | None = None) -> dict:
     """Runs ``controller`` on every joint along ``reference`` (N, 6, 3).
 
     The controllers know ``desc``; the simulated arm is ``plant_desc`` (default ``desc``), so
@@ -75,26 +77,27 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
     b0 uses each joint's own inertia (the model they face); on ``mujoco`` the apparent one.
 
     A run is stopped where it goes unstable: a non-finite state, or a joint error beyond
-    ``experiments.tracking.abort_error``. Returns the loop's logged columns ((K, 6) arrays,
+    ``abort_error`` (rad; default ``experiments.tracking.abort_error``). Returns the loop's logged columns ((K, 6) arrays,
     kept up to the stop), ``time`` (K,), ``completed`` (K), ``stable`` (whether the run went
     the whole way) and ``stopped`` (why it did not, or None).
     """
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(PLANTS)}")
     n = len(reference)
+    arm = plant_desc or desc
     loop = arm_loop(desc, controller, reference, seed, coupled=plant == "mujoco",
-                    plant_desc=plant_desc, gains=gains)
+                    plant_desc=arm, gains=gains, abort_error=abort_error)
     if plant == "decoupled":
         loop.run_decoupled(np.zeros((n, 6)) if disturbance is None else disturbance)
     else:
         import mujoco
-        model = mujoco_model(plant_desc or desc)
+        model = mujoco_model(arm)
         data = mujoco.MjData(model)
         data.qpos[:] = reference[0, :, 0]
         mujoco.mj_forward(model, data)
         bar = tqdm(total=n, desc=f"mujoco {controller}", unit="step", disable=not progress,
                    mininterval=0.5, leave=False)
-        run_mujoco(loop, model, data, n, desc["control"]["substeps"], bar.update)
+        run_mujoco(loop, model, data, n, arm["control"]["substeps"], bar.update)
         bar.close()
     out = loop.results()
     completed = loop.steps

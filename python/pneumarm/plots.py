@@ -41,17 +41,13 @@ def setpoint_figure(runs: dict[str, dict[str, np.ndarray]], path: Path, title: s
     ax[0].legend(fontsize=8, loc="upper right")
     ax[3].legend(fontsize=7, ncol=2, loc="upper right")
     fig.suptitle(title)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=120)
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig, path: Path, dpi: int = 110) -> Path:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 

@@ -61,18 +61,18 @@ def render_run(desc: Description, angles: np.ndarray, path: np.ndarray, tool: np
     strip's frame times (s), or ``{"error": reason}`` when rendering is impossible."""
     from PIL import Image
 
+    period = desc["control"]["period"]
+    strip_times = np.linspace(0, len(angles) - 1, count).astype(int).tolist()
+    gif_times = list(range(0, len(angles), max(1, round(0.5 / period))))
+    times = sorted(set(strip_times + gif_times))
     try:
-        k = len(angles)
-        strip_times = np.linspace(0, k - 1, count).astype(int).tolist()
-        step = max(1, round(0.5 / desc["control"]["period"]))
-        gif_times = list(range(0, k, step))
-        images = frames(desc, angles, path, tool, sorted(set(strip_times + gif_times)))
+        images = frames(desc, angles, path, tool, times)
     except Exception as exc:  # noqa: BLE001 - any GL failure means "no renders", never a crash
         return {"error": f"no offscreen GL ({os.environ.get('MUJOCO_GL')}): {type(exc).__name__}: {exc}"}
-    by_time = dict(zip(sorted(set(strip_times + gif_times)), images))
+    by_time = dict(zip(times, images))
     out.mkdir(parents=True, exist_ok=True)
     strip = np.concatenate([by_time[t] for t in strip_times], axis=1)
     Image.fromarray(strip).save(out / "arm_strip.png")
     gif = [Image.fromarray(by_time[t]) for t in gif_times]
     gif[0].save(out / "arm.gif", save_all=True, append_images=gif[1:], duration=250, loop=0)
-    return {"strip": out / "arm_strip.png", "gif": out / "arm.gif", "strip_times_s": [t * desc["control"]["period"] for t in strip_times]}
+    return {"strip": out / "arm_strip.png", "gif": out / "arm.gif", "strip_times_s": [t * period for t in strip_times]}

@@ -58,9 +58,9 @@ PHYSICAL = (
     "joints.wrist.pulley_radius", "joints.hand.pulley_radius",
 )
 
-#: Weight of each :data:`SPREAD` plant in a score: the robust spread's extra plants are
-#: constraints more than targets, allowed four times the error (instability still dominates).
-SPREAD_WEIGHTS = (1.0, 1.0, 1.0, 1.0, 1.0, 0.25, 0.25, 0.25)
+#: Weight in a score of the robust spread's extra plants: constraints more than targets,
+#: allowed four times the error (instability still dominates).
+ROBUST_WEIGHT = 0.25
 
 #: Candidates per joint tried together with the others in the second, coupled stage.
 COMBINE_CANDIDATES = 6
@@ -87,38 +87,36 @@ def perturb(desc: Description, factors: dict[str, float]) -> Description:
     return out
 
 
-#: Names of the :func:`spread` plants, in order (the robust spread adds the last three).
-SPREAD = ("nominal", "slow valves", "heavy", "light", "nominal on MuJoCo", "slow valves on MuJoCo",
-          "random ±20 % on MuJoCo (seed 900)", "random ±20 % on MuJoCo (seed 901)")
-
-
 def random_factors(seed: int, spread: float) -> dict[str, float]:
     """A factor uniform in ``[1 - spread, 1 + spread]`` for every :data:`PHYSICAL` parameter."""
     rng = np.random.default_rng(seed)
     return {key: float(rng.uniform(1.0 - spread, 1.0 + spread)) for key in PHYSICAL}
 
 
-def spread(desc: Description, robust: bool = False) -> list[tuple[str, Description]]:
-    """The (plant, description) pairs a tuning is judged on: on the decoupled arm the
-    nominal plant, slow valves (lag and delay × 1.5), heavy (payload × 2.5, friction and
-    hysteresis × 1.5) and light (payload × 0.25, wrist × 0.7, friction × 0.5); and the
-    nominal MuJoCo arm, where coupling limits how stiff the light wrist joints may be tuned.
-    ``robust`` adds MuJoCo with slow valves and two MuJoCo plants with every physical
-    parameter off by up to ±20 % (seeds 900 and 901, apart from the robustness sweep's, which
-    stays an independent check), weighted by :data:`SPREAD_WEIGHTS` in the score. Plant ``k`` of the list draws its sensor noise from seed ``k``."""
+def spread(desc: Description, robust: bool = False) -> list[tuple[str, str, Description, float]]:
+    """The (label, plant, description, weight) of every plant a tuning is judged on: on the
+    decoupled arm the nominal plant, slow valves (lag and delay × 1.5), heavy (payload × 2.5,
+    friction and hysteresis × 1.5) and light (payload × 0.25, wrist × 0.7, friction × 0.5);
+    and the nominal MuJoCo arm, where coupling limits how stiff the light wrist joints may be
+    tuned. ``robust`` adds, at :data:`ROBUST_WEIGHT`, MuJoCo with slow valves and two MuJoCo
+    plants with every physical parameter off by up to ±20 % (seeds 900 and 901, apart from
+    the robustness sweep's, which stays an independent check). Plant ``k`` of the list draws
+    its sensor noise from seed ``k``."""
     slow = {"valve.time_constant_short": 1.5, "valve.time_constant_long": 1.5, "valve.transport_delay": 1.5}
-    plants_ = [
-        ("decoupled", desc),
-        ("decoupled", perturb(desc, slow)),
-        ("decoupled", perturb(desc, {"links.payload_mass": 2.5, "friction.coulomb": 1.5,
-                                     "hysteresis.half_width": 1.5})),
-        ("decoupled", perturb(desc, {"links.payload_mass": 0.25, "links.wrist_mass": 0.7, "friction.coulomb": 0.5})),
-        ("mujoco", desc),
+    out = [
+        ("nominal", "decoupled", desc, 1.0),
+        ("slow valves", "decoupled", perturb(desc, slow), 1.0),
+        ("heavy", "decoupled", perturb(desc, {"links.payload_mass": 2.5, "friction.coulomb": 1.5,
+                                              "hysteresis.half_width": 1.5}), 1.0),
+        ("light", "decoupled", perturb(desc, {"links.payload_mass": 0.25, "links.wrist_mass": 0.7,
+                                              "friction.coulomb": 0.5}), 1.0),
+        ("nominal on MuJoCo", "mujoco", desc, 1.0),
     ]
     if robust:
-        plants_ += [("mujoco", perturb(desc, slow)), ("mujoco", perturb(desc, random_factors(900, 0.2))),
-                    ("mujoco", perturb(desc, random_factors(901, 0.2)))]
-    return plants_
+        out += [("slow valves on MuJoCo", "mujoco", perturb(desc, slow), ROBUST_WEIGHT)] + [
+            (f"random ±20 % on MuJoCo (seed {k})", "mujoco", perturb(desc, random_factors(k, 0.2)), ROBUST_WEIGHT)
+            for k in (900, 901)]
+    return out
 
 
 def joint_errors(desc: Description, kind: str, reference: np.ndarray, plant_desc: Description,
@@ -129,12 +127,9 @@ def joint_errors(desc: Description, kind: str, reference: np.ndarray, plant_desc
     (the approach included) passes ``experiments.tracking.abort_error`` scores
     :data:`UNSTABLE_SCORE`, as do all if the run did not finish; the run itself goes on, so
     on the decoupled arm the other joints' scores stay exact."""
-    nominal = dict(desc)
     abort = desc["experiments"]["tracking"]["abort_error"]
-    nominal["experiments"] = {**desc["experiments"],
-                              "tracking": {**desc["experiments"]["tracking"], "abort_error": math.inf}}
-    r = plants.simulate(nominal, plant, kind, reference, seed=seed, progress=False,
-                        plant_desc=plant_desc, gains=gains)
+    r = plants.simulate(desc, plant, kind, reference, seed=seed, progress=False,
+                        plant_desc=plant_desc, gains=gains, abort_error=math.inf)
     if not r["stable"]:
         return np.full(len(models.JOINT_NAMES), UNSTABLE_SCORE)
     error = np.abs(r["angle"] - r["reference"])
@@ -155,7 +150,7 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     ref = trajectory.from_description(desc, kinematics.arm(desc))
     plant_set = spread(desc, robust)
-    weights = np.array(SPREAD_WEIGHTS[: len(plant_set)])[:, None]
+    weights = np.array([w for *_, w in plant_set])[:, None]
 
     def worst(scores: np.ndarray) -> np.ndarray:
         """Per joint, the largest weighted score over the plants."""
@@ -166,10 +161,11 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
                for i, n in enumerate(names)}
     for n in names:
         studies[n].enqueue_trial(models.gains(desc, kind, n))
+
     def together(gains: dict[str, dict]) -> np.ndarray:
         """(plant, joint) scores of ``gains`` run together."""
         return np.array([joint_errors(desc, kind, ref.reference, p, gains, seed=k, start=ref.path_start, plant=name)
-                         for k, (name, p) in enumerate(plant_set)])
+                         for k, (_, name, p, _) in enumerate(plant_set)])
 
     best: dict[str, tuple[float, dict]] = {}
     default_scores = None
@@ -180,8 +176,7 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
                     for n, t in asked.items()}
         per_plant = together(proposal)
         default_scores = per_plant if default_scores is None else default_scores
-        for i, n in enumerate(names):
-            score = float(worst(per_plant)[i])
+        for n, score in zip(names, worst(per_plant).tolist()):
             studies[n].tell(asked[n], score)
             if n not in best or score < best[n][0]:
                 best[n] = (score, proposal[n])
@@ -191,8 +186,10 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
     # Stage 2, coordinate descent: each joint's best came from its own trial; on the coupled
     # arm they may not work together. Try each joint's top candidates with the others fixed,
     # worst joint first, and keep a change when the sum of worst-case scores falls.
-    total = lambda scores: float(worst(scores).sum())  # noqa: E731
-    order = sorted(names, key=lambda n: -worst(combined)[names.index(n)])
+    def total(scores: np.ndarray) -> float:
+        return float(worst(scores).sum())
+
+    order = [names[i] for i in np.argsort(-worst(combined))]
     steps = tqdm(total=len(names) * COMBINE_CANDIDATES, desc=f"combining {kind}", unit="run",
                  disable=not progress)
     for n in order:
@@ -209,7 +206,7 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
     if total(combined) > total(default_scores):
         chosen, combined = {n: models.gains(desc, kind, n) for n in names}, default_scores
     result = {
-        "controller": kind, "trials": trials, "spread": list(SPREAD[: len(plant_set)]),
+        "controller": kind, "trials": trials, "spread": [label for label, *_ in plant_set],
         "score": "largest weighted max |error| of the joint along the tracking path over the spread (deg), "
                  "all joints with the chosen gains together",
         "weights": weights[:, 0].tolist(),

@@ -69,15 +69,11 @@ pub fn x_screw(alpha: f64, a: f64) -> Pose {
 impl DhRow {
     /// The link transform `{i-1}T{i}` at joint angle `q` (Eq. 4).
     pub fn transform(&self, q: f64) -> Pose {
-        self.transform_with_twist(sincos(self.alpha), q)
+        self.transform_of(sincos(self.alpha), sincos(q + self.offset))
     }
 
-    /// [`transform`](Self::transform) with `(sin α, cos α)` given, for chains that cache them.
-    pub fn transform_with_twist(&self, twist: (f64, f64), q: f64) -> Pose {
-        self.transform_of(twist, sincos(q + self.offset))
-    }
-
-    /// The link transform from `(sin α, cos α)` and `(sin, cos)` of `θ + offset`.
+    /// The link transform from `(sin α, cos α)` and `(sin, cos)` of `θ + offset`, for chains
+    /// that cache the twist's.
     pub fn transform_of(&self, (sa, ca): (f64, f64), (st, ct): (f64, f64)) -> Pose {
         Pose {
             r: [[ct, -st, 0.0], [st * ca, ct * ca, -sa], [st * sa, ct * sa, ca]],

@@ -190,22 +190,27 @@ impl Arm {
 
     /// Pose of every link frame `0T1 … 0T6` (Eq. 5); the tool is the last.
     pub fn frames(&self, q: &[f64; JOINTS]) -> [Pose; JOINTS] {
-        let mut out = [self.link(0, q[0]); JOINTS];
+        let links = self.links(q);
+        let mut out = links;
         for i in 1..JOINTS {
-            out[i] = out[i - 1].compose(&self.link(i, q[i]));
+            out[i] = out[i - 1].compose(&links[i]);
         }
         out
     }
 
-    fn link(&self, i: usize, q: f64) -> Pose {
-        self.rows[i].transform_with_twist(self.twists[i], q)
-    }
-
     /// Tool pose `0T6` (the wrist centre with the wrist's orientation).
     pub fn forward(&self, q: &[f64; JOINTS]) -> Pose {
-        let angles: [(f64, f64); JOINTS] = core::array::from_fn(|i| libm::sincos(q[i] + self.rows[i].offset));
-        let link = |i: usize| self.rows[i].transform_of(self.twists[i], angles[i]);
-        (1..JOINTS).fold(link(0), |t, i| t.compose(&link(i)))
+        let links = self.links(q);
+        links[1..].iter().fold(links[0], |t, l| t.compose(l))
+    }
+
+    /// Every link transform `{i-1}T{i}`; all six `sincos` first, independent of each other.
+    fn links(&self, q: &[f64; JOINTS]) -> [Pose; JOINTS] {
+        core::array::from_fn(|i| self.link(i, q[i]))
+    }
+
+    fn link(&self, i: usize, q: f64) -> Pose {
+        self.rows[i].transform_of(self.twists[i], libm::sincos(q + self.rows[i].offset))
     }
 
     /// Geometric Jacobian (rows: linear velocity, then angular velocity) at the tool point.

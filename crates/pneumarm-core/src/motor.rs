@@ -88,8 +88,13 @@ impl MotorJointParams {
     /// elsewhere (the back-EMF term explicit in `velocity`).
     #[inline]
     pub fn torque(&self, voltage: f64, velocity: f64) -> f64 {
+        self.drive(voltage) - self.back_emf_damping * velocity
+    }
+
+    /// Stalled motor torque `N k_t V / R` at `voltage` (saturated), N m.
+    #[inline]
+    fn drive(&self, voltage: f64) -> f64 {
         self.gear_ratio * self.torque_constant * self.saturate(voltage) / self.resistance
-            - self.back_emf_damping * velocity
     }
 
     /// Input gain `N k_t / (R J)`, rad/s² per V: the true value of a LESO's `b0`.
@@ -100,8 +105,7 @@ impl MotorJointParams {
     /// Advances by `dt` with armature `voltage` (saturated) and an external torque, N m.
     #[inline]
     pub fn step(&self, state: &mut JointState, voltage: f64, external_torque: f64, dt: f64) {
-        let drive = self.gear_ratio * self.torque_constant * self.saturate(voltage) / self.resistance;
-        let torque = drive + self.load.gravity(state.angle) + external_torque;
+        let torque = self.drive(voltage) + self.load.gravity(state.angle) + external_torque;
         self.load.integrate(state, torque, self.back_emf_damping, dt);
     }
 }

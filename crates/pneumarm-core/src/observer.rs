@@ -56,7 +56,7 @@ pub struct LesoParams {
 }
 
 /// Estimates `(θ̂, θ̂', f̂)` = `(x̂1, x̂2, x̂3)` of Eq. 14.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LesoState {
     /// x̂1, estimated angle, rad.
     pub position: f64,
@@ -68,19 +68,6 @@ pub struct LesoState {
     pub modelled_input: f64,
     delay_line: [f64; MAX_INPUT_DELAY],
     head: usize,
-}
-
-impl Default for LesoState {
-    fn default() -> Self {
-        LesoState {
-            position: 0.0,
-            velocity: 0.0,
-            disturbance: 0.0,
-            modelled_input: 0.0,
-            delay_line: [0.0; MAX_INPUT_DELAY],
-            head: 0,
-        }
-    }
 }
 
 impl LesoState {

@@ -125,6 +125,15 @@ impl PmaJointPlant {
         let p0 = self.joint.bias_pressure();
         [self.left.params().voltage_for(p0 + dp), self.right.params().voltage_for(p0 - dp)]
     }
+
+    /// Advances both valves one sub-step; the muscle pressures (capped at supply), Pa.
+    #[inline]
+    fn advance_valves(&self, s: &mut PmaJointPlantState) -> (f64, f64) {
+        self.left.advance(&mut s.left);
+        self.right.advance(&mut s.right);
+        let supply = self.joint.supply_pressure();
+        (s.left.pressure.min(supply), s.right.pressure.min(supply))
+    }
 }
 
 impl Plant for PmaJointPlant {
@@ -145,15 +154,10 @@ impl Plant for PmaJointPlant {
 
     #[inline]
     fn actuate(&self, s: &mut PmaJointPlantState, command: f64, external_torque: f64) -> Actuation {
-        let voltages = self.voltages(command);
-        self.left.latch(&mut s.left, voltages[0]);
-        self.right.latch(&mut s.right, voltages[1]);
+        let voltages = self.command_actuator(s, command).voltages;
         let h = self.period / self.substeps as f64;
-        let supply = self.joint.supply_pressure();
         for _ in 0..self.substeps {
-            self.left.advance(&mut s.left);
-            self.right.advance(&mut s.right);
-            let (pl, pr) = (s.left.pressure.min(supply), s.right.pressure.min(supply));
+            let (pl, pr) = self.advance_valves(s);
             self.joint.step(&mut s.joint, &mut s.hysteresis, pl, pr, external_torque, h);
         }
         Actuation { voltages, pressures: [s.left.pressure, s.right.pressure] }
@@ -176,10 +180,7 @@ impl Plant for PmaJointPlant {
     }
 
     fn actuator_substep(&self, s: &mut PmaJointPlantState) -> f64 {
-        self.left.advance(&mut s.left);
-        self.right.advance(&mut s.right);
-        let supply = self.joint.supply_pressure();
-        let (pl, pr) = (s.left.pressure.min(supply), s.right.pressure.min(supply));
+        let (pl, pr) = self.advance_valves(s);
         self.joint.pair_torque(&mut s.hysteresis, s.joint.angle, pl, pr)
     }
 }

@@ -96,13 +96,12 @@ impl Controller for PsmcParams {
             return self.limits.neutral();
         }
         let (t, h) = (self.period, self.sliding_time_constant);
-        let alpha = self.alpha;
         let memory = self.kd * s.deflection / t - self.ki * s.integral;
-        let free_proxy = measurement + memory / alpha;
+        let free_proxy = measurement + memory / self.alpha;
         let sigma_free = reference.position + h * reference.velocity + h * s.proxy / t
             - (1.0 + h / t) * free_proxy;
-        let f = (t * alpha / (h + t) * sigma_free).clamp(-self.force_limit, self.force_limit);
-        let deflection = (f + memory) / alpha;
+        let f = (t * self.alpha / (h + t) * sigma_free).clamp(-self.force_limit, self.force_limit);
+        let deflection = (f + memory) / self.alpha;
         let proxy = measurement + deflection;
         if !(proxy.is_finite() && f.is_finite()) {
             return self.limits.neutral();

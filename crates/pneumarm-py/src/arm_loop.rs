@@ -182,6 +182,17 @@ fn six(name: &str, a: &[f64]) -> PyResult<[f64; ARM_JOINTS]> {
     Ok(v)
 }
 
+/// The simulator's six joint states from `qpos`, `qvel` (None if any is not finite), and the
+/// six-entry torque output; errors when any of the three is shorter than six.
+fn external_io<'a>(q: &[f64], v: &[f64], out: &'a mut [f64]) -> PyResult<(Option<[JointState; ARM_JOINTS]>, &'a mut [f64])> {
+    if q.len() < ARM_JOINTS || v.len() < ARM_JOINTS || out.len() < ARM_JOINTS {
+        return Err(PyValueError::new_err("qpos, qvel and torque need 6 entries each"));
+    }
+    let finite = q[..ARM_JOINTS].iter().chain(&v[..ARM_JOINTS]).all(|x| x.is_finite());
+    let states = finite.then(|| core::array::from_fn(|i| JointState { angle: q[i], velocity: v[i] }));
+    Ok((states, &mut out[..ARM_JOINTS]))
+}
+
 #[pymethods]
 impl ArmLoop {
     #[new]
@@ -242,25 +253,20 @@ impl ArmLoop {
     /// False, writing zero torque, once the reference is used up, the state is not finite or
     /// the run has been stopped (see `stopped`).
     fn step_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<bool> {
-        let (q, v) = (qpos.as_slice()?, qvel.as_slice()?);
-        let out = torque.as_slice_mut()?;
-        if q.len() < ARM_JOINTS || v.len() < ARM_JOINTS || out.len() < ARM_JOINTS {
-            return Err(PyValueError::new_err("qpos, qvel and torque need 6 entries each"));
-        }
+        let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?)?;
         let k = self.log.len();
-        let finite_state = q[..ARM_JOINTS].iter().chain(&v[..ARM_JOINTS]).all(|x| x.is_finite());
-        if !finite_state && self.stopped.is_none() {
+        if states.is_none() && self.stopped.is_none() {
             self.stopped = Some(format!("simulator state not finite at period {k}"));
         }
-        if k >= self.reference.len() || self.stopped.is_some() {
-            out[..ARM_JOINTS].fill(0.0);
+        let running = k < self.reference.len() && self.stopped.is_none();
+        let Some(states) = states.filter(|_| running) else {
+            out.fill(0.0);
             return Ok(false);
-        }
-        let states: [JointState; ARM_JOINTS] = core::array::from_fn(|i| JointState { angle: q[i], velocity: v[i] });
+        };
         let s = self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.reference[k], &Dynamics::External(states));
-        out[..ARM_JOINTS].copy_from_slice(&s.torque);
+        out.copy_from_slice(&s.torque);
         if !self.record(s) {
-            out[..ARM_JOINTS].fill(0.0);
+            out.fill(0.0);
         }
         Ok(true)
     }
@@ -269,17 +275,11 @@ impl ArmLoop {
     /// `substeps - 1` times after `step_external`, each followed by a simulator step of
     /// `period / substeps`): writes the actuator torques at `qpos`, `qvel` into `torque`.
     fn substep_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<()> {
-        let (q, v) = (qpos.as_slice()?, qvel.as_slice()?);
-        let out = torque.as_slice_mut()?;
-        if q.len() < ARM_JOINTS || v.len() < ARM_JOINTS || out.len() < ARM_JOINTS {
-            return Err(PyValueError::new_err("qpos, qvel and torque need 6 entries each"));
+        let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?)?;
+        match (states, &self.stopped) {
+            (Some(states), None) => out.copy_from_slice(&self.plant.external_substep(&mut self.state, &states)),
+            _ => out.fill(0.0),
         }
-        if self.stopped.is_some() || !q[..ARM_JOINTS].iter().chain(&v[..ARM_JOINTS]).all(|x| x.is_finite()) {
-            out[..ARM_JOINTS].fill(0.0);
-            return Ok(());
-        }
-        let states: [JointState; ARM_JOINTS] = core::array::from_fn(|i| JointState { angle: q[i], velocity: v[i] });
-        out[..ARM_JOINTS].copy_from_slice(&self.plant.external_substep(&mut self.state, &states));
         Ok(())
     }
 

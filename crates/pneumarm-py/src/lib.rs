@@ -589,6 +589,16 @@ impl Arm {
         Ok(self.0.inverse(&pose_of(pose)?).nearest(&seed).map(|s| s.angles.to_vec()))
     }
 
+    /// The within-limits position-IK branch (θ4..θ6 = 0) for wrist-centre `target` (m)
+    /// nearest to `seed`, or None when unreachable or no branch is within the limits.
+    fn nearest_position(&self, target: [f64; 3], seed: Vec<f64>) -> PyResult<Option<Vec<f64>>> {
+        let seed = angles(seed)?;
+        for v in target {
+            finite("target", v)?;
+        }
+        Ok(self.0.inverse_position(target).nearest(&seed).map(|s| s.angles.to_vec()))
+    }
+
     /// The chain as rows (alpha_{i-1}, a_{i-1}, d_i, offset, min, max), rad and m.
     fn dh_table(&self) -> Vec<[f64; 6]> {
         self.0.rows().iter().map(|r| [r.alpha, r.a, r.d, r.offset, r.min, r.max]).collect()
@@ -711,6 +721,15 @@ fn six(rows: Vec<Row4>, convention: &str) -> PyResult<[Row4; JOINTS]> {
     Ok(rows)
 }
 
+/// The 4×4 pose at `position` (m) with `R = Rz(yaw) Ry(pitch) Rx(roll)` (rad).
+#[pyfunction]
+fn pose_from_rpy(position: [f64; 3], roll: f64, pitch: f64, yaw: f64) -> PyResult<[[f64; 4]; 4]> {
+    for (name, v) in [("x", position[0]), ("y", position[1]), ("z", position[2]), ("roll", roll), ("pitch", pitch), ("yaw", yaw)] {
+        finite(name, v)?;
+    }
+    Ok(matrix(&Pose::from_rpy(position, roll, pitch, yaw)))
+}
+
 /// Modified-DH rows (alpha_{i-1}, a_{i-1}, d_i, offset) → (base 4×4, standard rows
 /// (d_i, offset, a_i, alpha_i)) with `base · standard chain` = the modified chain.
 #[pyfunction]
@@ -742,6 +761,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<arm_loop::ArmLoop>()?;
     m.add_function(wrap_pyfunction!(leso_lyapunov, m)?)?;
     m.add_function(wrap_pyfunction!(dh_to_standard, m)?)?;
+    m.add_function(wrap_pyfunction!(pose_from_rpy, m)?)?;
     m.add_function(wrap_pyfunction!(dh_to_modified, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from pneumarm import kinematics, plots, trajectory
+from pneumarm import kinematics, plants, plots, trajectory
 from pneumarm.description import Description
 from pneumarm.experiments import tracking
 from pneumarm.models import JOINT_NAMES
@@ -37,8 +37,6 @@ def factors(sample: int, spread: float, seed: int) -> dict[str, float]:
 
 
 def _one(desc: Description, plant: str, controllers: list[str], sample: int, spread: float, seed: int) -> list[dict]:
-    from pneumarm import plants
-
     arm = kinematics.arm(desc)
     ref = trajectory.from_description(desc, arm)
     f = factors(sample, spread, seed)
@@ -79,7 +77,6 @@ def run(desc: Description, controllers: list[str], samples: int, spread: float, 
         raise ValueError(f"samples = {samples}: must be >= 1")
     if not 0.0 <= spread < 1.0:
         raise ValueError(f"spread = {spread}: valid range is [0, 1)")
-    from pneumarm import plants
     if plant not in plants.PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(plants.PLANTS)}")
     trajectory.from_description(desc, kinematics.arm(desc))  # refuse a bad path before forking

@@ -91,21 +91,18 @@ def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujo
                "path": desc["experiments"]["tracking"], "controllers": results,
                "paper_table2": PAPER_TABLE2,
                "units": {"joint errors": "deg, deg^2", "end effector": "mm, mm^2"}}
-    write_json(out / "table2.json", summary)
-    (out / "table2.md").write_text(table_markdown(results))
     for number, joint in ((13, "shoulder"), (14, "elbow"), (15, "wrist")):
         plots.joint_tracking_figure(runs, JOINT_NAMES.index(joint), ref.path_start,
                                     out / f"fig{number}_{joint}.png", f"{joint} joint")
-    tools = {k: arm.forward_batch(np.ascontiguousarray(r["angle"][ref.path_start:]))[:, :3, 3]
-             for k, r in runs.items()}
+    traces = {k: arm.forward_batch(np.ascontiguousarray(r["angle"]))[:, :3, 3] for k, r in runs.items()}
+    tools = {k: t[ref.path_start:] for k, t in traces.items()}
     plots.path_figure(ref.path.position, tools, out / "fig16_path.png")
     plots.end_effector_error_figure(ref.path.time, ref.path.position, tools, out / "fig17_ee_error.png")
     if render:
         from pneumarm import render as rendering
         first = controllers[0]
-        angles = runs[first]["angle"]
-        trace = arm.forward_batch(np.ascontiguousarray(angles))[:, :3, 3]
-        summary["render"] = {"controller": first,
-                             **rendering.render_run(desc, angles, ref.path.position, trace, out)}
-        write_json(out / "table2.json", summary)
+        summary["render"] = {"controller": first, **rendering.render_run(
+            desc, runs[first]["angle"], ref.path.position, traces[first], out)}
+    write_json(out / "table2.json", summary)
+    (out / "table2.md").write_text(table_markdown(results))
     return summary
