@@ -54,3 +54,8 @@ pub mod trajectory;
 pub mod valve;
 
 pub use error::ParamError;
+
+/// The most joints an arm may have. Arms and chains store fixed-size arrays of this length
+/// and use their first `n` entries, so nothing allocates and the same code runs on a
+/// microcontroller; 7 covers every serial arm from a one-joint test bench to a redundant 7R.
+pub const MAX_JOINTS: usize = 7;
