@@ -1,8 +1,10 @@
-//! The 6-joint hybrid arm under decentralized control (paper Fig. 10).
+//! An arm of up to [`MAX_JOINTS`] joints under decentralized control (paper Fig. 10).
 //!
-//! Joint 1 is a geared DC motor, joints 2-6 antagonistic PMA pairs; each joint has its own
-//! controller that sees only its own encoder. One control period ([`ArmPlant::period`]):
-//! read the six encoders, step the six controllers, drive the six actuators. The dynamics
+//! Each joint is a geared DC motor or an antagonistic PMA pair, in any order (the paper's
+//! arm: joint 1 a motor, joints 2-6 pairs); each joint has its own controller that sees only
+//! its own encoder. Arrays have [`MAX_JOINTS`] entries of which the first
+//! [`ArmPlant::joints`] are used, so nothing allocates. One control period ([`ArmPlant::period`]):
+//! read every encoder, step every controller, drive every actuator. The dynamics
 //! are either the paper's decoupled per-joint model (Eq. 2, coupling entering as the
 //! caller's disturbance torques: [`Dynamics::Decoupled`]) or those of a multibody
 //! simulator that hands in the joint states and takes back actuator torques
@@ -12,9 +14,7 @@ use crate::controller::{Controller, Reference, Terms};
 use crate::joint::JointState;
 use crate::joint_controller::{JointController, JointControllerState};
 use crate::plant::{Actuation, MotorJointPlant, MotorJointPlantState, Plant, PmaJointPlant, PmaJointPlantState};
-
-/// Number of joints of the arm.
-pub const ARM_JOINTS: usize = 6;
+use crate::MAX_JOINTS;
 
 /// One joint's plant: a motor or a PMA pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,55 +67,66 @@ impl JointPlant {
 pub enum Dynamics {
     /// Each joint integrates its own Eq. 2 under these external torques (N m), e.g.
     /// coupling and contact as disturbances.
-    Decoupled([f64; ARM_JOINTS]),
+    Decoupled([f64; MAX_JOINTS]),
     /// Another simulator integrates; these are the joint states at the sampling instant.
-    External([JointState; ARM_JOINTS]),
+    External([JointState; MAX_JOINTS]),
 }
 
 /// One logged period of the arm.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ArmSample {
     /// References used.
-    pub reference: [Reference; ARM_JOINTS],
+    pub reference: [Reference; MAX_JOINTS],
     /// Encoder readings the controllers got, rad.
-    pub measured: [f64; ARM_JOINTS],
+    pub measured: [f64; MAX_JOINTS],
     /// True joint states at the sampling instant.
-    pub joint: [JointState; ARM_JOINTS],
+    pub joint: [JointState; MAX_JOINTS],
     /// Controller commands (V for the motor, ΔP in Pa for PMA joints).
-    pub command: [f64; ARM_JOINTS],
+    pub command: [f64; MAX_JOINTS],
     /// What reached each actuator.
-    pub actuation: [Actuation; ARM_JOINTS],
+    pub actuation: [Actuation; MAX_JOINTS],
     /// Actuator torque of the period's first sub-step for [`Dynamics::External`] (N m); the
     /// external torque for [`Dynamics::Decoupled`].
-    pub torque: [f64; ARM_JOINTS],
+    pub torque: [f64; MAX_JOINTS],
     /// Controller terms.
-    pub terms: [Terms; ARM_JOINTS],
+    pub terms: [Terms; MAX_JOINTS],
 }
 
-/// The arm's six joint plants (all with the same period).
+/// The arm's joint plants (all with the same period), in joint order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmPlant {
-    joints: [JointPlant; ARM_JOINTS],
+    joints: [JointPlant; MAX_JOINTS],
+    n: usize,
 }
 
 /// Data of an [`ArmPlant`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmState {
-    /// Per-joint data.
-    pub joints: [JointPlantState; ARM_JOINTS],
+    /// Per-joint data; the first [`ArmPlant::joints`] entries are used.
+    pub joints: [JointPlantState; MAX_JOINTS],
 }
 
 impl ArmPlant {
-    /// Six joint plants; they must share one controller period.
-    pub fn new(joints: [JointPlant; ARM_JOINTS]) -> Result<Self, crate::ParamError> {
+    /// One to [`MAX_JOINTS`] joint plants; they must share one controller period.
+    pub fn new(joints: &[JointPlant]) -> Result<Self, crate::ParamError> {
+        let n = joints.len();
+        if n == 0 || n > MAX_JOINTS {
+            return Err(crate::ParamError { name: "joints (count)", value: n as f64, min: 1.0, max: MAX_JOINTS as f64, min_open: false, max_open: false });
+        }
         let t = joints[0].period();
-        for j in &joints {
+        for j in joints {
             let p = j.period();
             if p != t {
                 return Err(crate::ParamError { name: "period (every joint's)", value: p, min: t, max: t, min_open: false, max_open: false });
             }
         }
-        Ok(ArmPlant { joints })
+        // Unused entries repeat the first joint; they are never stepped.
+        Ok(ArmPlant { joints: core::array::from_fn(|i| joints[if i < n { i } else { 0 }]), n })
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.n
     }
 
     /// Joint `i`'s plant.
@@ -128,14 +139,18 @@ impl ArmPlant {
         self.joints[0].period()
     }
 
-    /// At rest at `angles`; joint `i`'s sensor noise is seeded by `seed + i`.
-    pub fn initial_state(&self, angles: &[f64; ARM_JOINTS], seed: u64) -> ArmState {
+    /// At rest at `angles` (the first [`joints`](Self::joints) are used); joint `i`'s sensor
+    /// noise is seeded by `seed + i`.
+    pub fn initial_state(&self, angles: &[f64; MAX_JOINTS], seed: u64) -> ArmState {
         ArmState { joints: core::array::from_fn(|i| self.joints[i].initial_state(angles[i], seed.wrapping_add(i as u64))) }
     }
 
     /// True joint states.
-    pub fn joint_states(&self, s: &ArmState) -> [JointState; ARM_JOINTS] {
+    pub fn joint_states(&self, s: &ArmState) -> [JointState; MAX_JOINTS] {
         core::array::from_fn(|i| {
+            if i >= self.n {
+                return JointState::default();
+            }
             dispatch!(&self.joints[i], &s.joints[i], |p, st| *p.joint(st), JointState::default())
         })
     }
@@ -145,8 +160,11 @@ impl ArmPlant {
     /// [`period_step`](Self::period_step) (its first sub-step) and then this, `substeps - 1`
     /// times, each followed by one simulator step of `period / substeps`: the muscles' springs
     /// then act on the sub-step's angle, not one held for the whole period.
-    pub fn external_substep(&self, s: &mut ArmState, q: &[JointState; ARM_JOINTS]) -> [f64; ARM_JOINTS] {
+    pub fn external_substep(&self, s: &mut ArmState, q: &[JointState; MAX_JOINTS]) -> [f64; MAX_JOINTS] {
         core::array::from_fn(|i| {
+            if i >= self.n {
+                return 0.0;
+            }
             dispatch!(&self.joints[i], &mut s.joints[i], |p, st| {
                 *p.joint_mut(st) = q[i];
                 p.actuator_substep(st)
@@ -155,18 +173,19 @@ impl ArmPlant {
     }
 
     /// One control period of decentralized control: every joint reads its encoder, its
-    /// controller steps, its actuator acts under `dynamics`.
+    /// controller steps, its actuator acts under `dynamics`. `controllers` and
+    /// `controller_states` hold (at least) one entry per joint.
     #[inline]
     pub fn period_step(
         &self,
         s: &mut ArmState,
-        controllers: &[JointController; ARM_JOINTS],
-        controller_states: &mut [JointControllerState; ARM_JOINTS],
-        reference: &[Reference; ARM_JOINTS],
+        controllers: &[JointController],
+        controller_states: &mut [JointControllerState],
+        reference: &[Reference; MAX_JOINTS],
         dynamics: &Dynamics,
     ) -> ArmSample {
         let mut out = ArmSample { reference: *reference, ..ArmSample::default() };
-        for i in 0..ARM_JOINTS {
+        for i in 0..self.n {
             let (c, cs) = (&controllers[i], &mut controller_states[i]);
             let (joint, measured, command, actuation, torque) = dispatch!(
                 &self.joints[i],
@@ -212,33 +231,35 @@ mod tests {
     use crate::plant::run_closed_loop;
     use crate::valve::ValveParams;
 
-    fn arm() -> (ArmPlant, [JointController; ARM_JOINTS]) {
+    /// Six joints as the paper's arm (a motor, then five pairs); unused controller slots repeat
+    /// the last one.
+    fn arm() -> (ArmPlant, [JointController; MAX_JOINTS]) {
         let enc = EncoderParams::new(10_000, 1e-5).unwrap();
         let load = JointLoad::new(0.05, 1.0, 0.0, 0.3, 0.05).unwrap();
         let motor = MotorJointParams::new(load, 50.0, 0.03, 2.0, 1e-6, 24.0).unwrap();
         let m = MotorJointPlant::new(motor, enc, 1e-3, 4).unwrap();
         let pj = AntagonisticJointParams::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125, 3e5, 6e5, load).unwrap();
         let p = PmaJointPlant::new(pj, ValveParams::new(6e5, 10.0, 0.03, 0.005).unwrap(), enc, 1e-3, 4).unwrap();
-        let mut joints = [JointPlant::Pma(p); ARM_JOINTS];
+        let mut joints = [JointPlant::Pma(p); 6];
         joints[0] = JointPlant::Motor(m);
         let pid = |kp: f64, lim: f64| JointController::Pid(PidParams::new(kp, kp * 10.0, kp * 0.1, 2e-3, 1e-3, OutputLimits::symmetric(lim).unwrap()).unwrap());
-        let mut ctrls = [pid(1.0e5, 3e5); ARM_JOINTS];
+        let mut ctrls = [pid(1.0e5, 3e5); MAX_JOINTS];
         ctrls[0] = pid(200.0, 24.0);
-        (ArmPlant::new(joints).unwrap(), ctrls)
+        (ArmPlant::new(&joints).unwrap(), ctrls)
     }
 
     #[test]
     fn decoupled_arm_equals_six_single_joint_loops() {
         let (arm, ctrls) = arm();
-        let q0 = [0.1, -0.1, 0.2, 0.0, 0.05, -0.05];
+        let q0 = [0.1, -0.1, 0.2, 0.0, 0.05, -0.05, 0.0];
         let mut s = arm.initial_state(&q0, 3);
-        let mut cs: [JointControllerState; ARM_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(q0[i]));
-        let refs = |k: usize| [Reference::hold(0.3 * (k as f64 * 1e-3).min(1.0)); ARM_JOINTS];
+        let mut cs: [JointControllerState; MAX_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(q0[i]));
+        let refs = |k: usize| [Reference::hold(0.3 * (k as f64 * 1e-3).min(1.0)); MAX_JOINTS];
         let mut last = ArmSample::default();
         for k in 0..3000 {
-            last = arm.period_step(&mut s, &ctrls, &mut cs, &refs(k), &Dynamics::Decoupled([0.1; ARM_JOINTS]));
+            last = arm.period_step(&mut s, &ctrls, &mut cs, &refs(k), &Dynamics::Decoupled([0.1; MAX_JOINTS]));
         }
-        for i in 0..ARM_JOINTS {
+        for i in 0..arm.joints() {
             let mut single = Vec::new();
             let mut c = ctrls[i].initial_state(q0[i]);
             match arm.joint(i) {
@@ -260,12 +281,12 @@ mod tests {
     #[test]
     fn external_dynamics_take_the_given_state_and_return_torque() {
         let (arm, ctrls) = arm();
-        let q = [0.0; ARM_JOINTS];
+        let q = [0.0; MAX_JOINTS];
         let mut s = arm.initial_state(&q, 0);
-        let mut cs: [JointControllerState; ARM_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.0));
-        let mut given = [JointState::default(); ARM_JOINTS];
+        let mut cs: [JointControllerState; MAX_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.0));
+        let mut given = [JointState::default(); MAX_JOINTS];
         given[1] = JointState { angle: 0.2, velocity: 0.0 };
-        let out = arm.period_step(&mut s, &ctrls, &mut cs, &[Reference::hold(0.0); ARM_JOINTS], &Dynamics::External(given));
+        let out = arm.period_step(&mut s, &ctrls, &mut cs, &[Reference::hold(0.0); MAX_JOINTS], &Dynamics::External(given));
         assert_eq!(arm.joint_states(&s), given, "the plant does not integrate");
         // Joint 2 is displaced: its muscles (a spring) and its controller both push back.
         assert!(out.torque[1] < 0.0 && out.command[1] < 0.0);
@@ -278,31 +299,53 @@ mod tests {
     #[test]
     fn external_substeps_advance_the_valves_like_a_decoupled_period() {
         let (arm, ctrls) = arm();
-        let q = [0.1; ARM_JOINTS];
+        let q = [0.1; MAX_JOINTS];
         let mut ext = arm.initial_state(&q, 3);
         let mut dec = arm.initial_state(&q, 3);
-        let mut ce: [JointControllerState; ARM_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.1));
+        let mut ce: [JointControllerState; MAX_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.1));
         let mut cd = ce;
-        let r = [Reference::hold(0.3); ARM_JOINTS];
+        let r = [Reference::hold(0.3); MAX_JOINTS];
         let states = arm.joint_states(&ext);
         for _ in 0..20 {
             let a = arm.period_step(&mut ext, &ctrls, &mut ce, &r, &Dynamics::External(states));
             for _ in 0..3 {
                 arm.external_substep(&mut ext, &states);
             }
-            let b = arm.period_step(&mut dec, &ctrls, &mut cd, &r, &Dynamics::Decoupled([0.0; ARM_JOINTS]));
+            let b = arm.period_step(&mut dec, &ctrls, &mut cd, &r, &Dynamics::Decoupled([0.0; MAX_JOINTS]));
             assert_eq!(a.command, b.command);
-            for (i, j) in dec.joints.iter_mut().enumerate() {
+            for (i, j) in dec.joints.iter_mut().enumerate().take(arm.joints()) {
                 let JointPlantState::Pma(d) = j else { continue };
                 d.joint = states[i];
             }
             let JointPlantState::Motor(m) = &mut dec.joints[0] else { panic!() };
             m.joint = states[0];
         }
-        for i in 1..ARM_JOINTS {
+        for i in 1..arm.joints() {
             let (JointPlantState::Pma(e), JointPlantState::Pma(d)) = (&ext.joints[i], &dec.joints[i]) else { panic!() };
             assert_eq!((e.left.pressure, e.right.pressure), (d.left.pressure, d.right.pressure));
             assert!(e.left.pressure != 3e5, "the valves moved");
         }
+    }
+
+    #[test]
+    fn any_joint_count_from_one_to_max_in_any_order() {
+        let (six, ctrls) = arm();
+        let (motor, pma) = (*six.joint(0), *six.joint(1));
+        // Pairs first, the motor last: only the first n entries step, each its own controller.
+        let two = ArmPlant::new(&[pma, motor]).unwrap();
+        assert_eq!(two.joints(), 2);
+        let mut order = ctrls;
+        order.swap(0, 1);
+        let mut s = two.initial_state(&[0.0; MAX_JOINTS], 0);
+        let mut cs: [JointControllerState; MAX_JOINTS] = core::array::from_fn(|i| order[i].initial_state(0.0));
+        let mut last = ArmSample::default();
+        for _ in 0..2000 {
+            last = two.period_step(&mut s, &order, &mut cs, &[Reference::hold(0.2); MAX_JOINTS], &Dynamics::Decoupled([0.0; MAX_JOINTS]));
+        }
+        assert!((last.joint[0].angle - 0.2).abs() < 0.05 && (last.joint[1].angle - 0.2).abs() < 0.05);
+        assert_eq!((last.command[2], last.joint[2]), (0.0, JointState::default()), "unused slots stay idle");
+        assert_eq!(ArmPlant::new(&[pma; MAX_JOINTS]).unwrap().joints(), MAX_JOINTS);
+        assert_eq!(ArmPlant::new(&[]).unwrap_err().name, "joints (count)");
+        assert_eq!(ArmPlant::new(&[pma; MAX_JOINTS + 1]).unwrap_err().value, (MAX_JOINTS + 1) as f64);
     }
 }

@@ -1,8 +1,9 @@
-//! The six-joint arm: motor joint plant, the decoupled arm plant and the decentralized loop.
+//! The arm of any joint count: motor joint plant, the decoupled arm plant and the decentralized loop.
 
 use crate::{err, finite, JointController, PmaJointPlant};
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1};
-use pneumarm_core::arm::{ArmPlant as CoreArmPlant, ArmSample, ArmState, Dynamics, JointPlant, ARM_JOINTS};
+use pneumarm_core::arm::{ArmPlant as CoreArmPlant, ArmSample, ArmState, Dynamics, JointPlant};
+use pneumarm_core::MAX_JOINTS;
 use pneumarm_core::controller::{Controller, Reference};
 use pneumarm_core::encoder::EncoderParams;
 use pneumarm_core::joint::{JointLoad, JointState};
@@ -13,7 +14,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// A geared DC motor joint with its encoder (joint 1), stepped at `period` with `substeps`.
+/// A geared DC motor joint with its encoder, stepped at `period` with `substeps`.
 #[pyclass(frozen, module = "pneumarm._core")]
 pub(crate) struct MotorJointPlant(CoreMotorPlant);
 
@@ -68,7 +69,7 @@ impl MotorJointPlant {
     }
 }
 
-/// The arm's six joint plants: a list of `MotorJointPlant` / `PmaJointPlant`.
+/// The arm's joint plants in joint order: a list of 1 to 7 `MotorJointPlant` / `PmaJointPlant`.
 #[pyclass(frozen, module = "pneumarm._core")]
 pub(crate) struct ArmPlant(CoreArmPlant);
 
@@ -76,10 +77,7 @@ pub(crate) struct ArmPlant(CoreArmPlant);
 impl ArmPlant {
     #[new]
     fn new(joints: Vec<Bound<'_, PyAny>>) -> PyResult<Self> {
-        if joints.len() != ARM_JOINTS {
-            return Err(PyValueError::new_err(format!("joints: expected {ARM_JOINTS} joint plants, got {}", joints.len())));
-        }
-        let mut out = Vec::with_capacity(ARM_JOINTS);
+        let mut out = Vec::with_capacity(joints.len());
         for (i, j) in joints.iter().enumerate() {
             if let Ok(p) = j.extract::<PyRef<'_, PmaJointPlant>>() {
                 out.push(JointPlant::Pma(p.0));
@@ -89,8 +87,7 @@ impl ArmPlant {
                 return Err(PyValueError::new_err(format!("joints[{i}]: expected a MotorJointPlant or PmaJointPlant")));
             }
         }
-        let joints: [JointPlant; ARM_JOINTS] = out.try_into().expect("length checked");
-        CoreArmPlant::new(joints).map(ArmPlant).map_err(err)
+        CoreArmPlant::new(&out).map(ArmPlant).map_err(err)
     }
 
     /// Controller period T, s.
@@ -98,20 +95,26 @@ impl ArmPlant {
     fn period(&self) -> f64 {
         self.0.period()
     }
+
+    /// Number of joints.
+    #[getter]
+    fn joints(&self) -> usize {
+        self.0.joints()
+    }
 }
 
 /// Decentralized control of the arm (Fig. 10) along a precomputed reference.
 ///
-/// `reference` is (N, 6, 3) of (θ_d, θ̇_d, θ̈_d) per period and joint. Either call
+/// `reference` is (N, n, 3) of (θ_d, θ̇_d, θ̈_d) per period and joint (n joints). Either call
 /// `step_external` once per period from a multibody simulator, or `run_decoupled` for the
 /// whole run on the decoupled plant. `results()` gives every logged period.
 #[pyclass(module = "pneumarm._core")]
 pub(crate) struct ArmLoop {
     plant: CoreArmPlant,
     state: ArmState,
-    controllers: [CoreController; ARM_JOINTS],
-    controller_states: [JointControllerState; ARM_JOINTS],
-    reference: Vec<[Reference; ARM_JOINTS]>,
+    controllers: [CoreController; MAX_JOINTS],
+    controller_states: [JointControllerState; MAX_JOINTS],
+    reference: Vec<[Reference; MAX_JOINTS]>,
     log: Vec<ArmSample>,
     abort_error: f64,
     stopped: Option<String>,
@@ -122,7 +125,7 @@ impl ArmLoop {
     /// or a joint's error passes `abort_error` (the run has gone unstable).
     fn record(&mut self, s: ArmSample) -> bool {
         let k = self.log.len();
-        for i in 0..ARM_JOINTS {
+        for i in 0..self.plant.joints() {
             let (q, v) = (s.joint[i].angle, s.joint[i].velocity);
             let error = (q - s.reference[i].position).abs();
             if !q.is_finite() || !v.is_finite() {
@@ -172,25 +175,27 @@ fn column(s: &ArmSample, c: usize, i: usize) -> f64 {
     }
 }
 
-fn six(name: &str, a: &[f64]) -> PyResult<[f64; ARM_JOINTS]> {
-    let v: [f64; ARM_JOINTS] = a
-        .try_into()
-        .map_err(|_| PyValueError::new_err(format!("{name}: expected {ARM_JOINTS} values, got {}", a.len())))?;
-    for (i, x) in v.iter().enumerate() {
-        finite(&format!("{name}[{i}]"), *x)?;
+/// `n` finite values into the front of a zero-padded array.
+fn padded(name: &str, a: &[f64], n: usize) -> PyResult<[f64; MAX_JOINTS]> {
+    if a.len() != n {
+        return Err(PyValueError::new_err(format!("{name}: expected {n} values, got {}", a.len())));
+    }
+    let mut v = [0.0; MAX_JOINTS];
+    for (i, x) in a.iter().enumerate() {
+        v[i] = finite(&format!("{name}[{i}]"), *x)?;
     }
     Ok(v)
 }
 
-/// The simulator's six joint states from `qpos`, `qvel` (None if any is not finite), and the
-/// six-entry torque output; errors when any of the three is shorter than six.
-fn external_io<'a>(q: &[f64], v: &[f64], out: &'a mut [f64]) -> PyResult<(Option<[JointState; ARM_JOINTS]>, &'a mut [f64])> {
-    if q.len() < ARM_JOINTS || v.len() < ARM_JOINTS || out.len() < ARM_JOINTS {
-        return Err(PyValueError::new_err("qpos, qvel and torque need 6 entries each"));
+/// The simulator's `n` joint states from `qpos`, `qvel` (None if any is not finite), and the
+/// `n`-entry torque output; errors when any of the three is shorter than `n`.
+fn external_io<'a>(q: &[f64], v: &[f64], out: &'a mut [f64], n: usize) -> PyResult<(Option<[JointState; MAX_JOINTS]>, &'a mut [f64])> {
+    if q.len() < n || v.len() < n || out.len() < n {
+        return Err(PyValueError::new_err(format!("qpos, qvel and torque need {n} entries each")));
     }
-    let finite = q[..ARM_JOINTS].iter().chain(&v[..ARM_JOINTS]).all(|x| x.is_finite());
-    let states = finite.then(|| core::array::from_fn(|i| JointState { angle: q[i], velocity: v[i] }));
-    Ok((states, &mut out[..ARM_JOINTS]))
+    let finite = q[..n].iter().chain(&v[..n]).all(|x| x.is_finite());
+    let states = finite.then(|| core::array::from_fn(|i| if i < n { JointState { angle: q[i], velocity: v[i] } } else { JointState::default() }));
+    Ok((states, &mut out[..n]))
 }
 
 #[pymethods]
@@ -208,21 +213,23 @@ impl ArmLoop {
         if abort_error.is_nan() || abort_error <= 0.0 {
             return Err(PyValueError::new_err(format!("abort_error = {abort_error}: must be > 0 rad (inf to never abort)")));
         }
-        if controllers.len() != ARM_JOINTS {
-            return Err(PyValueError::new_err(format!("controllers: expected {ARM_JOINTS}, got {}", controllers.len())));
+        let n = plant.0.joints();
+        if controllers.len() != n {
+            return Err(PyValueError::new_err(format!("controllers: expected {n} (one per joint), got {}", controllers.len())));
         }
         let r = reference.as_array();
-        if r.shape()[1] != ARM_JOINTS || r.shape()[2] != 3 {
-            return Err(PyValueError::new_err(format!("reference: expected (N, 6, 3), got {:?}", r.shape())));
+        if r.shape()[1] != n || r.shape()[2] != 3 {
+            return Err(PyValueError::new_err(format!("reference: expected (N, {n}, 3), got {:?}", r.shape())));
         }
         if let Some(v) = r.iter().find(|v| !v.is_finite()) {
             return Err(PyValueError::new_err(format!("reference must be finite; found {v}")));
         }
-        let q0 = six("initial_angles", &initial_angles)?;
-        let reference: Vec<[Reference; ARM_JOINTS]> = (0..r.shape()[0])
-            .map(|k| core::array::from_fn(|i| Reference { position: r[[k, i, 0]], velocity: r[[k, i, 1]], acceleration: r[[k, i, 2]] }))
+        let q0 = padded("initial_angles", &initial_angles, n)?;
+        let reference: Vec<[Reference; MAX_JOINTS]> = (0..r.shape()[0])
+            .map(|k| core::array::from_fn(|i| if i < n { Reference { position: r[[k, i, 0]], velocity: r[[k, i, 1]], acceleration: r[[k, i, 2]] } } else { Reference::hold(0.0) }))
             .collect();
-        let ctrls: [CoreController; ARM_JOINTS] = core::array::from_fn(|i| controllers[i].params);
+        // Unused slots repeat the first controller; the plant never steps them.
+        let ctrls: [CoreController; MAX_JOINTS] = core::array::from_fn(|i| controllers[if i < n { i } else { 0 }].params);
         Ok(ArmLoop {
             plant: plant.0,
             state: plant.0.initial_state(&q0, seed),
@@ -249,11 +256,11 @@ impl ArmLoop {
     }
 
     /// One period against an external simulator: reads the joint angles `qpos` and
-    /// velocities `qvel` (6 each), writes the actuator torques (N m) into `torque`. Returns
+    /// velocities `qvel` (one per joint), writes the actuator torques (N m) into `torque`. Returns
     /// False, writing zero torque, once the reference is used up, the state is not finite or
     /// the run has been stopped (see `stopped`).
     fn step_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<bool> {
-        let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?)?;
+        let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?, self.plant.joints())?;
         let k = self.log.len();
         if states.is_none() && self.stopped.is_none() {
             self.stopped = Some(format!("simulator state not finite at period {k}"));
@@ -264,7 +271,7 @@ impl ArmLoop {
             return Ok(false);
         };
         let s = self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.reference[k], &Dynamics::External(states));
-        out.copy_from_slice(&s.torque);
+        out.copy_from_slice(&s.torque[..out.len()]);
         if !self.record(s) {
             out.fill(0.0);
         }
@@ -275,26 +282,30 @@ impl ArmLoop {
     /// `substeps - 1` times after `step_external`, each followed by a simulator step of
     /// `period / substeps`): writes the actuator torques at `qpos`, `qvel` into `torque`.
     fn substep_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<()> {
-        let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?)?;
+        let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?, self.plant.joints())?;
         match (states, &self.stopped) {
-            (Some(states), None) => out.copy_from_slice(&self.plant.external_substep(&mut self.state, &states)),
+            (Some(states), None) => {
+                let t = self.plant.external_substep(&mut self.state, &states);
+                out.copy_from_slice(&t[..out.len()])
+            }
             _ => out.fill(0.0),
         }
         Ok(())
     }
 
-    /// The remaining periods on the decoupled plant with `disturbance` (N, 6) torques (N m)
+    /// The remaining periods on the decoupled plant with `disturbance` (N, n) torques (N m)
     /// acting on the joints. Returns the periods run in all; stops early as `stopped` says.
     /// Releases the GIL.
     fn run_decoupled(&mut self, py: Python<'_>, disturbance: PyReadonlyArray2<'_, f64>) -> PyResult<usize> {
         let d = disturbance.as_array();
-        if d.shape() != [self.reference.len(), ARM_JOINTS] {
-            return Err(PyValueError::new_err(format!("disturbance: expected ({}, 6), got {:?}", self.reference.len(), d.shape())));
+        let n = self.plant.joints();
+        if d.shape() != [self.reference.len(), n] {
+            return Err(PyValueError::new_err(format!("disturbance: expected ({}, {n}), got {:?}", self.reference.len(), d.shape())));
         }
         if let Some(v) = d.iter().find(|v| !v.is_finite()) {
             return Err(PyValueError::new_err(format!("disturbance must be finite; found {v}")));
         }
-        let d: Vec<[f64; ARM_JOINTS]> = d.rows().into_iter().map(|r| core::array::from_fn(|i| r[i])).collect();
+        let d: Vec<[f64; MAX_JOINTS]> = d.rows().into_iter().map(|r| core::array::from_fn(|i| if i < n { r[i] } else { 0.0 })).collect();
         py.detach(|| {
             for k in self.log.len()..self.reference.len() {
                 if self.stopped.is_some() {
@@ -307,17 +318,17 @@ impl ArmLoop {
         Ok(self.log.len())
     }
 
-    /// Every logged period as a dict of (K, 6) arrays: reference (θ_d, θ̇_d, θ̈_d), measured,
+    /// Every logged period as a dict of (K, n) arrays: reference (θ_d, θ̇_d, θ̈_d), measured,
     /// true angle and velocity, command, valve voltages and pressures (motor: voltage, 0),
     /// torque (actuator torque, or the disturbance on the decoupled plant) and the
     /// controller terms (NaN where a controller has none).
     fn results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        let n = self.log.len();
+        let (periods, n) = (self.log.len(), self.plant.joints());
         for (c, name) in ARM_COLUMNS.iter().enumerate() {
-            let mut a = numpy::ndarray::Array2::<f64>::zeros((n, ARM_JOINTS));
+            let mut a = numpy::ndarray::Array2::<f64>::zeros((periods, n));
             for (k, s) in self.log.iter().enumerate() {
-                for i in 0..ARM_JOINTS {
+                for i in 0..n {
                     a[[k, i]] = column(s, c, i);
                 }
             }
