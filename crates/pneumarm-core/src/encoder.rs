@@ -9,13 +9,16 @@
 //! assert_eq!(e.read(3.4 * step, &mut rng), 3.0 * step);
 //! ```
 
-use crate::error::{check, non_negative, ParamError};
+use crate::error::{check, ParamError};
 use core::f64::consts::TAU;
 use libm::round;
 use rand_distr::{Distribution, StandardNormal};
 
 /// The random source the simulated sensors use (seedable, no_std, fast).
 pub type SensorRng = rand_xoshiro::Xoshiro256PlusPlus;
+
+/// Most counts per revolution an encoder may have, 2³¹.
+pub const COUNTS_BOUND: f64 = 2_147_483_648.0;
 
 /// Encoder resolution and noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,12 +28,13 @@ pub struct EncoderParams {
 }
 
 impl EncoderParams {
-    /// `counts_per_revolution` >= 1; `noise_std` (rad, >= 0) of Gaussian noise after quantising.
+    /// `counts_per_revolution` in `[1, 2³¹]` (the widest counters built); `noise_std` (rad, in
+    /// `[0, 1]`; noise beyond a radian is no encoder) of Gaussian noise after quantising.
     pub fn new(counts_per_revolution: u32, noise_std: f64) -> Result<Self, ParamError> {
-        check("counts_per_revolution", counts_per_revolution as f64, 1.0, f64::INFINITY, false, true)?;
+        check("counts_per_revolution", counts_per_revolution as f64, 1.0, COUNTS_BOUND, false, false)?;
         Ok(EncoderParams {
             resolution: TAU / counts_per_revolution as f64,
-            noise_std: non_negative("noise_std", noise_std)?,
+            noise_std: check("noise_std", noise_std, 0.0, 1.0, false, false)?,
         })
     }
 
@@ -55,5 +59,20 @@ impl EncoderParams {
             0.0
         };
         counts * self.resolution + noise
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refuses_zero_counts_and_absurd_scales() {
+        assert_eq!(EncoderParams::new(0, 0.0).unwrap_err().name, "counts_per_revolution");
+        let e = EncoderParams::new(u32::MAX, 0.0).unwrap_err();
+        assert_eq!((e.name, e.max), ("counts_per_revolution", 2_147_483_648.0));
+        assert!(EncoderParams::new(1 << 31, 0.0).is_ok());
+        let e = EncoderParams::new(10_000, 1e12).unwrap_err();
+        assert_eq!((e.name, e.max), ("noise_std", 1.0));
     }
 }

@@ -21,7 +21,8 @@
 //! assert!((h.force(&mut s, 0.24, 3.0e5) + 10.0).abs() < 1e-12); // half the pressure
 //! ```
 
-use crate::error::{non_negative, positive, ParamError};
+use crate::error::{check, ParamError};
+use crate::muscle::PRESSURE_BOUND;
 
 /// Number of elasto-slide elements.
 pub const ELEMENTS: usize = 4;
@@ -44,12 +45,14 @@ pub struct MaxwellSlipState {
 }
 
 impl MaxwellSlipParams {
-    /// `half_width` (N, >= 0; 0 disables hysteresis) of the loop at `reference_pressure`
-    /// (Pa, > 0), reached after `saturation_stroke` (m, > 0) of travel.
+    /// `half_width` (N, in `[0, 1e6]`; 0 disables hysteresis) of the loop at
+    /// `reference_pressure` (Pa, in `(0, PRESSURE_BOUND]`), reached after `saturation_stroke`
+    /// (m, in `(0, 1]`) of travel. The upper bounds are far past any muscle's and only keep
+    /// the forces finite.
     pub fn new(half_width: f64, saturation_stroke: f64, reference_pressure: f64) -> Result<Self, ParamError> {
-        let half_width = non_negative("hysteresis half_width", half_width)?;
-        let stroke = positive("hysteresis saturation_stroke", saturation_stroke)?;
-        let p_ref = positive("hysteresis reference_pressure", reference_pressure)?;
+        let half_width = check("hysteresis half_width", half_width, 0.0, 1.0e6, false, false)?;
+        let stroke = check("hysteresis saturation_stroke", saturation_stroke, 0.0, 1.0, true, false)?;
+        let p_ref = check("hysteresis reference_pressure", reference_pressure, 0.0, PRESSURE_BOUND, true, false)?;
         let mut stiffness = [0.0; ELEMENTS];
         let mut break_deflection = [0.0; ELEMENTS];
         for i in 0..ELEMENTS {
@@ -115,5 +118,8 @@ mod tests {
         assert_eq!(MaxwellSlipParams::NONE.force(&mut s, 0.2, 6.0e5), 0.0);
         assert_eq!(MaxwellSlipParams::new(-1.0, 0.01, 6e5).unwrap_err().name, "hysteresis half_width");
         assert_eq!(MaxwellSlipParams::new(1.0, 0.0, 6e5).unwrap_err().name, "hysteresis saturation_stroke");
+        assert_eq!(MaxwellSlipParams::new(1e12, 0.01, 6e5).unwrap_err().name, "hysteresis half_width");
+        assert_eq!(MaxwellSlipParams::new(1.0, 1e12, 6e5).unwrap_err().name, "hysteresis saturation_stroke");
+        assert_eq!(MaxwellSlipParams::new(1.0, 0.01, 1e12).unwrap_err().name, "hysteresis reference_pressure");
     }
 }

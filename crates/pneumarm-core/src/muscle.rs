@@ -9,16 +9,36 @@
 //! ```
 //! use pneumarm_core::muscle::MuscleParams;
 //! let m = MuscleParams::festo_mas20(0.3).unwrap();
+//! assert_eq!(m.max_pressure(), 6.0e5); // rated 6 bar
 //! let f = m.force(0.0, 6.0e5); // 6 bar, no contraction
 //! assert!((f - 1752.3).abs() < 1.0);
 //! assert_eq!(m.force(0.26, 1.0e5), 0.0); // a muscle cannot push
 //! ```
 
-use crate::error::{check, positive, ParamError};
+use crate::error::{check, ParamError};
 use libm::exp;
 
 /// Pascal per bar.
 pub const PASCAL_PER_BAR: f64 = 1.0e5;
+
+/// Highest gauge pressure any parameter may name, Pa (1 kbar). Pneumatic muscles, valves
+/// and supplies are rated below 10 bar; the bound only refuses values whose products with
+/// forces or gains would overflow later.
+pub const PRESSURE_BOUND: f64 = 1.0e8;
+
+/// Longest nominal muscle length, m: far above any PMA built, short of absurd geometry.
+pub const LENGTH_BOUND: f64 = 10.0;
+
+/// Largest `|k11|, |k21|, |k31|`, N/Pa (10⁵ N per bar; a 20 mm muscle has about 3e-3).
+pub const PRESSURE_COEFFICIENT_BOUND: f64 = 1.0;
+
+/// Largest `|k12|, |k22|, |k32|`, N (a 20 mm muscle has about 300 N).
+pub const FORCE_COEFFICIENT_BOUND: f64 = 1.0e6;
+
+/// Largest `|μ|` per unit contraction (a 20 mm muscle has about 33). With the other bounds,
+/// `exp(μ ε)` and so the force stay finite for every contraction in `[0, 1]` and pressure up
+/// to [`PRESSURE_BOUND`].
+pub const ATTENUATION_BOUND: f64 = 100.0;
 
 /// The seven coefficients of Eq. 1 in SI units (N/Pa for `k*1`, N for `k*2`, ε as a fraction).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,44 +88,52 @@ impl MuscleCoefficients {
     }
 }
 
-/// A muscle: Eq. 1 coefficients plus its geometry. Immutable once validated.
+/// A muscle: Eq. 1 coefficients plus its geometry and rated pressure. Immutable once
+/// validated.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MuscleParams {
     coefficients: MuscleCoefficients,
     nominal_length: f64,
     max_contraction: f64,
+    max_pressure: f64,
 }
 
 impl MuscleParams {
-    /// Validates a muscle: `nominal_length` (m) > 0, `max_contraction` in (0, 1), finite
-    /// coefficients.
+    /// Validates a muscle: `nominal_length` (m) in `(0, LENGTH_BOUND]`, `max_contraction` in
+    /// `(0, 1)`, `max_pressure` (Pa, its rated pressure: the top of the range it may see) in
+    /// `(0, PRESSURE_BOUND]`; `|k11|, |k21|, |k31|` ≤ [`PRESSURE_COEFFICIENT_BOUND`],
+    /// `|k12|, |k22|, |k32|` ≤ [`FORCE_COEFFICIENT_BOUND`], `|μ|` ≤ [`ATTENUATION_BOUND`], so
+    /// that the force stays finite over the whole contraction and pressure range.
     pub fn new(
         coefficients: MuscleCoefficients,
         nominal_length: f64,
         max_contraction: f64,
+        max_pressure: f64,
     ) -> Result<Self, ParamError> {
         let c = coefficients;
-        for (name, v) in [
-            ("k11", c.k11),
-            ("k21", c.k21),
-            ("k31", c.k31),
-            ("mu", c.mu),
-            ("k12", c.k12),
-            ("k22", c.k22),
-            ("k32", c.k32),
+        for (name, v, bound) in [
+            ("k11", c.k11, PRESSURE_COEFFICIENT_BOUND),
+            ("k21", c.k21, PRESSURE_COEFFICIENT_BOUND),
+            ("k31", c.k31, PRESSURE_COEFFICIENT_BOUND),
+            ("mu", c.mu, ATTENUATION_BOUND),
+            ("k12", c.k12, FORCE_COEFFICIENT_BOUND),
+            ("k22", c.k22, FORCE_COEFFICIENT_BOUND),
+            ("k32", c.k32, FORCE_COEFFICIENT_BOUND),
         ] {
-            crate::error::finite(name, v)?;
+            check(name, v, -bound, bound, false, false)?;
         }
         Ok(MuscleParams {
             coefficients,
-            nominal_length: positive("nominal_length", nominal_length)?,
+            nominal_length: check("nominal_length", nominal_length, 0.0, LENGTH_BOUND, true, false)?,
             max_contraction: check("max_contraction", max_contraction, 0.0, 1.0, true, true)?,
+            max_pressure: check("max_pressure", max_pressure, 0.0, PRESSURE_BOUND, true, false)?,
         })
     }
 
-    /// FESTO MAS-20 of the given nominal length (m): the DMSP-20 fit, 25 % stroke.
+    /// FESTO MAS-20 of the given nominal length (m): the DMSP-20 fit, 25 % stroke, rated to
+    /// 6 bar (the pressure the reference material's 20 mm muscles are specified for).
     pub fn festo_mas20(nominal_length: f64) -> Result<Self, ParamError> {
-        Self::new(MuscleCoefficients::festo_20mm(), nominal_length, 0.25)
+        Self::new(MuscleCoefficients::festo_20mm(), nominal_length, 0.25, 6.0 * PASCAL_PER_BAR)
     }
 
     /// The Eq. 1 coefficients.
@@ -121,6 +149,11 @@ impl MuscleParams {
     /// Largest contraction the muscle reaches (its stroke as a fraction of nominal length).
     pub fn max_contraction(&self) -> f64 {
         self.max_contraction
+    }
+
+    /// Rated gauge pressure, Pa: the highest pressure the muscle may be driven to.
+    pub fn max_pressure(&self) -> f64 {
+        self.max_pressure
     }
 
     /// Contraction `ε = (L0 - L) / L0` of a muscle of length `length` (m).
@@ -196,7 +229,33 @@ mod tests {
     #[test]
     fn rejects_bad_geometry() {
         assert_eq!(MuscleParams::festo_mas20(0.0).unwrap_err().name, "nominal_length");
-        let e = MuscleParams::new(MuscleCoefficients::festo_20mm(), 0.3, 1.5).unwrap_err();
+        let c = MuscleCoefficients::festo_20mm();
+        let e = MuscleParams::new(c, 0.3, 1.5, 6e5).unwrap_err();
         assert_eq!(e.name, "max_contraction");
+        assert_eq!(MuscleParams::new(c, 0.3, 0.25, 0.0).unwrap_err().name, "max_pressure");
+    }
+
+    #[test]
+    fn refuses_absurd_scales_instead_of_overflowing_later() {
+        let c = MuscleCoefficients::festo_20mm();
+        let e = MuscleParams::new(c, 1e12, 0.25, 6e5).unwrap_err();
+        assert_eq!((e.name, e.max), ("nominal_length", 10.0));
+        let e = MuscleParams::new(c, 0.3, 0.25, 1e12).unwrap_err();
+        assert_eq!((e.name, e.max), ("max_pressure", 1e8));
+        for (name, bad) in [
+            ("k11", MuscleCoefficients { k11: 1e12, ..c }),
+            ("k21", MuscleCoefficients { k21: -1e12, ..c }),
+            ("k31", MuscleCoefficients { k31: 1e12, ..c }),
+            ("mu", MuscleCoefficients { mu: 1e12, ..c }),
+            ("k12", MuscleCoefficients { k12: 1e12, ..c }),
+            ("k22", MuscleCoefficients { k22: f64::NAN, ..c }),
+            ("k32", MuscleCoefficients { k32: -1e12, ..c }),
+        ] {
+            assert_eq!(MuscleParams::new(bad, 0.3, 0.25, 6e5).unwrap_err().name, name);
+        }
+        // At every bound at once the force is still finite over the whole range.
+        let edge = MuscleCoefficients { k11: 1.0, k21: -1.0, k31: 1.0, mu: 100.0, k12: 1e6, k22: -1e6, k32: 1e6 };
+        let m = MuscleParams::new(edge, 10.0, 0.999, 1e8).unwrap();
+        assert!(m.force(1.0, 1e8).is_finite() && m.pressure_gain(1.0).is_finite());
     }
 }

@@ -17,11 +17,18 @@
 //! assert!((s.pressure - 3.0e5).abs() < 1.0); // 5 V is half of 6 bar
 //! ```
 
-use crate::error::{check, non_negative, positive, ParamError};
+use crate::error::{check, positive, ParamError};
+use crate::muscle::PRESSURE_BOUND;
 use libm::{exp, round};
 
 /// Longest transport delay in controller periods that the delay line holds.
 pub const MAX_DELAY_SAMPLES: usize = 64;
+
+/// Longest time constant or transport delay, s: a regulator slower than this is not one.
+pub const TIME_BOUND: f64 = 10.0;
+
+/// Highest command voltage, V (industrial regulators take 0-10 V or 0-24 V).
+pub const VOLTAGE_BOUND: f64 = 1.0e3;
 
 /// Physical valve parameters (SI units).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,8 +40,9 @@ pub struct ValveParams {
 }
 
 impl ValveParams {
-    /// `full_scale_pressure` (Pa) at `max_voltage` (V), both > 0; `time_constant` (s) > 0 of
-    /// the pressure lag; `transport_delay` (s) >= 0.
+    /// `full_scale_pressure` (Pa, in `(0, PRESSURE_BOUND]`) at `max_voltage` (V, in
+    /// `(0, VOLTAGE_BOUND]`); `time_constant` (s, in `(0, TIME_BOUND]`) of the pressure lag;
+    /// `transport_delay` (s, in `[0, TIME_BOUND]`).
     pub fn new(
         full_scale_pressure: f64,
         max_voltage: f64,
@@ -42,10 +50,10 @@ impl ValveParams {
         transport_delay: f64,
     ) -> Result<Self, ParamError> {
         Ok(ValveParams {
-            full_scale_pressure: positive("full_scale_pressure", full_scale_pressure)?,
-            max_voltage: positive("max_voltage", max_voltage)?,
-            time_constant: positive("time_constant", time_constant)?,
-            transport_delay: non_negative("transport_delay", transport_delay)?,
+            full_scale_pressure: check("full_scale_pressure", full_scale_pressure, 0.0, PRESSURE_BOUND, true, false)?,
+            max_voltage: check("max_voltage", max_voltage, 0.0, VOLTAGE_BOUND, true, false)?,
+            time_constant: check("time_constant", time_constant, 0.0, TIME_BOUND, true, false)?,
+            transport_delay: check("transport_delay", transport_delay, 0.0, TIME_BOUND, false, false)?,
         })
     }
 
@@ -206,5 +214,18 @@ mod tests {
         assert!(DiscreteValve::new(p, 0.0, 1).is_err());
         let slow = ValveParams::new(6.0e5, 10.0, 0.03, 0.1).unwrap();
         assert_eq!(DiscreteValve::new(slow, 1e-3, 1).unwrap_err().name, "transport_delay");
+    }
+
+    #[test]
+    fn refuses_absurd_scales() {
+        for (name, max, e) in [
+            ("full_scale_pressure", 1e8, ValveParams::new(1e12, 10.0, 0.03, 0.0)),
+            ("max_voltage", 1e3, ValveParams::new(6e5, 1e12, 0.03, 0.0)),
+            ("time_constant", 10.0, ValveParams::new(6e5, 10.0, 1e12, 0.0)),
+            ("transport_delay", 10.0, ValveParams::new(6e5, 10.0, 0.03, 1e12)),
+        ] {
+            let e = e.unwrap_err();
+            assert_eq!((e.name, e.max), (name, max));
+        }
     }
 }
