@@ -18,7 +18,8 @@
 //! assert!((s.velocity - 12.0 / (50.0 * 0.03)).abs() < 1e-3);
 //! ```
 
-use crate::error::{positive, ParamError};
+use crate::error::{check, ParamError};
+use crate::valve::VOLTAGE_BOUND;
 use crate::joint::{JointLoad, JointState};
 
 /// A geared DC motor driving one joint.
@@ -34,8 +35,10 @@ pub struct MotorJointParams {
 }
 
 impl MotorJointParams {
-    /// `load` is the link side; `gear_ratio`, `torque_constant` (N m/A), `resistance` (Ω),
-    /// `rotor_inertia` (kg m², motor side) and `voltage_limit` (V) must all be > 0.
+    /// `load` is the link side; all > 0 and at most: `gear_ratio` 10⁴, `torque_constant`
+    /// 100 N m/A, `resistance` 10⁴ Ω, `rotor_inertia` (motor side) 1 kg m², `voltage_limit`
+    /// [`VOLTAGE_BOUND`]. The bounds are far past any joint motor and keep the torques finite;
+    /// the reflected inertia must also pass the load's inertia bound.
     pub fn new(
         load: JointLoad,
         gear_ratio: f64,
@@ -44,16 +47,17 @@ impl MotorJointParams {
         rotor_inertia: f64,
         voltage_limit: f64,
     ) -> Result<Self, ParamError> {
-        let n = positive("gear_ratio", gear_ratio)?;
-        let kt = positive("torque_constant", torque_constant)?;
-        let r = positive("resistance", resistance)?;
-        let jm = positive("rotor_inertia", rotor_inertia)?;
+        let bounded = |name, v, max| check(name, v, 0.0, max, true, false);
+        let n = bounded("gear_ratio", gear_ratio, 1.0e4)?;
+        let kt = bounded("torque_constant", torque_constant, 100.0)?;
+        let r = bounded("resistance", resistance, 1.0e4)?;
+        let jm = bounded("rotor_inertia", rotor_inertia, 1.0)?;
         Ok(MotorJointParams {
             load: load.with_inertia(load.inertia() + n * n * jm)?,
             gear_ratio: n,
             torque_constant: kt,
             resistance: r,
-            voltage_limit: positive("voltage_limit", voltage_limit)?,
+            voltage_limit: bounded("voltage_limit", voltage_limit, VOLTAGE_BOUND)?,
             back_emf_damping: n * n * kt * kt / r,
             reflected_inertia: n * n * jm,
         })
@@ -107,5 +111,28 @@ impl MotorJointParams {
     pub fn step(&self, state: &mut JointState, voltage: f64, external_torque: f64, dt: f64) {
         let torque = self.drive(voltage) + self.load.gravity(state.angle) + external_torque;
         self.load.integrate(state, torque, self.back_emf_damping, dt);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refuses_absurd_scales() {
+        let load = JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.0).unwrap();
+        let ok = [50.0, 0.03, 2.0, 1e-6, 24.0];
+        let names = ["gear_ratio", "torque_constant", "resistance", "rotor_inertia", "voltage_limit"];
+        let maxima = [1e4, 100.0, 1e4, 1.0, 1e3];
+        for i in 0..5 {
+            for bad in [0.0, 1e12] {
+                let mut a = ok;
+                a[i] = bad;
+                let e = MotorJointParams::new(load, a[0], a[1], a[2], a[3], a[4]).unwrap_err();
+                assert_eq!((e.name, e.max), (names[i], maxima[i]));
+            }
+        }
+        // Each within its own bound, together past the load's inertia bound: named "inertia".
+        assert_eq!(MotorJointParams::new(load, 1e4, 0.03, 2.0, 1.0, 24.0).unwrap_err().name, "inertia");
     }
 }

@@ -80,7 +80,29 @@ fn check_timing(period: f64, substeps: u32) -> Result<(), ParamError> {
 }
 
 impl PmaJointPlant {
-    /// Both valves share `valve`; `period` T (s) > 0, `substeps` in [1, 10⁴].
+    /// Each muscle on its own valve: `left` drives `P0 + ΔP`, `right` `P0 - ΔP`; `period` T
+    /// (s) > 0, `substeps` in [1, 10⁴].
+    pub fn with_valves(
+        joint: AntagonisticJointParams,
+        left: ValveParams,
+        right: ValveParams,
+        encoder: EncoderParams,
+        period: f64,
+        substeps: u32,
+    ) -> Result<Self, ParamError> {
+        check_timing(period, substeps)?;
+        Ok(PmaJointPlant {
+            joint,
+            left: DiscreteValve::new(left, period, substeps)?,
+            right: DiscreteValve::new(right, period, substeps)?,
+            encoder,
+            period,
+            substeps,
+            limits: OutputLimits::symmetric(joint.max_pressure_difference())?,
+        })
+    }
+
+    /// Both valves alike, as in the paper's arm.
     pub fn new(
         joint: AntagonisticJointParams,
         valve: ValveParams,
@@ -88,17 +110,7 @@ impl PmaJointPlant {
         period: f64,
         substeps: u32,
     ) -> Result<Self, ParamError> {
-        check_timing(period, substeps)?;
-        let v = DiscreteValve::new(valve, period, substeps)?;
-        Ok(PmaJointPlant {
-            joint,
-            left: v,
-            right: v,
-            encoder,
-            period,
-            substeps,
-            limits: OutputLimits::symmetric(joint.max_pressure_difference())?,
-        })
+        Self::with_valves(joint, valve, valve, encoder, period, substeps)
     }
 
     /// The joint's parameters.
@@ -126,13 +138,14 @@ impl PmaJointPlant {
         [self.left.params().voltage_for(p0 + dp), self.right.params().voltage_for(p0 - dp)]
     }
 
-    /// Advances both valves one sub-step; the muscle pressures (capped at supply), Pa.
+    /// Advances both valves one sub-step; the muscle pressures, each capped at what its
+    /// muscle can see (`min(supply, max_pressure)`), Pa.
     #[inline]
     fn advance_valves(&self, s: &mut PmaJointPlantState) -> (f64, f64) {
         self.left.advance(&mut s.left);
         self.right.advance(&mut s.right);
-        let supply = self.joint.supply_pressure();
-        (s.left.pressure.min(supply), s.right.pressure.min(supply))
+        let (cl, cr) = self.joint.pressure_caps();
+        (s.left.pressure.min(cl), s.right.pressure.min(cr))
     }
 }
 
@@ -322,4 +335,59 @@ pub fn run_closed_loop<P: Plant, C: Controller>(
         });
     }
     steps
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::joint::{JointLoad, PairSide};
+    use crate::muscle::MuscleParams;
+
+    fn joint(left_rating: f64) -> AntagonisticJointParams {
+        let load = JointLoad::new(0.05, 0.0, 0.0, 0.3, 0.05).unwrap();
+        let left = PairSide::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125).unwrap();
+        let m = MuscleParams::new(*left.muscle().coefficients(), 0.3, 0.25, left_rating).unwrap();
+        let left = PairSide::new(m, 0.03, 0.125).unwrap();
+        let right = PairSide::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125).unwrap();
+        AntagonisticJointParams::pair(left, right, 3e5, 6e5, load).unwrap()
+    }
+
+    #[test]
+    fn each_valve_moves_its_pressure_at_its_own_rate() {
+        let (tl, tr, t) = (0.02, 0.08, 1e-3);
+        let left = ValveParams::new(6e5, 10.0, tl, 0.0).unwrap();
+        let right = ValveParams::new(6e5, 10.0, tr, 0.003).unwrap();
+        let enc = EncoderParams::new(10_000, 0.0).unwrap();
+        let plant = PmaJointPlant::with_valves(joint(6e5), left, right, enc, t, 5).unwrap();
+        let mut s = plant.initial_state(0.0, 1);
+        let dp = 1e5;
+        for k in 1..=200 {
+            let a = plant.actuate(&mut s, dp, 0.0);
+            // First-order step from P0 towards P0 ± ΔP: P0 ± ΔP (1 - e^{-t/τ}); the right
+            // valve's command arrives 3 periods late.
+            let t_left = k as f64 * t;
+            let t_right = (k as f64 - 3.0).max(0.0) * t;
+            let pl = 3e5 + dp * (1.0 - libm::exp(-t_left / tl));
+            let pr = 3e5 - dp * (1.0 - libm::exp(-t_right / tr));
+            assert!((a.pressures[0] - pl).abs() < 1e-6, "left at {k}: {} vs {pl}", a.pressures[0]);
+            assert!((a.pressures[1] - pr).abs() < 1e-6, "right at {k}: {} vs {pr}", a.pressures[1]);
+        }
+    }
+
+    #[test]
+    fn shorthand_is_two_equal_valves_and_pressures_cap_per_muscle() {
+        let v = ValveParams::new(6e5, 10.0, 0.03, 0.005).unwrap();
+        let enc = EncoderParams::new(10_000, 0.0).unwrap();
+        let j = joint(4e5);
+        let plant = PmaJointPlant::new(j, v, enc, 1e-3, 4).unwrap();
+        assert_eq!(plant, PmaJointPlant::with_valves(j, v, v, enc, 1e-3, 4).unwrap());
+        // The left muscle is rated 4 bar: ΔP ≤ min(3, 4 - 3, 6 - 3) bar, and a valve above the
+        // rating acts on the muscle at the rating.
+        assert_eq!(plant.command_limits().max(), 1e5);
+        let mut s = plant.initial_state(0.0, 1);
+        s.left = ValveState::at_pressure(6e5);
+        s.right = ValveState::at_pressure(6e5);
+        let tau = plant.actuator_substep(&mut s);
+        assert_eq!(tau, j.muscle_torque(0.0, 4e5, 6e5));
+    }
 }
