@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from pneumarm import AntagonisticJoint, JointController, Muscle, PmaJointPlant, models
-from test_muscle import sarosi
+from pneumarm import AntagonisticJoint, JointController, PairSide, Valve, models
+from test_muscle import dmsp20, sarosi
 
 
 def python_torque(angle, p_left, p_right, r=0.03, length=0.3, e0=0.125):
@@ -41,16 +41,16 @@ def test_static_equilibrium_matches_root_of_eq2(desc):
 
 
 def test_validation_messages():
-    m = Muscle.festo_mas20(0.3)
-    with pytest.raises(ValueError, match=r"supply_pressure = 200000.*\[300000, inf\)"):
-        AntagonisticJoint(m, 0.03, 0.125, 3e5, 2e5, 0.05)
+    m = dmsp20(0.3)
+    side = PairSide(m, 0.03, 0.125)
+    with pytest.raises(ValueError, match=r"supply_pressure = 200000.*\(300000, 100000000\]"):
+        AntagonisticJoint(side, side, 3e5, 2e5, 0.05)
     with pytest.raises(ValueError, match="pulley_radius"):
-        AntagonisticJoint(m, -0.03, 0.125, 3e5, 6e5, 0.05)
+        PairSide(m, -0.03, 0.125)
     with pytest.raises(ValueError, match="pre_contraction"):
-        AntagonisticJoint(m, 0.03, 0.3, 3e5, 6e5, 0.05)
-    j = AntagonisticJoint(m, 0.03, 0.125, 3e5, 6e5, 0.05)
-    with pytest.raises(ValueError, match="time_constant"):
-        PmaJointPlant(j, 6e5, 10.0, 0.0, 0.005, 10000, 0.0, 1e-3, 4)
+        PairSide(m, 0.03, 0.3)
+    with pytest.raises(ValueError, match=r"time_constant = 0: valid range is \(0, 10\]"):
+        Valve(6e5, 10.0, 0.0, 0.005)
 
 
 def test_voltages_saturate_to_valve_range(desc):

@@ -10,7 +10,7 @@ use pneumarm_core::adrc::AdrcParams;
 use pneumarm_core::controller::{Controller, OutputLimits, Reference, Terms};
 use pneumarm_core::encoder::EncoderParams;
 use pneumarm_core::hysteresis::MaxwellSlipParams;
-use pneumarm_core::joint::{AntagonisticJointParams, JointLoad};
+use pneumarm_core::joint::{AntagonisticJointParams, JointLoad, PairSide as CorePairSide};
 use pneumarm_core::dh::{self, DhRow, StandardDhRow};
 use pneumarm_core::kinematics::{Arm as CoreArm, IkResult, Pose, JOINTS};
 use pneumarm_core::lyapunov::leso_certificate;
@@ -42,7 +42,8 @@ pub(crate) fn finite(name: &str, v: f64) -> PyResult<f64> {
     }
 }
 
-/// A pneumatic artificial muscle, Eq. 1 (SI units: contraction as a fraction, Pa, N).
+/// A pneumatic artificial muscle, Eq. 1 (SI units: contraction as a fraction, Pa, N), with
+/// its rated `max_pressure` (Pa).
 #[pyclass(frozen, module = "pneumarm._core")]
 #[derive(Clone)]
 struct Muscle(MuscleParams);
@@ -50,17 +51,21 @@ struct Muscle(MuscleParams);
 #[pymethods]
 impl Muscle {
     #[new]
-    #[pyo3(signature = (k11, k21, k31, mu, k12, k22, k32, nominal_length, max_contraction))]
+    #[pyo3(signature = (k11, k21, k31, mu, k12, k22, k32, nominal_length, max_contraction, max_pressure))]
     #[allow(clippy::too_many_arguments)]
-    fn new(k11: f64, k21: f64, k31: f64, mu: f64, k12: f64, k22: f64, k32: f64, nominal_length: f64, max_contraction: f64) -> PyResult<Self> {
+    fn new(k11: f64, k21: f64, k31: f64, mu: f64, k12: f64, k22: f64, k32: f64, nominal_length: f64, max_contraction: f64, max_pressure: f64) -> PyResult<Self> {
         let c = MuscleCoefficients { k11, k21, k31, mu, k12, k22, k32 };
-        MuscleParams::new(c, nominal_length, max_contraction).map(Muscle).map_err(err)
+        MuscleParams::new(c, nominal_length, max_contraction, max_pressure).map(Muscle).map_err(err)
     }
 
-    /// FESTO MAS-20 of `nominal_length` (m), from the published DMSP-20 fit.
+    /// From a fit published as `F = (a p + b) exp(c κ) + d p κ + e p + f` with `p` in bar and
+    /// `κ` in percent (Sárosi's form); geometry and `max_pressure` in SI (m, fraction, Pa).
     #[staticmethod]
-    fn festo_mas20(nominal_length: f64) -> PyResult<Self> {
-        MuscleParams::festo_mas20(nominal_length).map(Muscle).map_err(err)
+    #[pyo3(signature = (a, b, c, d, e, f, nominal_length, max_contraction, max_pressure))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_sarosi(a: f64, b: f64, c: f64, d: f64, e: f64, f: f64, nominal_length: f64, max_contraction: f64, max_pressure: f64) -> PyResult<Self> {
+        let k = MuscleCoefficients::from_bar_percent(a, b, c, d, e, f);
+        MuscleParams::new(k, nominal_length, max_contraction, max_pressure).map(Muscle).map_err(err)
     }
 
     /// Force (N) at `contraction` and gauge `pressure` (Pa).
@@ -88,7 +93,14 @@ impl Muscle {
         self.0.max_contraction()
     }
 
+    /// Rated gauge pressure, Pa.
+    #[getter]
+    fn max_pressure(&self) -> f64 {
+        self.0.max_pressure()
+    }
+
     /// The seven coefficients (SI) as a dict.
+    #[getter]
     fn coefficients<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = self.0.coefficients();
         let d = PyDict::new(py);
@@ -99,7 +111,41 @@ impl Muscle {
     }
 }
 
-/// An antagonistic muscle pair on a pulley with its load, Eqs. 2-3.
+/// One side of an antagonistic pair: its muscle, pulley radius (m), contraction at θ = 0 and
+/// Maxwell-slip hysteresis (loop half-width in N at the muscle's `max_pressure`, saturating
+/// after `hysteresis_stroke` m).
+#[pyclass(frozen, module = "pneumarm._core")]
+#[derive(Clone)]
+struct PairSide(CorePairSide);
+
+#[pymethods]
+impl PairSide {
+    #[new]
+    #[pyo3(signature = (muscle, pulley_radius, pre_contraction, hysteresis_half_width=0.0, hysteresis_stroke=0.004))]
+    fn new(muscle: &Muscle, pulley_radius: f64, pre_contraction: f64, hysteresis_half_width: f64, hysteresis_stroke: f64) -> PyResult<Self> {
+        let side = CorePairSide::new(muscle.0, pulley_radius, pre_contraction).map_err(err)?;
+        let h = MaxwellSlipParams::new(hysteresis_half_width, hysteresis_stroke, muscle.0.max_pressure()).map_err(err)?;
+        Ok(PairSide(side.with_hysteresis(h)))
+    }
+
+    #[getter]
+    fn muscle(&self) -> Muscle {
+        Muscle(*self.0.muscle())
+    }
+
+    #[getter]
+    fn pulley_radius(&self) -> f64 {
+        self.0.pulley_radius()
+    }
+
+    #[getter]
+    fn pre_contraction(&self) -> f64 {
+        self.0.pre_contraction()
+    }
+}
+
+/// An antagonistic muscle pair with its load, Eqs. 2-3. `left` contracts with positive θ
+/// and gets `P0 + ΔP`; `right` gets `P0 - ΔP`.
 #[pyclass(frozen, module = "pneumarm._core")]
 #[derive(Clone)]
 struct AntagonisticJoint(AntagonisticJointParams);
@@ -107,12 +153,11 @@ struct AntagonisticJoint(AntagonisticJointParams);
 #[pymethods]
 impl AntagonisticJoint {
     #[new]
-    #[pyo3(signature = (muscle, pulley_radius, pre_contraction, bias_pressure, supply_pressure, inertia, gravity_torque=0.0, gravity_angle=0.0, coulomb_friction=0.0, viscous_friction=0.0, hysteresis_half_width=0.0, hysteresis_stroke=0.004))]
+    #[pyo3(signature = (left, right, bias_pressure, supply_pressure, inertia, gravity_torque=0.0, gravity_angle=0.0, coulomb_friction=0.0, viscous_friction=0.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        muscle: &Muscle,
-        pulley_radius: f64,
-        pre_contraction: f64,
+        left: &PairSide,
+        right: &PairSide,
         bias_pressure: f64,
         supply_pressure: f64,
         inertia: f64,
@@ -120,13 +165,9 @@ impl AntagonisticJoint {
         gravity_angle: f64,
         coulomb_friction: f64,
         viscous_friction: f64,
-        hysteresis_half_width: f64,
-        hysteresis_stroke: f64,
     ) -> PyResult<Self> {
         let load = JointLoad::new(inertia, gravity_torque, gravity_angle, coulomb_friction, viscous_friction).map_err(err)?;
-        let joint = AntagonisticJointParams::new(muscle.0, pulley_radius, pre_contraction, bias_pressure, supply_pressure, load).map_err(err)?;
-        let h = MaxwellSlipParams::new(hysteresis_half_width, hysteresis_stroke, supply_pressure).map_err(err)?;
-        Ok(AntagonisticJoint(joint.with_hysteresis(h)))
+        AntagonisticJointParams::pair(left.0, right.0, bias_pressure, supply_pressure, load).map(AntagonisticJoint).map_err(err)
     }
 
     /// Pair torque with hysteresis along a path of `angles` (rad) at constant pressures:
@@ -136,7 +177,7 @@ impl AntagonisticJoint {
         angles.iter().map(|a| self.0.pair_torque(&mut h, *a, left, right)).collect()
     }
 
-    /// Pair torque (N m) at `angle` with gauge pressures `left`, `right` (Pa).
+    /// Pair torque F_L r_L - F_R r_R (N m) at `angle` with gauge pressures `left`, `right` (Pa).
     fn muscle_torque(&self, angle: f64, left: f64, right: f64) -> f64 {
         self.0.muscle_torque(angle, left, right)
     }
@@ -157,8 +198,25 @@ impl AntagonisticJoint {
     }
 
     #[getter]
-    fn angle_limit(&self) -> f64 {
-        self.0.angle_limit()
+    fn left(&self) -> PairSide {
+        PairSide(*self.0.left())
+    }
+
+    #[getter]
+    fn right(&self) -> PairSide {
+        PairSide(*self.0.right())
+    }
+
+    /// Joint range (lo, hi), rad, over which both contractions stay within their strokes.
+    #[getter]
+    fn angle_limits(&self) -> (f64, f64) {
+        self.0.angle_limits()
+    }
+
+    /// Highest pressure each muscle sees, min(supply, max_pressure) (left, right), Pa.
+    #[getter]
+    fn pressure_caps(&self) -> (f64, f64) {
+        self.0.pressure_caps()
     }
 
     #[getter]
@@ -172,8 +230,48 @@ impl AntagonisticJoint {
     }
 
     #[getter]
+    fn supply_pressure(&self) -> f64 {
+        self.0.supply_pressure()
+    }
+
+    #[getter]
     fn inertia(&self) -> f64 {
         self.0.load().inertia()
+    }
+}
+
+/// A proportional pressure regulator: `full_scale_pressure` (Pa) at `max_voltage` (V), a
+/// first-order lag of `time_constant` (s) and a `transport_delay` (s).
+#[pyclass(frozen, module = "pneumarm._core")]
+#[derive(Clone)]
+struct Valve(ValveParams);
+
+#[pymethods]
+impl Valve {
+    #[new]
+    #[pyo3(signature = (full_scale_pressure, max_voltage, time_constant, transport_delay))]
+    fn new(full_scale_pressure: f64, max_voltage: f64, time_constant: f64, transport_delay: f64) -> PyResult<Self> {
+        ValveParams::new(full_scale_pressure, max_voltage, time_constant, transport_delay).map(Valve).map_err(err)
+    }
+
+    #[getter]
+    fn full_scale_pressure(&self) -> f64 {
+        self.0.full_scale_pressure()
+    }
+
+    #[getter]
+    fn max_voltage(&self) -> f64 {
+        self.0.max_voltage()
+    }
+
+    #[getter]
+    fn time_constant(&self) -> f64 {
+        self.0.time_constant()
+    }
+
+    #[getter]
+    fn transport_delay(&self) -> f64 {
+        self.0.transport_delay()
     }
 }
 
@@ -376,7 +474,8 @@ impl JointController {
     }
 }
 
-/// A single PMA joint with two valves and an encoder, stepped at `period` with `substeps`.
+/// A single PMA joint with a valve per muscle and an encoder, stepped at `period` with
+/// `substeps`.
 #[pyclass(frozen, module = "pneumarm._core")]
 pub(crate) struct PmaJointPlant(pub(crate) CorePlant);
 
@@ -399,22 +498,18 @@ fn row(s: &Sample, load: f64) -> [f64; 18] {
 #[pymethods]
 impl PmaJointPlant {
     #[new]
-    #[pyo3(signature = (joint, full_scale_pressure, max_voltage, valve_time_constant, transport_delay, counts_per_revolution, noise_std, period, substeps))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (joint, left_valve, right_valve, counts_per_revolution, noise_std, period, substeps))]
     fn new(
         joint: &AntagonisticJoint,
-        full_scale_pressure: f64,
-        max_voltage: f64,
-        valve_time_constant: f64,
-        transport_delay: f64,
+        left_valve: &Valve,
+        right_valve: &Valve,
         counts_per_revolution: u32,
         noise_std: f64,
         period: f64,
         substeps: u32,
     ) -> PyResult<Self> {
-        let valve = ValveParams::new(full_scale_pressure, max_voltage, valve_time_constant, transport_delay).map_err(err)?;
         let encoder = EncoderParams::new(counts_per_revolution, noise_std).map_err(err)?;
-        CorePlant::new(joint.0, valve, encoder, period, substeps).map(PmaJointPlant).map_err(err)
+        CorePlant::with_valves(joint.0, left_valve.0, right_valve.0, encoder, period, substeps).map(PmaJointPlant).map_err(err)
     }
 
     /// Valve voltages (V_L, V_R) for a pressure difference (Pa).
@@ -751,7 +846,9 @@ fn dh_to_modified(rows: Vec<Row4>) -> PyResult<(Vec<Row4>, [[f64; 4]; 4])> {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Muscle>()?;
+    m.add_class::<PairSide>()?;
     m.add_class::<AntagonisticJoint>()?;
+    m.add_class::<Valve>()?;
     m.add_class::<Leso>()?;
     m.add_class::<JointController>()?;
     m.add_class::<PmaJointPlant>()?;
