@@ -157,8 +157,9 @@ impl PairSide {
         })
     }
 
-    /// The same side with Maxwell-slip force hysteresis. Referencing it to the muscle's
-    /// `max_pressure` keeps the loop a property of the muscle, whatever the supply.
+    /// The same side with Maxwell-slip force hysteresis. Reference it to the muscle's
+    /// `max_pressure` (the Python binding does) so that the loop is the muscle's, whatever
+    /// the supply.
     pub fn with_hysteresis(&self, hysteresis: MaxwellSlipParams) -> Self {
         PairSide { hysteresis, ..*self }
     }

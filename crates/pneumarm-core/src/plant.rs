@@ -341,12 +341,12 @@ pub fn run_closed_loop<P: Plant, C: Controller>(
 mod tests {
     use super::*;
     use crate::joint::{JointLoad, PairSide};
-    use crate::muscle::MuscleParams;
+    use crate::muscle::{MuscleCoefficients, MuscleParams};
 
+    /// The paper's elbow pair, its left muscle rated `left_rating` (Pa).
     fn joint(left_rating: f64) -> AntagonisticJointParams {
         let load = JointLoad::new(0.05, 0.0, 0.0, 0.3, 0.05).unwrap();
-        let left = PairSide::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125).unwrap();
-        let m = MuscleParams::new(*left.muscle().coefficients(), 0.3, 0.25, left_rating).unwrap();
+        let m = MuscleParams::new(MuscleCoefficients::festo_20mm(), 0.3, 0.25, left_rating).unwrap();
         let left = PairSide::new(m, 0.03, 0.125).unwrap();
         let right = PairSide::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125).unwrap();
         AntagonisticJointParams::pair(left, right, 3e5, 6e5, load).unwrap()
