@@ -17,6 +17,11 @@
 //!   the singularities `θ5 = 0` and `180°` we set `θ4 = 0` as the paper does. The second
 //!   wrist branch of each arm branch is the first with `θ5 → -θ5`, `θ4, θ6 → +π`.
 //!
+//!
+//! An optional fixed tool pose follows frame 6 (identity by default): `forward`, the
+//! Jacobians and the full IK then refer to the tool point, `frames` stays the joint frames and
+//! position IK the wrist centre (the wrist angles it leaves at 0 fix no tool direction).
+//!
 //! ```
 //! use pneumarm_core::kinematics::Arm;
 //! let arm = Arm::paper(0.06, 0.30, 0.25).unwrap();
@@ -26,6 +31,7 @@
 
 pub use crate::dh::DhRow;
 use crate::error::{check, finite, non_negative, ParamError};
+use crate::MAX_JOINTS;
 use core::f64::consts::{FRAC_PI_2, PI};
 use libm::{acos, atan2, cos, sin, sqrt};
 
@@ -63,6 +69,18 @@ impl Pose {
         Pose { r, p }
     }
 
+    /// The inverse rigid transform `(Rᵀ, -Rᵀ p)`.
+    pub fn inverse(&self) -> Pose {
+        let r: [[f64; 3]; 3] = core::array::from_fn(|i| core::array::from_fn(|j| self.r[j][i]));
+        let p = core::array::from_fn(|i| -(r[i][0] * self.p[0] + r[i][1] * self.p[1] + r[i][2] * self.p[2]));
+        Pose { r, p }
+    }
+
+    /// `self * p` for a point `p`.
+    pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
+        core::array::from_fn(|i| self.p[i] + self.r[i][0] * p[0] + self.r[i][1] * p[1] + self.r[i][2] * p[2])
+    }
+
     /// Rotation from roll, pitch, yaw (rad): `R = R_z(yaw) R_y(pitch) R_x(roll)`.
     pub fn from_rpy(position: [f64; 3], roll: f64, pitch: f64, yaw: f64) -> Pose {
         let (sr, cr, sp, cp, sy, cy) = (sin(roll), cos(roll), sin(pitch), cos(pitch), sin(yaw), cos(yaw));
@@ -77,7 +95,34 @@ impl Pose {
     }
 }
 
-/// The 6-DOF arm: a validated modified-DH chain of the Table 1 structure.
+/// How far a rotation may be from orthonormal (max entry of `RᵀR - I`, and `|det R - 1|`).
+pub const ORTHONORMAL_TOLERANCE: f64 = 1e-9;
+
+/// Checks that `pose` is finite (`translation` names the parameter) and its rotation proper
+/// and orthonormal to [`ORTHONORMAL_TOLERANCE`] (`rotation` names it, the value is the
+/// deviation): fixed poses enter every product, so a sheared one would corrupt every frame.
+pub(crate) fn check_pose(rotation: &'static str, translation: &'static str, pose: &Pose) -> Result<(), ParamError> {
+    for v in pose.p {
+        finite(translation, v)?;
+    }
+    for v in pose.r.iter().flatten() {
+        finite(rotation, *v)?;
+    }
+    let r = &pose.r;
+    let mut deviation: f64 = 0.0;
+    for i in 0..3 {
+        for j in 0..3 {
+            let dot = r[0][i] * r[0][j] + r[1][i] * r[1][j] + r[2][i] * r[2][j];
+            deviation = deviation.max((dot - if i == j { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+        + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+    check(rotation, deviation.max((det - 1.0).abs()), 0.0, ORTHONORMAL_TOLERANCE, false, false).map(|_| ())
+}
+
+/// The 6-DOF arm: a validated modified-DH chain of the Table 1 structure, and an optional
+/// fixed tool pose after frame 6.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Arm {
     rows: [DhRow; JOINTS],
@@ -86,6 +131,8 @@ pub struct Arm {
     d2: f64,
     a2: f64,
     d4: f64,
+    /// `None` for the identity, so the default arm pays no extra product.
+    tool: Option<Pose>,
 }
 
 /// One inverse-kinematics solution.
@@ -170,7 +217,26 @@ impl Arm {
                 return Err(ParamError { name: "a/d (Table 1 structure: only a2, d2, d4 may be non-zero)", value: stray, min: 0.0, max: 0.0, min_open: false, max_open: false });
             }
         }
-        Ok(Arm { rows, twists: rows.map(|r| libm::sincos(r.alpha)), d2, a2, d4 })
+        Ok(Arm { rows, twists: rows.map(|r| libm::sincos(r.alpha)), d2, a2, d4, tool: None })
+    }
+
+    /// The same chain with a fixed `tool` pose after frame 6 (proper orthonormal rotation,
+    /// finite translation in m).
+    pub fn with_tool(&self, tool: Pose) -> Result<Self, ParamError> {
+        check_pose("tool.rotation", "tool.translation", &tool)?;
+        Ok(Arm { tool: Some(tool), ..*self })
+    }
+
+    /// The tool pose in frame 6 (the identity unless set).
+    pub fn tool(&self) -> Pose {
+        self.tool.unwrap_or(Pose::IDENTITY)
+    }
+
+    fn with_tool_of(&self, flange: Pose) -> Pose {
+        match &self.tool {
+            Some(t) => flange.compose(t),
+            None => flange,
+        }
     }
 
     /// The same chain with joint limits `(min, max)` per joint (rad, finite, min <= max).
@@ -180,7 +246,7 @@ impl Arm {
             r.min = lo;
             r.max = hi;
         }
-        Self::new(rows)
+        Self::new(rows).map(|a| Arm { tool: self.tool, ..a })
     }
 
     /// The DH rows.
@@ -188,7 +254,7 @@ impl Arm {
         &self.rows
     }
 
-    /// Pose of every link frame `0T1 … 0T6` (Eq. 5); the tool is the last.
+    /// Pose of every link frame `0T1 … 0T6` (Eq. 5), without the tool.
     pub fn frames(&self, q: &[f64; JOINTS]) -> [Pose; JOINTS] {
         let links = self.links(q);
         let mut out = links;
@@ -198,10 +264,11 @@ impl Arm {
         out
     }
 
-    /// Tool pose `0T6` (the wrist centre with the wrist's orientation).
+    /// Tool pose `0T6 · tool` (with the identity tool: the wrist centre with the wrist's
+    /// orientation).
     pub fn forward(&self, q: &[f64; JOINTS]) -> Pose {
         let links = self.links(q);
-        links[1..].iter().fold(links[0], |t, l| t.compose(l))
+        self.with_tool_of(links[1..].iter().fold(links[0], |t, l| t.compose(l)))
     }
 
     /// Every link transform `{i-1}T{i}`; all six `sincos` first, independent of each other.
@@ -216,59 +283,23 @@ impl Arm {
     /// Geometric Jacobian (rows: linear velocity, then angular velocity) at the tool point.
     pub fn jacobian(&self, q: &[f64; JOINTS]) -> [[f64; JOINTS]; 6] {
         let f = self.frames(q);
-        let tip = f[JOINTS - 1].p;
-        let mut j = [[0.0; JOINTS]; 6];
-        for i in 0..JOINTS {
-            let z = [f[i].r[0][2], f[i].r[1][2], f[i].r[2][2]];
-            let o = f[i].p;
-            let lin = cross(z, sub(tip, o));
-            for k in 0..3 {
-                j[k][i] = lin[k];
-                j[k + 3][i] = z[k];
-            }
-        }
-        j
+        let tip = f[JOINTS - 1].apply(self.tool().p);
+        first_columns(geometric_jacobian(&f, tip))
     }
 
-    /// Time derivative `J̇(q, q̇)` of [`jacobian`](Self::jacobian), analytic: with `ω_i`
-    /// the angular velocity of frame `i`, `ż_i = ω_i × z_i`, and the joint `i` column's linear
-    /// part changes by `ż_i × (p - o_i) + z_i × (ṗ - ȯ_i)`. Gives the joint accelerations
-    /// of a Cartesian path, `q̈ = J⁻¹ (ẍ - J̇ q̇)`, without finite differences.
+    /// Time derivative `J̇(q, q̇)` of [`jacobian`](Self::jacobian), analytic (see
+    /// [`jacobian_rate`]): gives the joint accelerations of a Cartesian path,
+    /// `q̈ = J⁻¹ (ẍ - J̇ q̇)`, without finite differences.
     pub fn jacobian_derivative(&self, q: &[f64; JOINTS], qd: &[f64; JOINTS]) -> [[f64; JOINTS]; 6] {
         let f = self.frames(q);
-        let tip = f[JOINTS - 1].p;
-        let z: [[f64; 3]; JOINTS] = core::array::from_fn(|i| [f[i].r[0][2], f[i].r[1][2], f[i].r[2][2]]);
-        let velocity_of = |point: [f64; 3], upto: usize| {
-            let mut v = [0.0; 3];
-            for j in 0..upto {
-                let c = cross(z[j], sub(point, f[j].p));
-                for k in 0..3 {
-                    v[k] += c[k] * qd[j];
-                }
-            }
-            v
-        };
-        let tip_velocity = velocity_of(tip, JOINTS);
-        let mut omega = [0.0; 3];
-        let mut jd = [[0.0; JOINTS]; 6];
-        for i in 0..JOINTS {
-            for k in 0..3 {
-                omega[k] += z[i][k] * qd[i];
-            }
-            let zd = cross(omega, z[i]);
-            let a = cross(zd, sub(tip, f[i].p));
-            let b = cross(z[i], sub(tip_velocity, velocity_of(f[i].p, i)));
-            for k in 0..3 {
-                jd[k][i] = a[k] + b[k];
-                jd[k + 3][i] = zd[k];
-            }
-        }
-        jd
+        let tip = f[JOINTS - 1].apply(self.tool().p);
+        first_columns(jacobian_rate(&f, tip, qd))
     }
 
     /// Yoshikawa's manipulability `sqrt(det(J Jᵀ))` = `|det J|` for this square Jacobian.
     pub fn manipulability(&self, q: &[f64; JOINTS]) -> f64 {
-        determinant(self.jacobian(q)).abs()
+        let j = self.jacobian(q);
+        determinant(core::array::from_fn(|r| core::array::from_fn(|c| if r < JOINTS && c < JOINTS { j[r][c] } else { 0.0 })), JOINTS).abs()
     }
 
     /// Whether `q` is within `tolerance` (manipulability) of a singular configuration.
@@ -280,8 +311,8 @@ impl Arm {
         q.iter().zip(&self.rows).all(|(v, r)| *v >= r.min - 1e-12 && *v <= r.max + 1e-12)
     }
 
-    /// Position IK: every (θ1, θ2, θ3) that puts the wrist centre at `target` (up to 4),
-    /// θ4..θ6 = 0.
+    /// Position IK: every (θ1, θ2, θ3) that puts the wrist centre (the origin of frame 6,
+    /// whatever the tool) at `target` (up to 4), θ4..θ6 = 0.
     pub fn inverse_position(&self, target: [f64; 3]) -> IkResult {
         let mut solutions = [EMPTY; 8];
         let count = match self.position_branches(target) {
@@ -297,8 +328,17 @@ impl Arm {
         IkResult::Solutions { solutions, count }
     }
 
-    /// Full IK: up to 8 branches (2 shoulder × 2 elbow × 2 wrist) reaching `target`.
+    /// Full IK: up to 8 branches (2 shoulder × 2 elbow × 2 wrist) putting the tool at
+    /// `target` (frame 6 at `target · tool⁻¹`).
     pub fn inverse(&self, target: &Pose) -> IkResult {
+        let flange;
+        let target = match &self.tool {
+            Some(t) => {
+                flange = target.compose(&t.inverse());
+                &flange
+            }
+            None => target,
+        };
         let branches = match self.position_branches(target.p) {
             Ok(b) => b,
             Err(distance) => return IkResult::Unreachable { distance },
@@ -379,19 +419,77 @@ impl Arm {
     }
 }
 
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+/// The geometric Jacobian at point `tip` of the joints whose frames are `frames` (each
+/// turning about its own z axis): column `i` is `(z_i × (tip - o_i), z_i)`; columns past
+/// `frames.len()` are zero.
+pub(crate) fn geometric_jacobian(frames: &[Pose], tip: [f64; 3]) -> [[f64; MAX_JOINTS]; 6] {
+    let mut j = [[0.0; MAX_JOINTS]; 6];
+    for (i, f) in frames.iter().enumerate() {
+        let z = [f.r[0][2], f.r[1][2], f.r[2][2]];
+        let lin = cross(z, sub(tip, f.p));
+        for k in 0..3 {
+            j[k][i] = lin[k];
+            j[k + 3][i] = z[k];
+        }
+    }
+    j
+}
+
+/// `J̇(q, q̇)` of [`geometric_jacobian`], analytic: with `ω_i` the angular velocity of frame
+/// `i`, `ż_i = ω_i × z_i`, and the joint `i` column's linear part changes by
+/// `ż_i × (p - o_i) + z_i × (ṗ - ȯ_i)`.
+pub(crate) fn jacobian_rate(frames: &[Pose], tip: [f64; 3], qd: &[f64]) -> [[f64; MAX_JOINTS]; 6] {
+    let n = frames.len();
+    let mut z = [[0.0; 3]; MAX_JOINTS];
+    for (i, f) in frames.iter().enumerate() {
+        z[i] = [f.r[0][2], f.r[1][2], f.r[2][2]];
+    }
+    let velocity_of = |point: [f64; 3], upto: usize| {
+        let mut v = [0.0; 3];
+        for j in 0..upto {
+            let c = cross(z[j], sub(point, frames[j].p));
+            for k in 0..3 {
+                v[k] += c[k] * qd[j];
+            }
+        }
+        v
+    };
+    let tip_velocity = velocity_of(tip, n);
+    let mut omega = [0.0; 3];
+    let mut jd = [[0.0; MAX_JOINTS]; 6];
+    for i in 0..n {
+        for k in 0..3 {
+            omega[k] += z[i][k] * qd[i];
+        }
+        let zd = cross(omega, z[i]);
+        let a = cross(zd, sub(tip, frames[i].p));
+        let b = cross(z[i], sub(tip_velocity, velocity_of(frames[i].p, i)));
+        for k in 0..3 {
+            jd[k][i] = a[k] + b[k];
+            jd[k + 3][i] = zd[k];
+        }
+    }
+    jd
+}
+
+fn first_columns(j: [[f64; MAX_JOINTS]; 6]) -> [[f64; JOINTS]; 6] {
+    j.map(|row| core::array::from_fn(|c| row[c]))
+}
+
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-/// Determinant by Gaussian elimination with partial pivoting.
-fn determinant(mut m: [[f64; JOINTS]; JOINTS]) -> f64 {
+/// Determinant of the leading `size × size` block, by Gaussian elimination with partial
+/// pivoting.
+pub(crate) fn determinant(mut m: [[f64; MAX_JOINTS]; MAX_JOINTS], size: usize) -> f64 {
     let mut det = 1.0;
-    for c in 0..JOINTS {
-        let pivot = (c..JOINTS).fold(c, |b, r| if m[r][c].abs() > m[b][c].abs() { r } else { b });
+    for c in 0..size {
+        let pivot = (c..size).fold(c, |b, r| if m[r][c].abs() > m[b][c].abs() { r } else { b });
         if m[pivot][c] == 0.0 {
             return 0.0;
         }
@@ -400,9 +498,9 @@ fn determinant(mut m: [[f64; JOINTS]; JOINTS]) -> f64 {
             det = -det;
         }
         det *= m[c][c];
-        for r in c + 1..JOINTS {
+        for r in c + 1..size {
             let f = m[r][c] / m[c][c];
-            for k in c..JOINTS {
+            for k in c..size {
                 m[r][k] -= f * m[c][k];
             }
         }
@@ -536,6 +634,42 @@ mod tests {
         }
         assert!(count > solutions[..count].iter().filter(|s| s.within_limits).count());
         assert_eq!(arm.with_limits([(1.0, -1.0); 6]).unwrap_err().name, "max (joint limit)");
+    }
+
+    #[test]
+    fn a_tool_moves_forward_jacobian_and_inverse_to_the_tool_point() {
+        let (sx, cx) = (0.3f64.sin(), 0.3f64.cos());
+        let tool = Pose { r: [[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]], p: [0.0, 0.0, 0.1] };
+        let plain = Arm::paper(0.06, 0.3, 0.25).unwrap();
+        let arm = plain.with_tool(tool).unwrap().with_limits([(-PI, PI); 6]).unwrap();
+        assert_eq!(arm.tool(), tool, "with_limits keeps the tool");
+        for k in 0..100 {
+            let q = sample(k);
+            let flange = plain.forward(&q);
+            assert_eq!(arm.frames(&q)[5], flange);
+            let tip = arm.forward(&q);
+            for i in 0..3 {
+                // 0.1 m along the flange's z axis, then the flange's x-axis turned by 0.3 rad.
+                assert!((tip.p[i] - (flange.p[i] + 0.1 * flange.r[i][2])).abs() < 1e-14);
+                assert!((tip.r[i][1] - (cx * flange.r[i][1] + sx * flange.r[i][2])).abs() < 1e-14);
+            }
+            let (h, j) = (1e-6, arm.jacobian(&q));
+            for c in 0..6 {
+                let at = |t: f64| arm.forward(&core::array::from_fn(|i| q[i] + if i == c { t } else { 0.0 })).p;
+                let (pp, pm) = (at(h), at(-h));
+                for r in 0..3 {
+                    assert!(((pp[r] - pm[r]) / (2.0 * h) - j[r][c]).abs() < 1e-8);
+                }
+            }
+            let IkResult::Solutions { solutions, count } = arm.inverse(&tip) else { panic!("unreachable") };
+            assert!(count >= 1);
+            for s in &solutions[..count] {
+                let got = arm.forward(&s.angles);
+                assert!((0..3).all(|i| (got.p[i] - tip.p[i]).abs() < 1e-10 && (0..3).all(|j| (got.r[i][j] - tip.r[i][j]).abs() < 1e-9)));
+            }
+        }
+        let sheared = Pose { r: [[1.0, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], p: [0.0; 3] };
+        assert_eq!(plain.with_tool(sheared).unwrap_err().name, "tool.rotation");
     }
 
     #[test]
