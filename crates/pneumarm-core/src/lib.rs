@@ -25,6 +25,7 @@
 //! | [`pid`], [`psmc`], [`npsmc`], [`adrc`] | joint controllers | Eqs. 21-29 (NPSMC) |
 //! | [`dh`] | standard and modified DH rows, conversion | Eq. 4 |
 //! | [`kinematics`] | modified-DH FK, closed-form IK, Jacobian | Eqs. 4-12 |
+//! | [`chain`] | general serial chains (DH, URDF): FK, Jacobian, numerical IK | (beyond the paper) |
 //! | [`plant`] | single-joint plants and the closed loop | Fig. 9 |
 //! | [`trajectory`] | joint references with analytic derivatives | |
 
@@ -34,6 +35,7 @@
 
 pub mod adrc;
 pub mod arm;
+pub mod chain;
 pub mod controller;
 pub mod dh;
 pub mod encoder;
