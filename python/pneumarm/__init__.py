@@ -9,6 +9,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from pneumarm._core import (
     Arm,
     AntagonisticJoint,
+    Chain,
     JointController,
     Leso,
     Muscle,
@@ -23,6 +24,7 @@ from pneumarm._core import (
 __all__ = [
     "Arm",
     "AntagonisticJoint",
+    "Chain",
     "JointController",
     "Leso",
     "Muscle",

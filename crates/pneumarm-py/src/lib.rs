@@ -29,6 +29,7 @@ use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 mod arm_loop;
+mod chain;
 
 pub(crate) fn err(e: ParamError) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -555,20 +556,22 @@ fn ik_dict<'py>(py: Python<'py>, result: IkResult) -> PyResult<Bound<'py, PyDict
 #[pymethods]
 impl Arm {
     /// Table 1 with link dimensions `d2`, `a2`, `d4` (m); `limits` is six (min, max) joint
-    /// limits (rad), ±π each if omitted.
+    /// limits (rad), ±π each if omitted; `tool` an optional 4×4 pose after frame 6, to which
+    /// `forward`, the Jacobians and `inverse` then refer.
     #[new]
-    #[pyo3(signature = (d2, a2, d4, limits=None))]
-    fn new(d2: f64, a2: f64, d4: f64, limits: Option<Vec<(f64, f64)>>) -> PyResult<Self> {
-        let arm = CoreArm::paper(d2, a2, d4).map_err(err)?;
-        match limits {
-            None => Ok(Arm(arm)),
-            Some(l) => {
-                let l: [(f64, f64); JOINTS] = l
-                    .try_into()
-                    .map_err(|v: Vec<(f64, f64)>| PyValueError::new_err(format!("limits: expected {JOINTS} (min, max) pairs, got {}", v.len())))?;
-                arm.with_limits(l).map(Arm).map_err(err)
-            }
+    #[pyo3(signature = (d2, a2, d4, limits=None, tool=None))]
+    fn new(d2: f64, a2: f64, d4: f64, limits: Option<Vec<(f64, f64)>>, tool: Option<[[f64; 4]; 4]>) -> PyResult<Self> {
+        let mut arm = CoreArm::paper(d2, a2, d4).map_err(err)?;
+        if let Some(l) = limits {
+            let l: [(f64, f64); JOINTS] = l
+                .try_into()
+                .map_err(|v: Vec<(f64, f64)>| PyValueError::new_err(format!("limits: expected {JOINTS} (min, max) pairs, got {}", v.len())))?;
+            arm = arm.with_limits(l).map_err(err)?;
         }
+        if tool.is_some() {
+            arm = arm.with_tool(chain::tool_pose(tool)?).map_err(err)?;
+        }
+        Ok(Arm(arm))
     }
 
     /// Joint limits as six (min, max), rad.
@@ -756,6 +759,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<JointController>()?;
     m.add_class::<PmaJointPlant>()?;
     m.add_class::<Arm>()?;
+    m.add_class::<chain::Chain>()?;
     m.add_class::<arm_loop::MotorJointPlant>()?;
     m.add_class::<arm_loop::ArmPlant>()?;
     m.add_class::<arm_loop::ArmLoop>()?;
