@@ -1,7 +1,9 @@
 """The ``pneumarm`` command line. Degrees and bar appear here; everything below is SI.
 
-Every command takes ``--config FILE`` (a TOML merged over the shipped reference arm) and
-``--set section.key=value`` (repeatable). Bad input exits with code 2 and one line.
+Every command takes ``--config FILE`` (repeatable: a description of an arm of its own when it
+has ``[joints]``, else an overlay on the shipped reference arm; or a preset name) and
+``--set table.key=value`` (repeatable; ``--set plant.table.key=value`` changes only the
+simulated truth, not what the controllers believe). Bad input exits with code 2 and one line.
 """
 
 from __future__ import annotations
@@ -18,11 +20,39 @@ from pneumarm import description, models
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="FILE", help="robot description (TOML) merged over the reference arm, "
-                   "or a shipped preset: accurate (gains tuned on the nominal plants only)")
+    p.add_argument("--config", metavar="FILE", action="append", default=[],
+                   help="robot description (TOML; repeatable, applied in order): with [joints] an arm of its "
+                        "own, else an overlay on the reference arm; or a shipped preset: accurate (gains tuned "
+                        "on the nominal plants only)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
-                   help="override one parameter, e.g. --set control.substeps=8 (repeatable)")
+                   help="override one parameter of the model (and so of the plant), e.g. --set "
+                        "valve.transport_delay=0.008; plant.KEY=VALUE changes only the simulated truth "
+                        "(repeatable)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _count(lo: int, hi: int):
+    """An argparse type: an integer in [lo, hi]."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{v} is outside [{lo}, {hi}]")
+        return v
+    return parse
+
+
+def _number(text: str) -> float:
+    """An argparse type: a finite number."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+    return v
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -57,11 +87,12 @@ def _parser() -> argparse.ArgumentParser:
                         description="Searches every joint's gains of each controller, scored by the worst "
                                     "max |error| along the tracking path over nominal, slow-valve, heavy and "
                                     "light decoupled plants and the nominal MuJoCo arm; writes gains.toml "
-                                    "(use it with --config) and tuning.json.")
+                                    "(use it with --config) and tuning.json. The spread perturbs the plant "
+                                    "only: the controllers are always designed from the model.")
     up.add_argument("--controller", action="append", choices=models.CONTROLLERS,
                     help="controller to tune (repeatable; default: all)")
-    up.add_argument("--trials", type=int, default=200, help="trials per joint (default: 200)")
-    up.add_argument("--seed", type=int, default=0, help="sampler seed (default: 0)")
+    up.add_argument("--trials", type=_count(1, 10**6), default=200, help="trials per joint (default: 200)")
+    up.add_argument("--seed", type=_count(0, 2**32 - 1), default=0, help="sampler seed (default: 0)")
     up.add_argument("--robust", action="store_true",
                     help="also judge on MuJoCo with slow valves and two ±20%% random plants, weighted "
                          "0.25 (slower; how the shipped gains were tuned)")
@@ -69,16 +100,17 @@ def _parser() -> argparse.ArgumentParser:
     _common(up)
 
     rb = sub.add_parser("robustness", help="Table 2 over plants with every physical parameter perturbed",
-                        description="Runs N plants, each physical parameter scaled by a factor uniform in "
-                                    "[1 - spread, 1 + spread], under the nominal controllers, in parallel "
-                                    "processes; writes the distribution of the Table 2 metrics.")
-    rb.add_argument("--samples", type=int, default=20, help="number of perturbed plants (default: 20)")
-    rb.add_argument("--spread", type=float, default=0.2, help="relative spread of every factor (default: 0.2)")
-    rb.add_argument("--seed", type=int, default=100, help="seed of the first plant's factors (default: 100)")
+                        description="Runs N plants, each physical parameter of the plant scaled by a factor "
+                                    "uniform in [1 - spread, 1 + spread], under the controllers designed from "
+                                    "the model (which is not perturbed), in parallel processes; writes the "
+                                    "distribution of the Table 2 metrics.")
+    rb.add_argument("--samples", type=_count(1, 10**6), default=20, help="number of perturbed plants (default: 20)")
+    rb.add_argument("--spread", type=_number, default=0.2, help="relative spread of every factor (default: 0.2)")
+    rb.add_argument("--seed", type=_count(0, 2**32 - 1), default=100, help="seed of the first plant's factors (default: 100)")
     rb.add_argument("--controller", action="append", choices=models.CONTROLLERS,
                     help="controller (repeatable; default: all)")
     rb.add_argument("--plant", default="mujoco", choices=["mujoco", "decoupled"], help="arm plant (default: mujoco)")
-    rb.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    rb.add_argument("--workers", type=_count(1, 1024), default=None, help="processes (default: one per core)")
     rb.add_argument("--out", default="out/robustness", type=Path, help="output folder")
     _common(rb)
 
@@ -88,30 +120,37 @@ def _parser() -> argparse.ArgumentParser:
     _common(wp)
 
     ep = sub.add_parser("export", help="write the arm as URDF or MuJoCo MJCF",
-                        description="Prints the arm of the description as URDF or MJCF.")
+                        description="Prints the arm of the description (its model, or with --arm plant "
+                                    "the simulated truth) as URDF or MJCF.")
     ep.add_argument("format", choices=["urdf", "mjcf"])
+    ep.add_argument("--arm", choices=["model", "plant"], default="model", help="which arm (default: model)")
     _common(ep)
 
     kp = sub.add_parser("kinematics", help="the arm's DH table and the Fig. 5 verification",
-                        description="show: print the modified-DH table; verify: path -> IK -> FK error.")
+                        description="show: print the kinematic chain; verify: path -> IK -> FK error.")
     kp.add_argument("action", choices=["show", "verify"])
     kp.add_argument("--convention", choices=["modified", "standard"], default="modified",
                     help="show: print the chain in modified (Craig, the paper's) or standard DH")
     _common(kp)
 
-    fp = sub.add_parser("fk", help="forward kinematics for six joint angles in degrees",
-                        description="Prints the tool pose (4x4, m) for six joint angles given in degrees.")
-    fp.add_argument("angles", nargs=6, type=float, metavar="DEG")
+    fp = sub.add_parser("fk", help="forward kinematics for the joint angles in degrees",
+                        description="Prints the tool pose (4x4, m) for one angle per joint, in degrees.")
+    fp.add_argument("angles", nargs="+", type=_number, metavar="DEG")
     _common(fp)
 
-    ip = sub.add_parser("ik", help="all inverse-kinematics branches for a position (and orientation)",
+    ip = sub.add_parser("ik", help="inverse kinematics for a position (and orientation)",
                         description="X Y Z in metres, optional ROLL PITCH YAW in degrees "
-                                    "(R = Rz(yaw) Ry(pitch) Rx(roll)); without them, position-only IK.")
-    ip.add_argument("values", nargs="+", type=float, metavar="X Y Z [ROLL PITCH YAW]")
+                                    "(R = Rz(yaw) Ry(pitch) Rx(roll)) of the tool; without them, position-only "
+                                    "IK (of the wrist centre on the paper's 6R, whose wrist angles are then "
+                                    "free, else of the tool point). The paper's 6R gives every closed-form "
+                                    "branch, other arms the numerical solution. A target out of reach exits 2.")
+    ip.add_argument("values", nargs="+", type=_number, metavar="X Y Z [ROLL PITCH YAW]")
     _common(ip)
 
-    dp = sub.add_parser("describe", help="print the effective robot description",
-                        description="Prints the description after --config and --set, as JSON.")
+    dp = sub.add_parser("describe", help="print the effective robot description: model, plant and their differences",
+                        description="Prints the checked description after --config and --set as JSON: the "
+                                    "model (what the controllers believe), the plant (the simulated truth), "
+                                    "where they differ, control, controllers and experiments.")
     _common(dp)
     return parser
 
@@ -124,27 +163,39 @@ def _print_setpoint(summary: dict) -> None:
               f"{m['steady_state_error_deg']:>11.4f} {m['peak_velocity_deg_s']:>11.1f} {m['rms_error_deg']:>8.3f}")
 
 
-def _kinematics(args: argparse.Namespace, desc: dict) -> int:
+def _kinematics(args: argparse.Namespace, desc: description.Description) -> int:
     from pneumarm import kinematics
 
-    a = kinematics.arm(desc)
-    if args.command == "kinematics" and args.action == "show" and args.convention == "standard":
-        from pneumarm import dh_to_standard
-        table = a.dh_table()
-        base, rows = dh_to_standard([r[:4] for r in table])
-        print("standard DH: T_i = RotZ(theta_i + offset_i) TransZ(d_i) TransX(a_i) RotX(alpha_i), "
-              "after the fixed base screw RotX(alpha_0) TransX(a_0):")
-        print(np.array2string(np.array(base), precision=6, suppress_small=True))
-        print(f"{'i':>2} {'d_i m':>7} {'offset deg':>11} {'a_i m':>7} {'alpha_i deg':>12} {'limits deg':>16}")
-        for i, ((d, off, aa, alpha), t) in enumerate(zip(rows, table), 1):
-            print(f"{i:>2} {d:>7.3f} {math.degrees(off):>11.1f} {aa:>7.3f} {math.degrees(alpha):>12.1f} "
-                  f"{math.degrees(t[4]):>7.1f}..{math.degrees(t[5]):.1f}")
-        return 0
+    k = desc.model.kinematics
     if args.command == "kinematics" and args.action == "show":
+        limits = models.joint_limits(desc.model)
+        if k.convention == "urdf":
+            print(f"imported from URDF {k.urdf}: {len(desc.names)} revolute joints")
+            for name, (lo, hi) in zip(desc.names, limits):
+                print(f"  {name:<10} limits {math.degrees(lo):7.1f}..{math.degrees(hi):.1f} deg")
+            return 0
+        rows = [list(r) for r in k.dh]
+        if args.convention == "standard" and k.convention == "modified":
+            from pneumarm import dh_to_standard
+            base, rows = dh_to_standard(rows)
+            print("standard DH: T_i = RotZ(theta_i + offset_i) TransZ(d_i) TransX(a_i) RotX(alpha_i), "
+                  "after the fixed base screw RotX(alpha_0) TransX(a_0):")
+            print(np.array2string(np.array(base), precision=6, suppress_small=True))
+        elif args.convention == "modified" and k.convention == "standard":
+            from pneumarm import dh_to_modified
+            rows, tool = dh_to_modified(rows)
+            rows = [[r[3], r[2], r[0], r[1]] for r in rows]
+            print("(converted from the description's standard DH; the fixed tool screw follows the last joint)")
+        if args.convention == "standard":
+            print(f"{'i':>2} {'joint':<10} {'d_i m':>7} {'offset deg':>11} {'a_i m':>7} {'alpha_i deg':>12} {'limits deg':>16}")
+            for i, (name, (d, off, aa, alpha), (lo, hi)) in enumerate(zip(desc.names, rows, limits), 1):
+                print(f"{i:>2} {name:<10} {d:>7.3f} {math.degrees(off):>11.1f} {aa:>7.3f} {math.degrees(alpha):>12.1f} "
+                      f"{math.degrees(lo):>7.1f}..{math.degrees(hi):.1f}")
+            return 0
         print("modified DH (Craig): T_i = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i + offset_i) TransZ(d_i)")
-        print(f"{'i':>2} {'alpha_i-1 deg':>14} {'a_i-1 m':>8} {'d_i m':>7} {'offset deg':>11} {'limits deg':>16}")
-        for i, (alpha, aa, d, off, lo, hi) in enumerate(a.dh_table(), 1):
-            print(f"{i:>2} {math.degrees(alpha):>14.1f} {aa:>8.3f} {d:>7.3f} {math.degrees(off):>11.1f} "
+        print(f"{'i':>2} {'joint':<10} {'alpha_i-1 deg':>14} {'a_i-1 m':>8} {'d_i m':>7} {'offset deg':>11} {'limits deg':>16}")
+        for i, (name, (alpha, aa, d, off), (lo, hi)) in enumerate(zip(desc.names, rows, limits), 1):
+            print(f"{i:>2} {name:<10} {math.degrees(alpha):>14.1f} {aa:>8.3f} {d:>7.3f} {math.degrees(off):>11.1f} "
                   f"{math.degrees(lo):>7.1f}..{math.degrees(hi):.1f}")
         return 0
     if args.command == "kinematics":
@@ -152,25 +203,44 @@ def _kinematics(args: argparse.Namespace, desc: dict) -> int:
         print(f"path -> IK -> FK over {r['points']} points: max error {r['max_error_m']:.3e} m, "
               f"mean {r['mean_error_m']:.3e} m")
         return 0
+    tool = kinematics.chain(desc.model)
+    n = len(desc.names)
     if args.command == "fk":
-        pose = np.array(a.forward([math.radians(v) for v in args.angles]))
+        if len(args.angles) != n:
+            raise ValueError(f"fk takes one angle per joint ({n}: {', '.join(desc.names)}), got {len(args.angles)}")
+        pose = np.array(tool.forward([math.radians(v) for v in args.angles]))
         print(np.array2string(pose, precision=6, suppress_small=True))
         return 0
     if len(args.values) not in (3, 6):
         raise ValueError(f"ik takes X Y Z or X Y Z ROLL PITCH YAW, got {len(args.values)} values")
+    if any(abs(v) > 1e3 for v in args.values):
+        raise ValueError(f"ik target {args.values} is beyond 1 km (and beyond any arm's reach)")
     xyz = args.values[:3]
     if len(args.values) == 3:
+        a = kinematics.chain(desc.model, tool=False) if kinematics.table1_lengths(desc.model) else tool
         result = a.inverse_position(xyz)
     else:
         from pneumarm import pose_from_rpy
-        result = a.inverse(pose_from_rpy(xyz, *[math.radians(v) for v in args.values[3:]]))
+        result = tool.inverse(pose_from_rpy(xyz, *[math.radians(v) for v in args.values[3:]]))
     if not result["reachable"]:
-        print(f"unreachable: the target lies {result['distance'] * 1000:.1f} mm outside the workspace")
-        return 0
+        raise ValueError(f"ik target {xyz} m is out of reach: {result['distance'] * 1000:.1f} mm from the workspace")
     for s in result["solutions"]:
         flags = ("" if s["within_limits"] else "  [outside joint limits]") + ("  [wrist singular]" if s["wrist_singular"] else "")
         print("  ".join(f"{math.degrees(v):8.3f}" for v in s["angles"]) + flags)
     return 0
+
+
+def _out(path: Path) -> Path:
+    """``--out``: a folder that is, or can be made, writable."""
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--out {str(path)!r} is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"--out {str(path)!r} cannot be created: {exc.strerror}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {str(path)!r} is not writable")
+    return path
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -179,8 +249,10 @@ def main(argv: list[str] | None = None) -> int:
         desc = description.load(args.config, args.overrides)
         if args.command == "describe":
             import json
-            print(json.dumps(desc, indent=2))
+            print(json.dumps(desc.as_dict(), indent=2))
             return 0
+        if getattr(args, "out", None) is not None:
+            args.out = _out(args.out)
         if args.command in ("kinematics", "fk", "ik"):
             return _kinematics(args, desc)
         from pneumarm.experiments import setpoint
@@ -197,9 +269,9 @@ def main(argv: list[str] | None = None) -> int:
             tr = tracking.run(desc, list(models.CONTROLLERS), args.out / "tracking", plant=args.plant,
                               progress=not args.quiet)
             print(tracking.table_markdown(tr["controllers"]))
-            rs = desc["experiments"]["robustness"]
-            rb = robustness.run(desc, list(models.CONTROLLERS), rs["samples"], rs["spread"],
-                                args.out / "robustness", plant=args.plant, seed=rs["seed"],
+            rs = desc.experiments.robustness
+            rb = robustness.run(desc, list(models.CONTROLLERS), rs.samples, rs.spread,
+                                args.out / "robustness", plant=args.plant, seed=rs.seed,
                                 progress=not args.quiet)
             print(robustness.table_markdown(rb))
             print(f"report: {report.write(args.out, desc, ws, summary, tr, rb)}")
@@ -233,7 +305,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"reachable volume {ws['volume_m3']:.4f} m^3 from {ws['samples']} samples; results in {args.out}")
         elif args.command == "export":
             from pneumarm import export
-            print(export.urdf(desc) if args.format == "urdf" else export.mjcf(desc))
+            arm = desc.model if args.arm == "model" else desc.plant
+            print(export.urdf(desc, arm) if args.format == "urdf" else export.mjcf(desc, arm))
     except ValueError as exc:
         print(f"pneumarm: error: {exc}", file=sys.stderr)
         return 2

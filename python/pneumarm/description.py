@@ -1,105 +1,1026 @@
-"""The robot description: a TOML file of physical and control parameters, in SI units.
+"""The robot description: parsed and checked once into typed objects every module receives.
 
-The shipped ``reference_arm.toml`` is the default; a user file given with ``--config`` is
-merged over it key by key, then ``--set section.key=value`` overrides apply. Values are
-TOML literals (``--set control.substeps=8``, ``--set 'experiments.setpoint.load_windows=[[1,2]]'``).
+A description is TOML in SI units, in layers, each merged key by key over the one before:
+
+1. ``data/defaults.toml`` (control period, pneumatics, valves, encoder, friction,
+   controllers, experiments: what every arm shares);
+2. the arm: the shipped ``data/reference_arm.toml``, unless the first ``--config`` file
+   describes joints of its own (``[joints.*]``), in which case that file is the arm;
+3. each further ``--config`` file, then every ``--set table.key=value`` (a TOML literal).
+
+It holds two arms. The **model** (every table but ``[plant]``) is what the controllers are
+designed from: datasheet or identified values. The **plant** is the simulated truth: the model
+with the overrides of ``[plant]`` (``[plant.valve] transport_delay = 0.010``, or
+``--set plant.valve.transport_delay=0.010``), so ``--set valve.transport_delay=...`` changes
+both (the hardware changed and the controllers know it) while the plant table changes only
+the truth. Both are resolved into a *canonical* form in which every joint side names its
+muscle, pulley, pre-contraction and valve and every joint its own friction: perturbations
+(:func:`perturbed`) scale its keys, and ``pneumarm describe`` prints both and their
+differences.
+
+Every error names the file (or ``--set``), the table and the key, the value and what is
+valid, as one line; :class:`DescriptionError` is a ``ValueError``. Value ranges of physical
+parameters are those of the Rust constructors, which :func:`load` runs once on both arms
+(``pneumarm.models.check``) and whose errors it locates in the same way.
 
 >>> d = load()
->>> d["pneumatics"]["bias_pressure"]
+>>> d.model.pneumatics.bias_pressure
 300000.0
->>> apply_overrides(d, ["pneumatics.bias_pressure=2.5e5"])["pneumatics"]["bias_pressure"]
-250000.0
+>>> [j.name for j in d.model.joints]
+['base', 'shoulder', 'elbow', 'forearm', 'wrist', 'hand']
+>>> d2 = apply_overrides(d, ["plant.valve.transport_delay=0.01"])
+>>> d2.model.joint("elbow").left.valve.transport_delay, d2.plant.joint("elbow").left.valve.transport_delay
+(0.005, 0.01)
 """
 
 from __future__ import annotations
 
 import copy
+import fnmatch
 import math
 import tomllib
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-Description = dict[str, Any]
-
-
-def _default_text() -> str:
-    return resources.files("pneumarm").joinpath("data/reference_arm.toml").read_text()
-
-
-def _merge(base: dict, extra: dict, path: str = "") -> dict:
-    for key, value in extra.items():
-        where = f"{path}{key}"
-        if key not in base:
-            raise ValueError(f"unknown parameter {where!r} (not in the reference description)")
-        if isinstance(base[key], dict):
-            if not isinstance(value, dict):
-                raise ValueError(f"parameter {where!r} must be a table, got {value!r}")
-            _merge(base[key], value, where + ".")
-        else:
-            base[key] = value
-    return base
-
-
-def _check_finite(value: Any, where: str) -> None:
-    if isinstance(value, dict):
-        for k, v in value.items():
-            _check_finite(v, f"{where}.{k}" if where else k)
-    elif isinstance(value, list):
-        for i, v in enumerate(value):
-            _check_finite(v, f"{where}[{i}]")
-    elif isinstance(value, float) and not math.isfinite(value):
-        raise ValueError(f"invalid {where} = {value}: must be finite")
-
-
 #: Shipped configs that ``--config NAME`` finds by name.
 PRESETS = {"accurate": "data/gains_accurate.toml"}
 
+CONTROLLERS = ("npsmc", "pid", "psmc", "adrc")
+ACTUATORS = ("pma", "motor")
+LINK_SHAPES = ("segment", "axis", "sphere")
+CONVENTIONS = ("modified", "standard", "urdf")
+PATHS = ("circle", "lemniscate", "waypoints")
+TRACKED_POINTS = ("tool", "last_frame")
 
-def load(config: str | Path | None = None, overrides: list[str] | None = None) -> Description:
-    """The reference description, with ``config`` (a TOML file, or a name of :data:`PRESETS`)
-    merged over it and ``overrides`` applied."""
-    desc = tomllib.loads(_default_text())
-    if config is not None:
+#: Tables of the physical arm: what the plant layer may override.
+PHYSICAL_TABLES = ("pneumatics", "valve", "valves", "encoder", "friction", "dynamics", "tool",
+                   "payload", "kinematics", "muscles", "joints")
+#: Tables a description may have at its top level.
+TABLES = ("control", *PHYSICAL_TABLES, "controllers", "experiments", "plant")
+
+MAX_JOINTS = 7
+_MAX_DEPTH = 8
+
+
+class DescriptionError(ValueError):
+    """A description error, one line: where (file, table, key), the value, what is valid."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Typed objects (immutable). Units: SI.
+
+
+@dataclass(frozen=True)
+class MuscleType:
+    """A muscle type: Eq. 1's force law (``sarosi``: the published bar/percent form, or
+    ``coefficients``: Eq. 1's SI k's), geometry, pressure range and hysteresis."""
+
+    name: str
+    nominal_length: float
+    max_contraction: float
+    max_pressure: float
+    force_scale: float
+    hysteresis_half_width: float
+    hysteresis_stroke: float
+    sarosi: tuple[float, ...] | None
+    coefficients: tuple[float, ...] | None
+    source: str
+
+
+@dataclass(frozen=True)
+class ValveType:
+    """A proportional pressure regulator: voltage range, first-order lag and transport delay."""
+
+    name: str
+    full_scale_pressure: float
+    max_voltage: float
+    time_constant: float
+    transport_delay: float
+
+
+@dataclass(frozen=True)
+class PairSide:
+    """One side of an antagonistic pair: its muscle, pulley, pre-contraction at θ = 0, valve."""
+
+    muscle: MuscleType
+    pulley_radius: float
+    pre_contraction: float
+    valve: ValveType
+
+
+@dataclass(frozen=True)
+class Link:
+    """The body a joint moves, for the dynamics: a cylinder to the next joint (``segment``),
+    one along the joint axis (``axis``, ``length``) or a sphere at the joint (``sphere``)."""
+
+    shape: str
+    mass: float
+    radius: float
+    length: float
+
+
+@dataclass(frozen=True)
+class PmaJoint:
+    """A joint driven by an antagonistic muscle pair (command ΔP, Pa)."""
+
+    name: str
+    left: PairSide
+    right: PairSide
+    coulomb_friction: float
+    viscous_friction: float
+    limits: tuple[float, float] | None
+    link: Link
+    where: str
+    is_motor = False
+
+
+@dataclass(frozen=True)
+class MotorJoint:
+    """A joint driven by a geared DC motor (command: armature voltage, V)."""
+
+    name: str
+    gear_ratio: float
+    torque_constant: float
+    resistance: float
+    rotor_inertia: float
+    voltage_limit: float
+    limits: tuple[float, float]
+    coulomb_friction: float
+    viscous_friction: float
+    link: Link
+    where: str
+    is_motor = True
+
+
+Joint = PmaJoint | MotorJoint
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """The chain: DH rows (``modified``: (α_{i-1}, a_{i-1}, d_i, offset_i); ``standard``:
+    (d_i, offset_i, a_i, α_i)) or a URDF file."""
+
+    convention: str
+    dh: tuple[tuple[float, float, float, float], ...]
+    urdf: Path | None
+
+
+@dataclass(frozen=True)
+class Pneumatics:
+    supply_pressure: float
+    bias_pressure: float
+
+
+@dataclass(frozen=True)
+class Encoder:
+    counts_per_revolution: int
+    noise_std: float
+
+
+@dataclass(frozen=True)
+class Tool:
+    """The tool point's pose in the last joint frame."""
+
+    position: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Payload:
+    mass: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class PhysicalArm:
+    """An arm as built: the model the controllers believe, or the plant that is true.
+    ``canonical`` is its resolved dict (every key explicit), which :func:`perturbed` scales."""
+
+    joints: tuple[Joint, ...]
+    kinematics: Kinematics
+    pneumatics: Pneumatics
+    encoder: Encoder
+    gravity: float
+    operating_angles: tuple[float, ...]
+    tool: Tool
+    payload: Payload
+    canonical: dict = field(compare=False, repr=False)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    def joint(self, name: str) -> Joint:
+        """The joint called ``name``."""
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise DescriptionError(f"unknown joint {name!r}: the arm has {', '.join(self.names)}")
+
+
+@dataclass(frozen=True)
+class Control:
+    period: float
+    substeps: int
+
+
+@dataclass(frozen=True)
+class NpsmcGains:
+    """K_p (1/s²), K_d (1/s), λ_H (1/s), γ_N (rad/s²), ω_o (rad/s) of Eqs. 21-29."""
+
+    kp: float
+    kd: float
+    lambda_h: float
+    coupling_limit: float
+    observer_bandwidth: float
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """Normalised gains: pressure gains kp / b, kd / b, ki = ki_over_kp kp / b."""
+
+    kp: float
+    kd: float
+    ki_over_kp: float
+
+
+@dataclass(frozen=True)
+class PsmcGains:
+    """As PID, plus Kikuuwe's sliding time constant H (s)."""
+
+    kp: float
+    kd: float
+    ki_over_kp: float
+    sliding_time_constant: float
+
+
+@dataclass(frozen=True)
+class AdrcGains:
+    """Closed-loop bandwidth ω_c and observer bandwidth ω_o (rad/s)."""
+
+    closed_loop_bandwidth: float
+    observer_bandwidth: float
+
+
+GAINS = {"npsmc": NpsmcGains, "pid": PidGains, "psmc": PsmcGains, "adrc": AdrcGains}
+
+
+@dataclass(frozen=True)
+class Controllers:
+    """Controller design settings and every joint's gains (``gains[kind][joint]``)."""
+
+    observer_input_model: bool
+    spring_compensation: bool
+    motor_input_gain_scale: float
+    npsmc_input_gain_scale: float
+    adrc_input_gain_scale: float
+    pid_derivative_filter: float
+    gains: dict[str, dict[str, Any]] = field(compare=False)
+    where: dict[str, str] = field(compare=False, repr=False)
+
+    def input_gain_scale(self, kind: str, motor: bool) -> float:
+        """b0 / nominal input gain of a LESO-based controller ``kind``."""
+        if motor:
+            return self.motor_input_gain_scale
+        return self.npsmc_input_gain_scale if kind == "npsmc" else self.adrc_input_gain_scale
+
+
+@dataclass(frozen=True)
+class SetpointExperiment:
+    joint: str
+    high: float
+    low: float
+    switch_time: float
+    duration: float
+    load_torque: float
+    load_windows: tuple[tuple[float, float], ...]
+    seed: int
+
+
+@dataclass(frozen=True)
+class TrackingExperiment:
+    path: str
+    tracked_point: str
+    start_angles: tuple[float, ...]
+    radius: float
+    tilt: float
+    laps: int
+    lap_time: float
+    approach_time: float
+    settle_time: float
+    waypoints: Path | None
+    speed: float
+    abort_error: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class RobustnessExperiment:
+    samples: int
+    spread: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class WorkspaceExperiment:
+    samples: int
+    voxel: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class Experiments:
+    setpoint: SetpointExperiment
+    tracking: TrackingExperiment
+    robustness: RobustnessExperiment
+    workspace: WorkspaceExperiment
+
+
+@dataclass(frozen=True)
+class Description:
+    """The whole description: the model, the plant, control, controllers and experiments."""
+
+    model: PhysicalArm
+    plant: PhysicalArm
+    control: Control
+    controllers: Controllers
+    experiments: Experiments
+    layers: "_Layers" = field(compare=False, repr=False)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.model.names
+
+    def as_dict(self) -> dict:
+        """The description as plain data: model and plant (canonical), their differences,
+        control, controllers and experiments (``pneumarm describe``, reports)."""
+        from dataclasses import asdict
+        return {"model": self.model.canonical, "plant": self.plant.canonical,
+                "plant_differs_from_model": differences(self),
+                "control": asdict(self.control),
+                "controllers": {**{k: v for k, v in asdict(self.controllers).items() if k not in ("gains", "where")},
+                                "gains": {kind: {n: asdict(g) for n, g in js.items()}
+                                          for kind, js in self.controllers.gains.items()}},
+                "experiments": _plain(asdict(self.experiments))}
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return str(v) if isinstance(v, Path) else v
+
+
+# ---------------------------------------------------------------------------------------------
+# Layers with provenance.
+
+
+@dataclass
+class _Layers:
+    """The merged raw tables and, for every dotted key, where its value came from."""
+
+    data: dict
+    sources: dict[str, str]
+
+    def source(self, key: str) -> str:
+        """The file (or ``--set``) that gave ``key``, or the nearest table's."""
+        while key:
+            if key in self.sources:
+                return self.sources[key]
+            key = key.rpartition(".")[0]
+        return "description"
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    return repr(value)
+
+
+def _error(layers: _Layers, key: str, value: Any, why: str) -> DescriptionError:
+    table, _, leaf = key.rpartition(".")
+    where = f"[{table}] {leaf}" if table else leaf
+    text = f"{layers.source(key)}: {where} = {_fmt(value)}: {why}"
+    return DescriptionError(text if len(text) < 400 else text[:397] + "...")
+
+
+def _read_toml(path: Path, label: str) -> dict:
+    if not path.is_file():
+        raise DescriptionError(f"config file {str(path)!r} does not exist or is not a file "
+                               f"(presets: {', '.join(PRESETS)})")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise DescriptionError(f"{label}: not a UTF-8 text file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise DescriptionError(f"{label}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise DescriptionError(f"{label}: tables or arrays nested too deeply") from None
+
+
+def _data_file(name: str) -> tuple[dict, str]:
+    path = resources.files("pneumarm").joinpath(name)
+    return tomllib.loads(path.read_text()), f"{name.rpartition('/')[2]}"
+
+
+def _merge(layers: _Layers, extra: dict, label: str, prefix: str = "", depth: int = 0) -> None:
+    """Merges ``extra`` into ``layers.data`` at ``prefix``, noting ``label`` as every key's source."""
+    node = layers.data
+    for part in prefix.split(".") if prefix else []:
+        node = node[part]
+    for key, value in extra.items():
+        where = f"{prefix}.{key}" if prefix else key
+        if not isinstance(key, str) or not key or "." in key:
+            raise DescriptionError(f"{label}: key {key!r} in [{prefix}]: keys are plain names")
+        if isinstance(value, dict):
+            if depth >= _MAX_DEPTH:
+                raise DescriptionError(f"{label}: [{where}] is nested too deeply")
+            if key in node and not isinstance(node[key], dict):
+                raise _error(layers, where, value, "must be a value, not a table")
+            node.setdefault(key, {})
+            layers.sources.setdefault(where, label)
+            _merge(layers, value, label, where, depth + 1)
+        else:
+            if isinstance(node.get(key), dict) and node[key]:
+                layers.sources[where] = label
+                raise _error(layers, where, value, "must be a table")
+            node[key] = copy.deepcopy(value)
+            layers.sources[where] = label
+
+
+def _override(layers: _Layers, item: str) -> None:
+    """One ``--set key=value``."""
+    key, sep, text = item.partition("=")
+    key = key.strip()
+    if not sep or not key or any(not p.strip() for p in key.split(".")):
+        raise DescriptionError(f"--set {item!r}: must look like table.key=value")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        # A bare word is a string (--set experiments.setpoint.joint=elbow).
+        if not text.strip() or not text.strip().replace("_", "").replace("-", "").isalnum():
+            raise DescriptionError(f"--set {key}: {text!r} is not a TOML value (strings in quotes, "
+                                   f"true/false, numbers, [lists])") from None
+        value = text.strip()
+    except RecursionError:
+        raise DescriptionError(f"--set {key}: value nested too deeply") from None
+    *parents, leaf = key.split(".")
+    nested: Any = value
+    for p in reversed([leaf]):
+        nested = {p: nested}
+    for p in reversed(parents):
+        nested = {p: nested}
+    _merge(layers, nested, "--set")
+
+
+def layered(configs: list[str | Path] | None = None, overrides: list[str] | None = None) -> _Layers:
+    """Defaults, the arm (the reference unless the first config names joints), each config,
+    each override, merged with the source of every key."""
+    defaults, label = _data_file("data/defaults.toml")
+    layers = _Layers({}, {})
+    _merge(layers, defaults, label)
+    files = []
+    for config in configs or []:
         path = Path(config)
-        if not path.is_file() and str(config) in PRESETS:
+        if not path.exists() and str(config) in PRESETS:
             path = Path(str(resources.files("pneumarm").joinpath(PRESETS[str(config)])))
-        if not path.is_file():
-            raise ValueError(f"config file {str(path)!r} does not exist (presets: {', '.join(PRESETS)})")
-        try:
-            user = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
-        _merge(desc, user)
-    desc = apply_overrides(desc, overrides or [])
-    _check_finite(desc, "")
+        files.append((path, _read_toml(path, str(config))))
+    if not files or "joints" not in files[0][1]:
+        reference, label = _data_file("data/reference_arm.toml")
+        _merge(layers, reference, label)
+    for path, data in files:
+        _merge(layers, data, str(path))
+    for item in overrides or []:
+        _override(layers, item)
+    return layers
+
+
+# ---------------------------------------------------------------------------------------------
+# Checking values (types; ranges where no Rust constructor checks them).
+
+
+class _Table:
+    """Typed access to one raw table, every read checked and located."""
+
+    def __init__(self, layers: _Layers, key: str, data: dict, allowed: tuple[str, ...]):
+        self.layers, self.key, self.data = layers, key, data
+        if not isinstance(data, dict):
+            raise _error(layers, key, data, "must be a table")
+        for k in data:
+            if k not in allowed:
+                raise _error(layers, f"{key}.{k}", data[k],
+                             f"unknown key (valid in [{key}]: {', '.join(allowed)})")
+
+    def _at(self, name: str) -> str:
+        return f"{self.key}.{name}"
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def error(self, name: str, why: str) -> DescriptionError:
+        return _error(self.layers, self._at(name), self.data.get(name), why)
+
+    def raw(self, name: str, default: Any = None) -> Any:
+        return self.data.get(name, default)
+
+    def number(self, name: str, default: float | None = None, lo: float = -math.inf,
+               hi: float = math.inf, lo_open: bool = False, hi_open: bool = False) -> float:
+        v = self.data.get(name, default)
+        if v is None:
+            raise _error(self.layers, self._at(name), "(missing)", "required, a number")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.error(name, "must be a number")
+        v = float(v)
+        ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+        if not ok:
+            rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+            raise self.error(name, f"must be finite, in {rng}")
+        return v
+
+    def integer(self, name: str, default: int | None = None, lo: int = 0, hi: int = 2**63 - 1) -> int:
+        v = self.data.get(name, default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.error(name, f"must be an integer in [{lo}, {hi}]")
+        if not lo <= v <= hi:
+            raise self.error(name, f"must be an integer in [{lo}, {hi}]")
+        return v
+
+    def boolean(self, name: str, default: bool | None = None) -> bool:
+        v = self.data.get(name, default)
+        if not isinstance(v, bool):
+            raise self.error(name, "must be true or false")
+        return v
+
+    def string(self, name: str, default: str | None = None, choices: tuple[str, ...] | None = None) -> str:
+        v = self.data.get(name, default)
+        if not isinstance(v, str):
+            raise self.error(name, "must be a string" + (f": one of {', '.join(choices)}" if choices else ""))
+        if choices is not None and v not in choices:
+            raise self.error(name, f"must be one of {', '.join(choices)}")
+        return v
+
+    def numbers(self, name: str, length: int | None = None, default: list | None = None,
+                lo: float = -math.inf, hi: float = math.inf) -> tuple[float, ...]:
+        v = self.data.get(name, default)
+        size = f"{length} " if length is not None else ""
+        if not isinstance(v, list) or (length is not None and len(v) != length):
+            raise self.error(name, f"must be a list of {size}numbers")
+        out = []
+        for x in v:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not lo <= x <= hi:
+                raise self.error(name, f"must be a list of {size}finite numbers in [{lo:g}, {hi:g}]")
+            out.append(float(x))
+        return tuple(out)
+
+    def table(self, name: str, allowed: tuple[str, ...]) -> "_Table":
+        return _Table(self.layers, self._at(name), self.data.get(name, {}), allowed)
+
+    def path(self, name: str) -> Path | None:
+        """A file named relative to the description file that set it (None if empty)."""
+        text = self.string(name, "")
+        if not text:
+            return None
+        p = Path(text)
+        source = self.layers.source(self._at(name))
+        if not p.is_absolute() and source not in ("--set", "defaults.toml", "reference_arm.toml"):
+            p = Path(source).parent / p
+        return p
+
+
+# ---------------------------------------------------------------------------------------------
+# Resolving an arm into its canonical form.
+
+_MUSCLE_KEYS = ("preset", "source", "sarosi", "coefficients", "nominal_length", "max_contraction",
+                "max_pressure", "force_scale", "hysteresis_half_width", "hysteresis_stroke")
+_SAROSI = ("a", "b", "c", "d", "e", "f")
+_EQ1 = ("k11", "k21", "k31", "mu", "k12", "k22", "k32")
+_VALVE_KEYS = ("full_scale_pressure", "max_voltage", "time_constant", "transport_delay")
+_SIDE_KEYS = ("muscle", "pulley_radius", "pre_contraction", "valve")
+_PMA_KEYS = ("actuator", *_SIDE_KEYS, "left", "right", "coulomb_friction", "viscous_friction", "limits", "link")
+_MOTOR_KEYS = ("actuator", "gear_ratio", "torque_constant", "resistance", "rotor_inertia", "voltage_limit",
+               "limits", "coulomb_friction", "viscous_friction", "link")
+_LINK_KEYS = ("shape", "mass", "radius", "length")
+DEFAULT_VALVE = "default"
+
+
+def _muscle_presets() -> dict:
+    return _data_file("data/muscles.toml")[0]
+
+
+def _resolve_muscle(layers: _Layers, name: str, raw: dict) -> dict:
+    t = _Table(layers, f"muscles.{name}", raw, _MUSCLE_KEYS)
+    presets = _muscle_presets()
+    base: dict = {}
+    if t.has("preset"):
+        preset = t.string("preset")
+        if preset not in presets:
+            raise t.error("preset", f"unknown muscle preset (shipped: {', '.join(presets)})")
+        base = copy.deepcopy(presets[preset])
+    own_forms = [k for k in ("sarosi", "coefficients") if t.has(k)]
+    if len(own_forms) == 2:
+        raise t.error("coefficients", "give either sarosi or coefficients, not both")
+    if own_forms:
+        base.pop("sarosi", None)
+        base.pop("coefficients", None)
+    merged = {**base, **{k: v for k, v in raw.items() if k != "preset"}}
+    m = _Table(layers, f"muscles.{name}", merged, _MUSCLE_KEYS)
+    out = {"source": m.string("source", "user-defined")}
+    if m.has("sarosi"):
+        s = m.table("sarosi", _SAROSI)
+        out["sarosi"] = {k: s.number(k) for k in _SAROSI}
+    elif m.has("coefficients"):
+        c = m.table("coefficients", _EQ1)
+        out["coefficients"] = {k: c.number(k) for k in _EQ1}
+    else:
+        raise _error(layers, f"muscles.{name}.sarosi", "(missing)",
+                     f"a muscle needs a force law: preset (one of {', '.join(presets)}), sarosi or coefficients")
+    out["nominal_length"] = m.number("nominal_length")
+    out["max_contraction"] = m.number("max_contraction")
+    out["max_pressure"] = m.number("max_pressure")
+    out["force_scale"] = m.number("force_scale", 1.0, 0.0, 10.0, lo_open=True)
+    out["hysteresis_half_width"] = m.number("hysteresis_half_width", 0.0)
+    out["hysteresis_stroke"] = m.number("hysteresis_stroke", 0.004)
+    return out
+
+
+def _resolve_arm(layers: _Layers, data: dict) -> dict:
+    """The canonical physical arm of the raw tables ``data``."""
+    pn = _Table(layers, "pneumatics", data.get("pneumatics", {}), ("supply_pressure", "bias_pressure", "pre_contraction"))
+    valve = _Table(layers, "valve", data.get("valve", {}), _VALVE_KEYS)
+    enc = _Table(layers, "encoder", data.get("encoder", {}), ("counts_per_revolution", "noise_std"))
+    fr = _Table(layers, "friction", data.get("friction", {}), ("coulomb", "viscous"))
+    dyn = _Table(layers, "dynamics", data.get("dynamics", {}), ("gravity", "operating_angles"))
+    tool = _Table(layers, "tool", data.get("tool", {}), ("position", "rpy"))
+    payload = _Table(layers, "payload", data.get("payload", {}), ("mass", "radius"))
+    kin = _Table(layers, "kinematics", data.get("kinematics", {}), ("convention", "dh", "urdf"))
+    out: dict = {
+        "pneumatics": {"supply_pressure": pn.number("supply_pressure"), "bias_pressure": pn.number("bias_pressure")},
+        "encoder": {"counts_per_revolution": enc.integer("counts_per_revolution", lo=1, hi=2**31),
+                    "noise_std": enc.number("noise_std")},
+        "dynamics": {"gravity": dyn.number("gravity", lo=0.0, hi=100.0)},
+        "tool": {"position": list(tool.numbers("position", 3, lo=-10, hi=10)),
+                 "rpy": list(tool.numbers("rpy", 3, lo=-10, hi=10))},
+        "payload": {"mass": payload.number("mass", lo=0.0, hi=1e4), "radius": payload.number("radius", lo=0.0, hi=10.0, lo_open=True)},
+    }
+    valves_raw = data.get("valves", {})
+    if not isinstance(valves_raw, dict):
+        raise _error(layers, "valves", valves_raw, "must be a table of valve types")
+    defaults = {k: valve.number(k) for k in _VALVE_KEYS}
+    valves = {DEFAULT_VALVE: defaults}
+    for name, raw in valves_raw.items():
+        if name == DEFAULT_VALVE:
+            raise _error(layers, f"valves.{name}", raw, f"{DEFAULT_VALVE!r} is the [valve] table itself; pick another name")
+        t = _Table(layers, f"valves.{name}", raw, _VALVE_KEYS)
+        valves[name] = {k: t.number(k, defaults[k]) for k in _VALVE_KEYS}
+    muscles_raw = data.get("muscles", {})
+    if not isinstance(muscles_raw, dict):
+        raise _error(layers, "muscles", muscles_raw, "must be a table of muscle types")
+    joints_raw = data.get("joints", {})
+    if not isinstance(joints_raw, dict) or not joints_raw:
+        raise _error(layers, "joints", joints_raw, "the arm needs [joints.<name>] tables, one per joint")
+    if len(joints_raw) > MAX_JOINTS:
+        raise _error(layers, "joints", list(joints_raw), f"an arm has 1 to {MAX_JOINTS} joints, got {len(joints_raw)}")
+    used_muscles: list[str] = []
+    joints = {}
+    for name, raw in joints_raw.items():
+        key = f"joints.{name}"
+        if not isinstance(raw, dict):
+            raise _error(layers, key, raw, "must be a table")
+        actuator = _Table(layers, key, raw, _PMA_KEYS + _MOTOR_KEYS).string("actuator", "pma", ACTUATORS)
+        t = _Table(layers, key, raw, _MOTOR_KEYS if actuator == "motor" else _PMA_KEYS)
+        link = t.table("link", _LINK_KEYS)
+        j: dict = {"actuator": actuator,
+                   "coulomb_friction": t.number("coulomb_friction", fr.number("coulomb")),
+                   "viscous_friction": t.number("viscous_friction", fr.number("viscous"))}
+        if actuator == "motor":
+            for k in ("gear_ratio", "torque_constant", "resistance", "rotor_inertia", "voltage_limit"):
+                j[k] = t.number(k)
+            j["limits"] = list(t.numbers("limits", 2, [-math.pi, math.pi], lo=-100, hi=100))
+        else:
+            for side in ("left", "right"):
+                s = t.table(side, _SIDE_KEYS)
+                pick = lambda k, default=None: s.raw(k, t.raw(k, default))  # noqa: E731
+                where = s if s.has("muscle") else t
+                muscle = pick("muscle")
+                if not isinstance(muscle, str):
+                    raise where.error("muscle", "a PMA joint names its muscle type (muscle = \"<type>\")")
+                if muscle not in muscles_raw:
+                    defined = ", ".join(muscles_raw) or "none"
+                    raise where.error("muscle", f"no such muscle type in [muscles] (defined: {defined})")
+                valve_name = pick("valve", DEFAULT_VALVE)
+                if valve_name not in valves:
+                    raise (s if s.has("valve") else t).error(
+                        "valve", f"no such valve type (defined: {', '.join(valves)})")
+                side_t = _Table(layers, f"{key}.{side}" if s.has("pulley_radius") else key,
+                                {"pulley_radius": pick("pulley_radius"),
+                                 "pre_contraction": pick("pre_contraction", pn.number("pre_contraction"))},
+                                ("pulley_radius", "pre_contraction"))
+                j[side] = {"muscle": muscle, "pulley_radius": side_t.number("pulley_radius"),
+                           "pre_contraction": side_t.number("pre_contraction"), "valve": valve_name}
+                used_muscles.append(muscle)
+            j["limits"] = list(t.numbers("limits", 2, lo=-100, hi=100)) if t.has("limits") else []
+        shape = link.string("shape", "segment", LINK_SHAPES)
+        j["link"] = {"shape": shape, "mass": link.number("mass", lo=0.0, hi=1e4, lo_open=True),
+                     "radius": link.number("radius", 0.025, lo=0.0, hi=10.0, lo_open=True),
+                     "length": link.number("length", 0.05, lo=0.0, hi=100.0, lo_open=True)}
+        lim = j["limits"]
+        if lim and lim[0] > lim[1]:
+            raise t.error("limits", "must be [min, max] with min <= max (rad)")
+        joints[name] = j
+    out["valves"] = valves
+    out["muscles"] = {n: _resolve_muscle(layers, n, muscles_raw[n]) for n in dict.fromkeys(used_muscles)}
+    convention = kin.string("convention", "modified", CONVENTIONS)
+    n = len(joints)
+    if convention == "urdf":
+        path = kin.path("urdf")
+        if path is None or not path.is_file():
+            raise kin.error("urdf", "convention = \"urdf\" needs the URDF file (relative to the description file)")
+        out["kinematics"] = {"convention": convention, "urdf": str(path), "dh": []}
+    else:
+        rows = kin.raw("dh")
+        if not isinstance(rows, list) or len(rows) != n:
+            raise kin.error("dh", f"must be a list of {n} rows, one per joint ({', '.join(joints)}); "
+                                  f"got {len(rows) if isinstance(rows, list) else 'no list'}")
+        for i, row in enumerate(rows):
+            if (not isinstance(row, list) or len(row) != 4
+                    or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+                           or abs(x) > 100 for x in row)):
+                order = "[alpha, a, d, offset]" if convention == "modified" else "[d, offset, a, alpha]"
+                raise _error(layers, "kinematics.dh", row, f"row {i + 1} must be {order}: 4 finite numbers (rad, m)")
+        out["kinematics"] = {"convention": convention, "dh": [[float(x) for x in r] for r in rows], "urdf": ""}
+    ops = dyn.numbers("operating_angles", lo=-100, hi=100)
+    if ops and len(ops) != n:
+        raise dyn.error("operating_angles", f"must be empty or have one angle per joint ({n})")
+    out["dynamics"]["operating_angles"] = list(ops)
+    out["joints"] = joints
+    return out
+
+
+def _arm(canonical: dict) -> PhysicalArm:
+    """Typed objects of a canonical arm."""
+    c = canonical
+    valves = {n: ValveType(n, **v) for n, v in c["valves"].items()}
+    muscles = {}
+    for n, m in c["muscles"].items():
+        muscles[n] = MuscleType(
+            n, m["nominal_length"], m["max_contraction"], m["max_pressure"], m["force_scale"],
+            m["hysteresis_half_width"], m["hysteresis_stroke"],
+            tuple(m["sarosi"][k] for k in _SAROSI) if "sarosi" in m else None,
+            tuple(m["coefficients"][k] for k in _EQ1) if "coefficients" in m else None, m["source"])
+    joints: list[Joint] = []
+    for name, j in c["joints"].items():
+        link = Link(**j["link"])
+        where = f"joints.{name}"
+        if j["actuator"] == "motor":
+            joints.append(MotorJoint(name, j["gear_ratio"], j["torque_constant"], j["resistance"],
+                                     j["rotor_inertia"], j["voltage_limit"], tuple(j["limits"]),
+                                     j["coulomb_friction"], j["viscous_friction"], link, where))
+        else:
+            sides = [PairSide(muscles[s["muscle"]], s["pulley_radius"], s["pre_contraction"], valves[s["valve"]])
+                     for s in (j["left"], j["right"])]
+            joints.append(PmaJoint(name, *sides, j["coulomb_friction"], j["viscous_friction"],
+                                   tuple(j["limits"]) or None, link, where))
+    k = c["kinematics"]
+    return PhysicalArm(
+        tuple(joints),
+        Kinematics(k["convention"], tuple(tuple(r) for r in k["dh"]), Path(k["urdf"]) if k["urdf"] else None),
+        Pneumatics(**c["pneumatics"]), Encoder(**c["encoder"]), c["dynamics"]["gravity"],
+        tuple(c["dynamics"]["operating_angles"]), Tool(tuple(c["tool"]["position"]), tuple(c["tool"]["rpy"])),
+        Payload(**c["payload"]), canonical)
+
+
+# ---------------------------------------------------------------------------------------------
+# Control, controllers, experiments.
+
+
+def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers:
+    t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "motor", *CONTROLLERS))
+    motor = t.table("motor", ("input_gain_scale",))
+    tables = {kind: t.table(kind, ("input_gain_scale", "derivative_filter", "defaults", "gains")) for kind in CONTROLLERS}
+    gains: dict[str, dict[str, Any]] = {}
+    where: dict[str, str] = {}
+    for kind, kt in tables.items():
+        cls = GAINS[kind]
+        keys = tuple(cls.__dataclass_fields__)
+        defaults = kt.table("defaults", ACTUATORS)
+        own = kt.table("gains", model.names)
+        gains[kind] = {}
+        for j in model.joints:
+            actuator = "motor" if j.is_motor else "pma"
+            src = own if own.has(j.name) else defaults
+            entry = j.name if own.has(j.name) else actuator
+            g = src.table(entry, keys)
+            missing = [k for k in keys if not g.has(k)]
+            if missing:
+                raise _error(layers, f"{g.key}.{missing[0]}", "(missing)",
+                             f"gains of {kind} for joint {j.name!r} need {', '.join(keys)}")
+            gains[kind][j.name] = cls(**{k: g.number(k) for k in keys})
+            where[f"{kind}.{j.name}"] = g.key
+    return Controllers(
+        t.boolean("observer_input_model"), t.boolean("spring_compensation"),
+        motor.number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
+        tables["npsmc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
+        tables["adrc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
+        tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where)
+
+
+def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -> Experiments:
+    t = _Table(layers, "experiments", data, ("setpoint", "tracking", "robustness", "workspace"))
+    sp = t.table("setpoint", ("joint", "high", "low", "switch_time", "duration", "load_torque", "load_windows", "seed"))
+    pma = [j.name for j in model.joints if not j.is_motor]
+    joint = sp.string("joint")
+    if not joint:
+        if not pma:
+            raise sp.error("joint", "the set-point test needs an antagonistic joint; this arm has none")
+        joint = pma[0]
+    elif joint not in pma:
+        raise sp.error("joint", f"must be an antagonistic joint of the arm: one of {', '.join(pma) or 'none'}")
+    duration = sp.number("duration", lo=10 * control.period, hi=3600.0)
+    switch = sp.number("switch_time", lo=0.0, hi=duration, lo_open=True, hi_open=True)
+    windows = sp.raw("load_windows")
+    if not isinstance(windows, list):
+        raise sp.error("load_windows", "must be a list of [start, end] pairs (s)")
+    pairs = []
+    for w in windows:
+        if (not isinstance(w, list) or len(w) != 2
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in w)
+                or not 0.0 <= w[0] < w[1] <= duration):
+            raise sp.error("load_windows", f"each window must be [start, end] with 0 <= start < end <= duration ({duration:g} s)")
+        pairs.append((float(w[0]), float(w[1])))
+    setpoint = SetpointExperiment(joint, sp.number("high", lo=-100, hi=100), sp.number("low", lo=-100, hi=100),
+                                  switch, duration, sp.number("load_torque", lo=-1e4, hi=1e4), tuple(pairs),
+                                  sp.integer("seed"))
+    tr = t.table("tracking", ("path", "tracked_point", "start_angles", "radius", "tilt", "laps", "lap_time",
+                              "approach_time", "settle_time", "waypoints", "speed", "abort_error", "seed"))
+    n = len(model.joints)
+    start = tr.numbers("start_angles", lo=-100, hi=100) or (0.0,) * n
+    if len(start) != n:
+        raise tr.error("start_angles", f"must be empty (all zero) or have one angle per joint ({n})")
+    path = tr.string("path", choices=PATHS)
+    waypoints = tr.path("waypoints")
+    if path == "waypoints" and waypoints is None:
+        raise tr.error("waypoints", "path = \"waypoints\" needs a CSV file of x,y,z rows")
+    tracking = TrackingExperiment(
+        path, tr.string("tracked_point", choices=TRACKED_POINTS), start,
+        tr.number("radius", lo=0.0, hi=10.0, lo_open=True), tr.number("tilt", lo=-10, hi=10),
+        tr.integer("laps", lo=1, hi=1000), tr.number("lap_time", lo=10 * control.period, hi=3600.0),
+        tr.number("approach_time", lo=10 * control.period, hi=3600.0), tr.number("settle_time", lo=0.0, hi=3600.0),
+        waypoints, tr.number("speed", lo=0.0, hi=10.0, lo_open=True),
+        tr.number("abort_error", lo=0.0, hi=2 * math.pi, lo_open=True), tr.integer("seed"))
+    rb = t.table("robustness", ("samples", "spread", "seed"))
+    ws = t.table("workspace", ("samples", "voxel", "seed"))
+    return Experiments(
+        setpoint, tracking,
+        RobustnessExperiment(rb.integer("samples", lo=1, hi=10**6), rb.number("spread", lo=0.0, hi=1.0, hi_open=True),
+                             rb.integer("seed")),
+        WorkspaceExperiment(ws.integer("samples", lo=1, hi=10**8), ws.number("voxel", lo=0.0, hi=10.0, lo_open=True),
+                            ws.integer("seed")))
+
+
+def _plant_data(layers: _Layers) -> dict:
+    """The plant's raw tables: the model's physical tables with ``[plant]`` merged over them.
+    The plant may change any value the model has, never add a joint, muscle or valve type."""
+    raw = layers.data.get("plant", {})
+    if not isinstance(raw, dict):
+        raise _error(layers, "plant", raw, "must be a table of overrides of the model's tables")
+    model = layers.data
+    for table, over in raw.items():
+        if table not in PHYSICAL_TABLES:
+            raise _error(layers, f"plant.{table}", over,
+                         f"the plant overrides physical tables only ({', '.join(PHYSICAL_TABLES)})")
+        if table in ("joints", "muscles", "valves") and isinstance(over, dict):
+            for name, v in over.items():
+                if name not in model.get(table, {}):
+                    raise _error(layers, f"plant.{table}.{name}", v,
+                                 f"the model has no such {table[:-1]}: the plant can only change what the model has")
+    plant = {k: copy.deepcopy(model[k]) for k in PHYSICAL_TABLES if k in model}
+    return _deep_update(plant, raw)
+
+
+def _deep_update(base: dict, extra: dict) -> dict:
+    for k, v in extra.items():
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
+            _deep_update(base[k], v)
+        else:
+            base[k] = copy.deepcopy(v)
+    return base
+
+
+def _relabel(layers: _Layers) -> _Layers:
+    """The plant's layers: ``plant.X`` sources become ``X``'s, so errors name the plant table."""
+    sources = dict(layers.sources)
+    for key, label in layers.sources.items():
+        if key.startswith("plant."):
+            sources[key[6:]] = f"{label}: [plant]"
+    return _Layers(layers.data, sources)
+
+
+def build(layers: _Layers) -> Description:
+    """The typed description of ``layers``; checks everything but the Rust constructors."""
+    for key, value in layers.data.items():
+        if key not in TABLES:
+            raise _error(layers, key, value, f"unknown table (valid: {', '.join(TABLES)})")
+    ct = _Table(layers, "control", layers.data.get("control", {}), ("period", "substeps"))
+    control = Control(ct.number("period", lo=1e-5, hi=1.0), ct.integer("substeps", lo=1, hi=1000))
+    model = _arm(_resolve_arm(layers, layers.data))
+    plant = _arm(_resolve_arm(_relabel(layers), _plant_data(layers)))
+    controllers = _controllers(layers, layers.data.get("controllers", {}), model)
+    experiments = _experiments(layers, layers.data.get("experiments", {}), model, control)
+    return Description(model, plant, control, controllers, experiments, layers)
+
+
+def load(config: str | Path | list[str | Path] | None = None, overrides: list[str] | None = None) -> Description:
+    """The description of ``config`` (one file or preset name, or a list, applied in order)
+    and ``overrides``, checked once: types and names here, physical ranges by building every
+    Rust model of both arms (:func:`pneumarm.models.check`)."""
+    configs = [] if config is None else [config] if isinstance(config, (str, Path)) else list(config)
+    desc = build(layered(configs, overrides))
+    from pneumarm import models
+    models.check(desc)
     return desc
 
 
 def apply_overrides(desc: Description, overrides: list[str]) -> Description:
-    """A copy of ``desc`` with each ``dotted.key=toml_value`` applied."""
-    out = copy.deepcopy(desc)
+    """``desc`` with each ``table.key=value`` of ``overrides`` applied (and checked)."""
+    layers = _Layers(copy.deepcopy(desc.layers.data), dict(desc.layers.sources))
     for item in overrides:
-        key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"override {item!r} must look like section.key=value")
-        try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text
-        *parents, leaf = key.strip().split(".")
-        node = out
-        for p in parents:
-            if not isinstance(node.get(p), dict):
-                raise ValueError(f"unknown parameter {key!r}")
-            node = node[p]
-        if leaf not in node or isinstance(node[leaf], dict):
-            raise ValueError(f"unknown parameter {key!r}")
-        old = node[leaf]
-        if isinstance(old, (int, float)) and not isinstance(old, bool):
-            if not isinstance(value, (int, float)) or isinstance(value, bool):
-                raise ValueError(f"parameter {key!r} must be a number, got {text!r}")
-            value = type(old)(value) if isinstance(old, float) else value
-        _check_finite(value, key)
-        node[leaf] = value
+        _override(layers, item)
+    out = build(layers)
+    from pneumarm import models
+    models.check(out)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The plant's canonical keys: differences, perturbations.
+
+
+def leaves(canonical: dict, prefix: str = "") -> dict[str, Any]:
+    """Every leaf of a canonical arm by dotted key (``joints.elbow.left.pulley_radius``)."""
+    out = {}
+    for k, v in canonical.items():
+        key = f"{prefix}.{k}" if prefix else k
+        if isinstance(v, dict):
+            out.update(leaves(v, key))
+        else:
+            out[key] = v
+    return out
+
+
+def differences(desc: Description) -> dict[str, dict[str, Any]]:
+    """Where the plant differs from the model: ``{key: {"model": m, "plant": p}}``."""
+    m, p = leaves(desc.model.canonical), leaves(desc.plant.canonical)
+    return {k: {"model": m.get(k), "plant": p.get(k)} for k in sorted(set(m) | set(p)) if m.get(k) != p.get(k)}
+
+
+#: The plant parameters a perturbation scales, as patterns over canonical keys (``*`` any
+#: name). The kinematics, pressures and valve ranges stay: the controllers' references and
+#: the hardware's limits come from them.
+PHYSICAL = (
+    "valves.*.time_constant", "valves.*.transport_delay",
+    "joints.*.coulomb_friction", "joints.*.viscous_friction",
+    "joints.*.link.mass", "joints.*.link.radius",
+    "joints.*.left.pulley_radius", "joints.*.right.pulley_radius",
+    "joints.*.left.pre_contraction", "joints.*.right.pre_contraction",
+    "joints.*.torque_constant", "joints.*.resistance", "joints.*.rotor_inertia",
+    "muscles.*.force_scale", "muscles.*.hysteresis_half_width", "muscles.*.hysteresis_stroke",
+    "payload.mass", "encoder.noise_std",
+)
+
+
+def physical_parameters(desc: Description) -> list[str]:
+    """The plant's canonical keys that :data:`PHYSICAL` names, in order."""
+    keys = leaves(desc.plant.canonical)
+    return [k for pattern in PHYSICAL for k in keys if fnmatch.fnmatchcase(k, pattern)
+            and isinstance(keys[k], float)]
+
+
+def perturbed(desc: Description, factors: dict[str, float]) -> Description:
+    """``desc`` with its *plant* scaled: each canonical key (or ``*`` pattern, which must
+    match) multiplied by its factor (finite, > 0). The model, and so every controller, stays."""
+    plant = copy.deepcopy(desc.plant.canonical)
+    keys = leaves(plant)
+    for pattern, factor in factors.items():
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not math.isfinite(factor) or factor <= 0:
+            raise DescriptionError(f"perturbation factor for {pattern!r} = {factor}: must be finite and > 0")
+        hits = [k for k in keys if fnmatch.fnmatchcase(k, pattern)]
+        if not hits:
+            raise DescriptionError(f"perturbation of unknown plant parameter {pattern!r}")
+        for key in hits:
+            value = keys[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise DescriptionError(f"perturbation of {key!r}: not a number ({_fmt(value)})")
+            *parents, leaf = key.split(".")
+            node = plant
+            for p in parents:
+                node = node[p]
+            node[leaf] = float(value) * factor
+    out = Description(desc.model, _arm(plant), desc.control, desc.controllers, desc.experiments, desc.layers)
+    from pneumarm import models
+    models.check_arm(out, out.plant, "perturbed plant")
     return out

@@ -1,13 +1,13 @@
-"""The arm as MuJoCo MJCF and as URDF, generated from the robot description.
+"""An arm of the description (the model or the plant) as MuJoCo MJCF and as URDF.
 
-Body ``link{i}`` carries DH frame ``i``: its pose in its parent is the fixed part of Eq. 4,
-``RotX(α_{i-1}) TransX(a_{i-1}) TransZ(d_i) RotZ(offset_i)``, and its hinge turns about its
-own z axis, so MuJoCo's and pinocchio's joint angles are the paper's θ. Masses: the turret
-(link 1) a cylinder on the base axis, the upper arm (link 2) a cylinder along a2, the forearm
-(link 3) a cylinder along d4, the wrist mass split over links 4-6 as spheres at the wrist
-centre, and the payload a sphere ``wrist_length`` along the tool axis. Joint friction and
-limits come from the description; the motor's reflected rotor inertia is MuJoCo's
-``armature`` on joint 1. XML is written with the standard library's ElementTree.
+Body ``link{i}`` carries joint frame ``i``: its pose in its parent is the chain's fixed part
+(for modified DH the fixed part of Eq. 4, ``RotX(α_{i-1}) TransX(a_{i-1}) TransZ(d_i)
+RotZ(offset_i)``), and its hinge turns about its own z axis, so MuJoCo's and pinocchio's
+joint angles are the description's θ. Each joint's ``link`` solid: ``segment`` a cylinder
+from its frame to the next joint's (the last one's to the tool point), ``axis`` a cylinder
+along its axis, ``sphere`` at its origin; the payload is a sphere at the tool point on the
+last link. Joint friction and limits come from the description; a motor's reflected rotor
+inertia is MuJoCo's ``armature``. XML is written with the standard library's ElementTree.
 """
 
 from __future__ import annotations
@@ -17,15 +17,15 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from pneumarm.description import Description
-from pneumarm.models import JOINT_NAMES, is_motor, joint_limits
+from pneumarm.description import Description, PhysicalArm
+from pneumarm.models import joint_limits
 
 
-def _link_offsets(desc: Description) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(position, rotation) of each DH frame in its parent at θ = 0, from the Rust chain's
+def _link_offsets(arm: PhysicalArm) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(position, rotation) of each joint frame in its parent at θ = 0, from the Rust chain's
     frames (so the exported bodies cannot drift from our kinematics)."""
-    from pneumarm.kinematics import arm
-    frames = [np.eye(4)] + [np.array(f) for f in arm(desc).frames([0.0] * 6)]
+    from pneumarm.kinematics import chain
+    frames = [np.eye(4)] + [np.array(f) for f in chain(arm).frames([0.0] * len(arm.joints))]
     out = []
     for parent, child in zip(frames, frames[1:]):
         r = parent[:3, :3].T
@@ -59,31 +59,43 @@ def _fmt(v) -> str:
     return " ".join(f"{x:.17g}" for x in v)
 
 
-def _masses(desc: Description) -> list[list[tuple[str, float, np.ndarray, np.ndarray]]]:
+def tool_pose(arm: PhysicalArm) -> np.ndarray:
+    """The tool point's pose (4×4) in the last joint frame."""
+    from pneumarm import pose_from_rpy
+    return np.array(pose_from_rpy(list(arm.tool.position), *arm.tool.rpy))
+
+
+def _masses(arm: PhysicalArm) -> list[list[tuple[str, float, np.ndarray, np.ndarray, float]]]:
     """Per link: (shape, mass, from, to, radius) solids in the link frame; a sphere sits at
     ``from``."""
-    k, m = desc["kinematics"], desc["links"]
-    z, r = np.zeros(3), m["link_radius"]
-    w = m["wrist_mass"]
-    tip = np.array([0, 0, m["wrist_length"]])
-    return [
-        [("cylinder", m["base_mass"], np.array([0, 0, -0.04]), np.array([0, 0, 0.04]), 2 * r)],
-        [("cylinder", m["upper_arm_mass"], z, np.array([k["a2"], 0, 0]), r)],
-        [("cylinder", m["forearm_mass"], z, np.array([0, k["d4"], 0]), r)],
-        [("sphere", w / 4, z, z, 1.2 * r)],
-        [("sphere", w / 2, z, z, 1.2 * r)],
-        [("sphere", w / 4, z, z, 1.2 * r), ("sphere", m["payload_mass"], tip, tip, r)],
-    ]
+    offsets = [pos for pos, _ in _link_offsets(arm)[1:]] + [np.array(arm.tool.position)]
+    z = np.zeros(3)
+    out = []
+    for j, tip in zip(arm.joints, offsets):
+        link = j.link
+        if link.shape == "axis":
+            half = np.array([0.0, 0.0, link.length / 2])
+            solids = [("cylinder", link.mass, -half, half, link.radius)]
+        elif link.shape == "segment" and np.linalg.norm(tip) > 1e-9:
+            solids = [("cylinder", link.mass, z, tip, link.radius)]
+        else:   # a sphere, or a segment of zero length
+            solids = [("sphere", link.mass, z, z, link.radius)]
+        out.append(solids)
+    if arm.payload.mass > 0:
+        tip = np.array(arm.tool.position)
+        out[-1].append(("sphere", arm.payload.mass, tip, tip, arm.payload.radius))
+    return out
 
 
-def mjcf(desc: Description) -> str:
-    """The arm as an MJCF model: six hinges named after ``JOINT_NAMES``, timestep = T /
-    substeps (the actuator torques are recomputed every sub-step, see ``plants.simulate``)."""
-    m, fr = desc["links"], desc["friction"]
+def mjcf(desc: Description, arm: PhysicalArm | None = None) -> str:
+    """``arm`` (default: the plant) as an MJCF model: a hinge per joint, named as in the
+    description, timestep = T / substeps (the actuator torques are recomputed every sub-step,
+    see ``plants.simulate``)."""
+    arm = arm or desc.plant
     root = ET.Element("mujoco", model="pneumarm")
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
-    ET.SubElement(root, "option", timestep=f"{desc['control']['period'] / desc['control']['substeps']:.17g}",
-                  gravity=_fmt([0, 0, -m["gravity"]]), integrator="implicitfast")
+    ET.SubElement(root, "option", timestep=f"{desc.control.period / desc.control.substeps:.17g}",
+                  gravity=_fmt([0, 0, -arm.gravity]), integrator="implicitfast")
     visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "global", offwidth="960", offheight="720")
     asset = ET.SubElement(root, "asset")
@@ -98,27 +110,27 @@ def mjcf(desc: Description) -> str:
     ET.SubElement(world, "geom", name="floor", type="plane", size="1 1 0.01", pos="0 0 -0.75",
                   material="grid", contype="0", conaffinity="0")
     parent = world
-    limits = joint_limits(desc)
-    colours = ["0.3 0.3 0.35 1", "0.85 0.45 0.1 1", "0.2 0.5 0.8 1", "0.6 0.6 0.6 1", "0.6 0.6 0.6 1", "0.9 0.8 0.2 1"]
-    for i, ((pos, rot), geoms) in enumerate(zip(_link_offsets(desc), _masses(desc))):
+    limits = joint_limits(arm)
+    colours = ["0.3 0.3 0.35 1", "0.85 0.45 0.1 1", "0.2 0.5 0.8 1", "0.6 0.6 0.6 1", "0.6 0.6 0.6 1", "0.9 0.8 0.2 1",
+               "0.5 0.7 0.4 1"]
+    for i, ((pos, rot), geoms, joint) in enumerate(zip(_link_offsets(arm), _masses(arm), arm.joints)):
         body = ET.SubElement(parent, "body", name=f"link{i + 1}", pos=_fmt(pos), quat=_fmt(_quat(rot)))
-        name = JOINT_NAMES[i]
-        attrs = dict(name=name, type="hinge", axis="0 0 1", range=_fmt(limits[i]),
-                     frictionloss=f"{fr['coulomb']:.17g}", damping=f"{fr['viscous']:.17g}")
-        if is_motor(desc, name):
-            spec = desc["joints"][name]   # reflected rotor inertia N² J_m
-            attrs["armature"] = f"{spec['gear_ratio'] ** 2 * spec['rotor_inertia']:.17g}"
+        attrs = dict(name=joint.name, type="hinge", axis="0 0 1", range=_fmt(limits[i]),
+                     frictionloss=f"{joint.coulomb_friction:.17g}", damping=f"{joint.viscous_friction:.17g}")
+        if joint.is_motor:   # reflected rotor inertia N² J_m
+            attrs["armature"] = f"{joint.gear_ratio ** 2 * joint.rotor_inertia:.17g}"
         ET.SubElement(body, "joint", **attrs)
         for shape, mass, a, b, size in geoms:
-            g = dict(type=shape, mass=f"{mass:.17g}", rgba=colours[i], contype="0", conaffinity="0",
-                     size=f"{size:.17g}")
+            g = dict(type=shape, mass=f"{mass:.17g}", rgba=colours[i % len(colours)], contype="0",
+                     conaffinity="0", size=f"{size:.17g}")
             if shape == "sphere":
                 g.update(pos=_fmt(a))
             else:
                 g.update(fromto=_fmt(list(a) + list(b)))
             ET.SubElement(body, "geom", **g)
         parent = body
-    ET.SubElement(parent, "site", name="tool", pos="0 0 0", size="0.01")
+    tool = tool_pose(arm)
+    ET.SubElement(parent, "site", name="tool", pos=_fmt(tool[:3, 3]), quat=_fmt(_quat(tool[:3, :3])), size="0.01")
     ET.indent(root)
     return ET.tostring(root, encoding="unicode")
 
@@ -135,14 +147,15 @@ def _inertia(shape: str, mass: float, a: np.ndarray, b: np.ndarray, radius: floa
     return (a + b) / 2, across * np.eye(3) + (along - across) * np.outer(u, u)
 
 
-def urdf(desc: Description) -> str:
-    """The arm as URDF: links ``link0`` (base) to ``link6``, revolute joints named after
-    ``JOINT_NAMES``, inertias of the same solids as :func:`mjcf`."""
-    fr = desc["friction"]
+def urdf(desc: Description, arm: PhysicalArm | None = None) -> str:
+    """``arm`` (default: the plant) as URDF: links ``link0`` (base) to ``link<n>``, revolute
+    joints named as in the description, inertias of the same solids as :func:`mjcf`, and the
+    tool point as link ``tool`` on a fixed joint."""
+    arm = arm or desc.plant
     robot = ET.Element("robot", name="pneumarm")
     ET.SubElement(robot, "link", name="link0")
-    limits = joint_limits(desc)
-    for i, ((pos, rot), geoms) in enumerate(zip(_link_offsets(desc), _masses(desc))):
+    limits = joint_limits(arm)
+    for i, ((pos, rot), geoms, j) in enumerate(zip(_link_offsets(arm), _masses(arm), arm.joints)):
         link = ET.SubElement(robot, "link", name=f"link{i + 1}")
         parts = [(mass, *_inertia(shape, mass, a, b, size)) for shape, mass, a, b, size in geoms]
         total = sum(p[0] for p in parts)
@@ -155,13 +168,19 @@ def urdf(desc: Description) -> str:
         ET.SubElement(inert, "inertia", ixx=f"{inertia[0, 0]:.17g}", ixy=f"{inertia[0, 1]:.17g}",
                       ixz=f"{inertia[0, 2]:.17g}", iyy=f"{inertia[1, 1]:.17g}",
                       iyz=f"{inertia[1, 2]:.17g}", izz=f"{inertia[2, 2]:.17g}")
-        joint = ET.SubElement(robot, "joint", name=JOINT_NAMES[i], type="revolute")
+        joint = ET.SubElement(robot, "joint", name=j.name, type="revolute")
         ET.SubElement(joint, "parent", link=f"link{i}")
         ET.SubElement(joint, "child", link=f"link{i + 1}")
         ET.SubElement(joint, "origin", xyz=_fmt(pos), rpy=_fmt(_rpy(rot)))
         ET.SubElement(joint, "axis", xyz="0 0 1")
         ET.SubElement(joint, "limit", lower=f"{limits[i][0]:.17g}", upper=f"{limits[i][1]:.17g}",
                       effort="100", velocity="10")
-        ET.SubElement(joint, "dynamics", damping=f"{fr['viscous']:.17g}", friction=f"{fr['coulomb']:.17g}")
+        ET.SubElement(joint, "dynamics", damping=f"{j.viscous_friction:.17g}", friction=f"{j.coulomb_friction:.17g}")
+    tool = tool_pose(arm)
+    ET.SubElement(robot, "link", name="tool")
+    fixed = ET.SubElement(robot, "joint", name="tool", type="fixed")
+    ET.SubElement(fixed, "parent", link=f"link{len(arm.joints)}")
+    ET.SubElement(fixed, "child", link="tool")
+    ET.SubElement(fixed, "origin", xyz=_fmt(tool[:3, 3]), rpy=_fmt(_rpy(tool[:3, :3])))
     ET.indent(robot)
     return ET.tostring(robot, encoding="unicode")

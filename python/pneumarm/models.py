@@ -1,29 +1,33 @@
-"""Build the Rust models of the joints, the arm and its controllers from a robot description.
+"""The Rust models of the joints, the arm and its controllers, built from the typed description.
 
-The decoupled joint model (Eq. 2) needs each joint's inertia ``J`` and gravity torque
-amplitude ``G = (M + m/2) g L``. They come from MuJoCo's model of the same solids at the
-operating pose (``links.operating_angles``), so that the decoupled model, the controllers'
-``b0`` and the MuJoCo plant agree there; away from it the MuJoCo plant's true,
-configuration-dependent values differ, as a real arm's do.
+Plants are built from ``desc.plant`` (the simulated truth), controllers from ``desc.model``
+(what they believe). The decoupled joint model (Eq. 2) needs each joint's inertia ``J`` and
+gravity torque amplitude ``G``; they come from MuJoCo's model of the same solids at the
+operating pose (``dynamics.operating_angles``, else the tracking start pose), so that the
+decoupled model, the controllers' ``b0`` and the MuJoCo plant agree there; away from it the
+MuJoCo plant's true, configuration-dependent values differ, as a real arm's do.
 
 >>> from pneumarm.description import load
->>> [round(math.degrees(hi), 1) for lo, hi in joint_limits(load())]
+>>> d = load()
+>>> [round(math.degrees(hi), 1) for lo, hi in joint_limits(d.model)]
 [180.0, 107.4, 71.6, 71.6, 107.4, 107.4]
 """
 
 from __future__ import annotations
 
 import math
+import re
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
 from pneumarm._core import (AntagonisticJoint, ArmPlant, JointController, MotorJointPlant, Muscle,
-                            PmaJointPlant)
-from pneumarm.description import Description
+                            PairSide, PmaJointPlant, Valve)
+from pneumarm.description import (CONTROLLERS, Description, DescriptionError, MotorJoint, MuscleType,
+                                  PhysicalArm, PmaJoint, ValveType, _error)
 
-CONTROLLERS = ("npsmc", "pid", "psmc", "adrc")
-JOINT_NAMES = ("base", "shoulder", "elbow", "forearm", "wrist", "hand")
+__all__ = ["CONTROLLERS"]
 
 
 @dataclass(frozen=True)
@@ -38,34 +42,45 @@ class JointLoad:
     apparent_inertia: float | None = None
 
 
-def joint_load(desc: Description, name: str) -> JointLoad:
-    """Inertia and gravity of joint ``name`` (one of ``JOINT_NAMES``) for the decoupled model,
-    taken from MuJoCo's model of the exported arm at ``links.operating_angles``: the diagonal
-    of the mass matrix (without the motor's armature, which the motor model adds), and the
-    amplitude of the gravity torque as that joint alone turns."""
-    return _loads(desc)[JOINT_NAMES.index(_known(name))]
+@contextmanager
+def located(desc: Description, key: str):
+    """Turns a Rust constructor's ``ValueError`` ("invalid NAME = V: valid range ...") into a
+    :class:`DescriptionError` naming the description file and table ``key``."""
+    try:
+        yield
+    except DescriptionError:
+        raise
+    except ValueError as exc:
+        text = str(exc)
+        match = re.match(r"invalid (\w+)", text)
+        leaf = f"{key}.{match.group(1)}" if match else key
+        source = desc.layers.source(leaf if leaf in desc.layers.sources else key)
+        raise DescriptionError(f"{source}: [{key}] {text}") from None
 
 
-def _known(name: str) -> str:
-    if name not in JOINT_NAMES:
-        raise ValueError(f"unknown joint {name!r}: expected one of {', '.join(JOINT_NAMES)}")
-    return name
+def operating_angles(desc: Description, arm: PhysicalArm) -> np.ndarray:
+    """The pose at which the decoupled model and the controllers' b0 are taken."""
+    return np.array(arm.operating_angles or desc.experiments.tracking.start_angles, dtype=float)
 
 
-def _loads(desc: Description) -> list[JointLoad]:
+def joint_loads(desc: Description, arm: PhysicalArm) -> list[JointLoad]:
+    """Per joint of ``arm``: the diagonal of MuJoCo's mass matrix at the operating pose
+    (without the motor's armature, which the motor model adds), the apparent inertia, and
+    the amplitude and phase of the gravity torque as that joint alone turns."""
     import mujoco
 
     from pneumarm.export import mjcf
-    key = mjcf(desc)
+    key = mjcf(desc, arm)
     if key not in _LOADS:
         model = mujoco.MjModel.from_xml_string(key)
         data = mujoco.MjData(model)
-        q_ref = np.array(desc["links"]["operating_angles"], dtype=float)
+        q_ref = operating_angles(desc, arm)
+        n = model.nv
         out = []
-        for i in range(6):
+        for i in range(n):
             data.qpos[:] = q_ref
             mujoco.mj_forward(model, data)
-            full = np.zeros((6, 6))
+            full = np.zeros((n, n))
             mujoco.mj_fullM(model, data, full)
             apparent = 1.0 / np.linalg.inv(full)[i, i] - model.dof_armature[i]
             gravity = []
@@ -83,146 +98,171 @@ def _loads(desc: Description) -> list[JointLoad]:
 _LOADS: dict[str, list[JointLoad]] = {}
 
 
-def pma_joint(desc: Description, name: str) -> AntagonisticJoint:
-    """The antagonistic joint ``name`` with its muscles, pulley and load."""
-    return _pma_joint(desc, name, joint_load(desc, _pma_name(desc, name)))
+def muscle(m: MuscleType) -> Muscle:
+    """The Rust muscle of a muscle type, its force law scaled by ``force_scale``."""
+    s = m.force_scale
+    if m.sarosi is not None:
+        a, b, c, d, e, f = m.sarosi
+        return Muscle.from_sarosi(a * s, b * s, c, d * s, e * s, f * s, m.nominal_length,
+                                  m.max_contraction, m.max_pressure)
+    k11, k21, k31, mu, k12, k22, k32 = m.coefficients
+    return Muscle(k11 * s, k21 * s, k31 * s, mu, k12 * s, k22 * s, k32 * s, m.nominal_length,
+                  m.max_contraction, m.max_pressure)
 
 
-def _pma_name(desc: Description, name: str) -> str:
-    spec = desc["joints"].get(name)
-    if spec is None or spec.get("actuator") == "motor":
-        pma = [n for n, j in desc["joints"].items() if j.get("actuator") != "motor"]
-        raise ValueError(f"unknown PMA joint {name!r}: expected one of {', '.join(pma)}")
-    return name
+def valve(v: ValveType) -> Valve:
+    return Valve(v.full_scale_pressure, v.max_voltage, v.time_constant, v.transport_delay)
 
 
-def _pma_joint(desc: Description, name: str, load: JointLoad) -> AntagonisticJoint:
-    spec = desc["joints"][_pma_name(desc, name)]
-    muscle_spec = desc["muscles"][spec["muscle"]]
-    muscle = Muscle.festo_mas20(muscle_spec["nominal_length"])
-    pn, fr = desc["pneumatics"], desc["friction"]
-    return AntagonisticJoint(
-        muscle,
-        pulley_radius=spec["pulley_radius"],
-        pre_contraction=pn["pre_contraction"],
-        bias_pressure=pn["bias_pressure"],
-        supply_pressure=pn["supply_pressure"],
-        inertia=load.inertia,
-        gravity_torque=load.gravity_torque,
-        gravity_angle=load.gravity_angle,
-        coulomb_friction=fr["coulomb"],
-        viscous_friction=fr["viscous"],
-        hysteresis_half_width=desc["hysteresis"]["half_width"],
-        hysteresis_stroke=desc["hysteresis"]["stroke"],
-    )
+def _side(desc: Description, joint: PmaJoint, which: str) -> PairSide:
+    s = getattr(joint, which)
+    with located(desc, f"muscles.{s.muscle.name}"):
+        rust_muscle = muscle(s.muscle)
+    with located(desc, f"{joint.where}.{which}" if f"{joint.where}.{which}" in desc.layers.sources else joint.where):
+        return PairSide(rust_muscle, s.pulley_radius, s.pre_contraction, s.muscle.hysteresis_half_width,
+                        s.muscle.hysteresis_stroke)
 
 
-def motor_plant(desc: Description, name: str = "base") -> MotorJointPlant:
-    """The motor joint ``name`` with its encoder, sampled at the control period."""
-    spec, e, c, fr = desc["joints"][name], desc["encoder"], desc["control"], desc["friction"]
-    load = joint_load(desc, name)
-    return MotorJointPlant(
-        load.inertia, spec["gear_ratio"], spec["torque_constant"], spec["resistance"],
-        spec["rotor_inertia"], spec["voltage_limit"], e["counts_per_revolution"], e["noise_std"],
-        c["period"], c["substeps"], gravity_torque=load.gravity_torque, gravity_angle=load.gravity_angle,
-        coulomb_friction=fr["coulomb"], viscous_friction=fr["viscous"])
+def _pma_joint(desc: Description, arm: PhysicalArm, joint: PmaJoint, load: JointLoad) -> AntagonisticJoint:
+    left, right = _side(desc, joint, "left"), _side(desc, joint, "right")
+    with located(desc, joint.where):
+        return AntagonisticJoint(left, right, arm.pneumatics.bias_pressure, arm.pneumatics.supply_pressure,
+                                 inertia=load.inertia, gravity_torque=load.gravity_torque,
+                                 gravity_angle=load.gravity_angle, coulomb_friction=joint.coulomb_friction,
+                                 viscous_friction=joint.viscous_friction)
 
 
-def is_motor(desc: Description, name: str) -> bool:
-    """Whether joint ``name`` is driven by a motor (else by a PMA pair)."""
-    return desc["joints"][name].get("actuator") == "motor"
+_UNIT = JointLoad(1.0, 0.0, 0.0)
 
 
-def joint_plant(desc: Description, name: str) -> PmaJointPlant | MotorJointPlant:
+def _index(arm: PhysicalArm, name: str) -> int:
+    return arm.names.index(arm.joint(name).name)
+
+
+def pma_joint(desc: Description, name: str, arm: PhysicalArm | None = None) -> AntagonisticJoint:
+    """The antagonistic joint ``name`` of ``arm`` (default: the plant) with its load."""
+    arm = arm or desc.plant
+    joint = arm.joint(name)
+    if joint.is_motor:
+        pma = [j.name for j in arm.joints if not j.is_motor]
+        raise DescriptionError(f"unknown PMA joint {name!r}: expected one of {', '.join(pma)}")
+    return _pma_joint(desc, arm, joint, joint_loads(desc, arm)[_index(arm, name)])
+
+
+def motor_plant(desc: Description, name: str, arm: PhysicalArm | None = None) -> MotorJointPlant:
+    """The motor joint ``name`` of ``arm`` (default: the plant) with its encoder."""
+    arm = arm or desc.plant
+    j: MotorJoint = arm.joint(name)
+    load = joint_loads(desc, arm)[_index(arm, name)]
+    e, c = arm.encoder, desc.control
+    with located(desc, j.where):
+        return MotorJointPlant(
+            load.inertia, j.gear_ratio, j.torque_constant, j.resistance, j.rotor_inertia, j.voltage_limit,
+            e.counts_per_revolution, e.noise_std, c.period, c.substeps, gravity_torque=load.gravity_torque,
+            gravity_angle=load.gravity_angle, coulomb_friction=j.coulomb_friction,
+            viscous_friction=j.viscous_friction)
+
+
+def pma_plant(desc: Description, name: str, arm: PhysicalArm | None = None) -> PmaJointPlant:
+    """Joint ``name`` of ``arm`` (default: the plant) with its two valves and encoder."""
+    arm = arm or desc.plant
+    joint = pma_joint(desc, name, arm)
+    j: PmaJoint = arm.joint(name)
+    e, c = arm.encoder, desc.control
+    valves = []
+    for side in (j.left, j.right):
+        with located(desc, f"valves.{side.valve.name}" if side.valve.name != "default" else "valve"):
+            valves.append(valve(side.valve))
+    with located(desc, "encoder"):
+        return PmaJointPlant(joint, *valves, e.counts_per_revolution, e.noise_std, c.period, c.substeps)
+
+
+def joint_plant(desc: Description, name: str, arm: PhysicalArm | None = None) -> PmaJointPlant | MotorJointPlant:
     """Joint ``name``'s plant: the motor or the PMA pair with its valves and encoder."""
-    return motor_plant(desc, name) if is_motor(desc, name) else pma_plant(desc, name)
+    arm = arm or desc.plant
+    return motor_plant(desc, name, arm) if arm.joint(name).is_motor else pma_plant(desc, name, arm)
 
 
-def arm_plant(desc: Description) -> ArmPlant:
-    """The six joint plants of the arm, in joint order (the decoupled model)."""
-    return ArmPlant([joint_plant(desc, n) for n in JOINT_NAMES])
+def arm_plant(desc: Description, arm: PhysicalArm | None = None) -> ArmPlant:
+    """Every joint plant of ``arm`` (default: the plant), in joint order (the decoupled model)."""
+    arm = arm or desc.plant
+    return ArmPlant([joint_plant(desc, n, arm) for n in arm.names])
 
 
-def joint_limits(desc: Description) -> list[tuple[float, float]]:
-    """(min, max) per joint, rad: the motor's from the description, each PMA joint's where a
-    muscle reaches zero or maximum contraction (its hard stop)."""
+def joint_limits(arm: PhysicalArm) -> list[tuple[float, float]]:
+    """(min, max) per joint, rad: the motor's from the description; each pair's where a muscle
+    reaches zero or maximum contraction (its hard stop), or the narrower ``limits`` given."""
     out = []
-    for n in JOINT_NAMES:
-        if is_motor(desc, n):
-            lo, hi = desc["joints"][n]["limits"]
-            out.append((float(lo), float(hi)))
+    for j in arm.joints:
+        if j.is_motor:
+            out.append(j.limits)
+            continue
+        stroke = _stroke_limits(arm, j)
+        if j.limits is None:
+            out.append(stroke)
         else:
-            lim = _pma_joint(desc, n, JointLoad(1.0, 0.0, 0.0)).angle_limit  # stroke only
-            out.append((-lim, lim))
+            out.append(j.limits)
     return out
 
 
-def pma_plant(desc: Description, name: str) -> PmaJointPlant:
-    """Joint ``name`` with its two valves and encoder, sampled at the control period."""
-    v, e, c = desc["valve"], desc["encoder"], desc["control"]
-    lag = v["time_constant_" + desc["joints"][name]["valve_time_constant"]]
-    return PmaJointPlant(
-        pma_joint(desc, name),
-        full_scale_pressure=v["full_scale_pressure"],
-        max_voltage=v["max_voltage"],
-        valve_time_constant=lag,
-        transport_delay=v["transport_delay"],
-        counts_per_revolution=e["counts_per_revolution"],
-        noise_std=e["noise_std"],
-        period=c["period"],
-        substeps=c["substeps"],
-    )
-
-
-def gains(desc: Description, kind: str, joint_name: str) -> dict[str, float]:
-    """Controller ``kind``'s gains for ``joint_name``: its table ``controllers.<kind>.gains``."""
-    if kind not in CONTROLLERS:
-        raise ValueError(f"unknown controller {kind!r}: expected one of {', '.join(CONTROLLERS)}")
-    table = desc["controllers"][kind]["gains"]
-    if joint_name not in table:
-        raise ValueError(f"controllers.{kind}.gains has no entry for joint {joint_name!r}")
-    return dict(table[joint_name])
+def _stroke_limits(arm: PhysicalArm, j: PmaJoint) -> tuple[float, float]:
+    sides = [PairSide(muscle(s.muscle), s.pulley_radius, s.pre_contraction) for s in (j.left, j.right)]
+    p = arm.pneumatics
+    return tuple(AntagonisticJoint(*sides, p.bias_pressure, p.supply_pressure, inertia=1.0).angle_limits)
 
 
 def nominal_input_gain(desc: Description, joint_name: str, coupled: bool = False) -> float:
-    """The joint's nominal input gain ``b`` (rad/s² per Pa, or per V for the motor) at the
-    operating pose: with its own inertia for a single-joint plant, and with its apparent
-    inertia ``1 / (M⁻¹)_ii`` on the coupled arm (``coupled``), where the other joints give
-    way and the joint feels lighter (up to 6× at the elbow of the hanging arm; b0 below the
-    true gain destabilises the LESO)."""
-    load = joint_load(desc, joint_name)
+    """The joint's nominal input gain ``b`` of the model (rad/s² per Pa, or per V for the
+    motor) at the operating pose: with its own inertia for a single-joint plant, and with its
+    apparent inertia ``1 / (M⁻¹)_ii`` on the coupled arm (``coupled``), where the other joints
+    give way and the joint feels lighter (up to 6× at the elbow of the hanging arm; b0 below
+    the true gain destabilises the LESO)."""
+    arm = desc.model
+    load = joint_loads(desc, arm)[_index(arm, joint_name)]
     felt = load.apparent_inertia if coupled else load.inertia
-    if is_motor(desc, joint_name):
-        motor = motor_plant(desc, joint_name)
+    if arm.joint(joint_name).is_motor:
+        motor = motor_plant(desc, joint_name, arm)
         rotor = motor.reflected_inertia
         return motor.input_gain * (load.inertia + rotor) / (felt + rotor)
-    return pma_joint(desc, joint_name).input_gain(0.0) * load.inertia / felt
+    return pma_joint(desc, joint_name, arm).input_gain(0.0) * load.inertia / felt
 
 
 def spring_compensation(desc: Description, joint_name: str) -> float:
-    """``g_s`` (Pa per rad) for a LESO-based controller of ``joint_name``: the muscle pair's
+    """``g_s`` (Pa per rad) for a LESO-based controller of ``joint_name``: the model pair's
     stiffness at θ = 0 and ΔP = 0 (central difference of Eq. 2's muscle torque) over its
     torque per pascal, i.e. the ΔP that holds an angle against the pair's own spring; 0 for
     the motor or when ``controllers.spring_compensation`` is false (the paper's LESO)."""
-    if not desc["controllers"]["spring_compensation"] or is_motor(desc, joint_name):
+    if not desc.controllers.spring_compensation or desc.model.joint(joint_name).is_motor:
         return 0.0
-    joint = pma_joint(desc, joint_name)
+    joint = pma_joint(desc, joint_name, desc.model)
     p0, h = joint.bias_pressure, 1e-4
     stiffness = (joint.muscle_torque(-h, p0, p0) - joint.muscle_torque(h, p0, p0)) / (2 * h)
     return stiffness / (joint.input_gain(0.0) * joint.inertia)
 
 
 def command_limit(desc: Description, joint_name: str) -> float:
-    """The largest command magnitude: the motor's voltage or the pair's pressure difference."""
-    if is_motor(desc, joint_name):
-        return motor_plant(desc, joint_name).voltage_limit
-    return pma_joint(desc, joint_name).max_pressure_difference
+    """The largest command magnitude of the model's joint: the motor's voltage or the pair's
+    pressure difference."""
+    if desc.model.joint(joint_name).is_motor:
+        return motor_plant(desc, joint_name, desc.model).voltage_limit
+    return pma_joint(desc, joint_name, desc.model).max_pressure_difference
+
+
+def input_model(desc: Description, joint_name: str) -> tuple[float, float]:
+    """The valve lag and delay (s) a LESO assumes for ``joint_name``: the model's valves (the
+    mean of the pair's two, which are usually one type), or none for a motor or when
+    ``controllers.observer_input_model`` is false (the paper's LESO)."""
+    j = desc.model.joint(joint_name)
+    if not desc.controllers.observer_input_model or j.is_motor:
+        return 0.0, 0.0
+    valves = (j.left.valve, j.right.valve)
+    return (sum(v.time_constant for v in valves) / 2, sum(v.transport_delay for v in valves) / 2)
 
 
 def controller(desc: Description, kind: str, joint_name: str, coupled: bool = False,
-               joint_gains: dict[str, float] | None = None) -> JointController:
-    """Controller ``kind`` for joint ``joint_name``, its gains from the description (or
-    ``joint_gains``, the same keys, as the tuner proposes them).
+               joint_gains=None) -> JointController:
+    """Controller ``kind`` for joint ``joint_name``, designed from the model, its gains from
+    the description (or ``joint_gains``, a gains object of the kind, as the tuner proposes).
 
     ``b0`` is ``input_gain_scale`` × [`nominal_input_gain`]. Every gain is normalised by the
     nominal gain ``b``: PID's and PSMC's pressure (or voltage) gains are ``kp / b``,
@@ -230,34 +270,65 @@ def controller(desc: Description, kind: str, joint_name: str, coupled: bool = Fa
     ``kd = (K_d + λ_H) / s`` (``s`` = NPSMC's ``input_gain_scale``) they are NPSMC's linear
     loop while nothing saturates.
     """
-    g = gains(desc, kind, joint_name) if joint_gains is None else joint_gains
-    c = desc["controllers"]
-    period = desc["control"]["period"]
+    if kind not in CONTROLLERS:
+        raise DescriptionError(f"unknown controller {kind!r}: expected one of {', '.join(CONTROLLERS)}")
+    g = desc.controllers.gains[kind][joint_name] if joint_gains is None else joint_gains
+    c = desc.controllers
+    period = desc.control.period
     limit = command_limit(desc, joint_name)
     nominal = nominal_input_gain(desc, joint_name, coupled)
-    motor = is_motor(desc, joint_name)
+    motor = desc.model.joint(joint_name).is_motor
     lag, delay = input_model(desc, joint_name)
-    if kind == "npsmc":
-        b0 = (c["motor"] if motor else c["npsmc"])["input_gain_scale"] * nominal
-        return JointController.npsmc(g["kp"], g["kd"], g["lambda_h"], g["coupling_limit"],
-                                     g["observer_bandwidth"], b0, period, -limit, limit,
-                                     input_lag=lag, input_delay=delay,
-                                     spring_compensation=spring_compensation(desc, joint_name))
-    if kind == "adrc":
-        b0 = (c["motor"] if motor else c["adrc"])["input_gain_scale"] * nominal
-        return JointController.adrc(g["closed_loop_bandwidth"], g["observer_bandwidth"], b0, period,
-                                    -limit, limit, input_lag=lag, input_delay=delay,
-                                    spring_compensation=spring_compensation(desc, joint_name))
-    kp, kd, ki = g["kp"] / nominal, g["kd"] / nominal, g["ki_over_kp"] * g["kp"] / nominal
-    if kind == "pid":
-        return JointController.pid(kp, ki, kd, c["pid"]["derivative_filter"], period, -limit, limit)
-    return JointController.psmc(kp, ki, kd, g["sliding_time_constant"], limit, period, -limit, limit)
+    with located(desc, c.where.get(f"{kind}.{joint_name}", f"controllers.{kind}")):
+        if kind == "npsmc":
+            return JointController.npsmc(g.kp, g.kd, g.lambda_h, g.coupling_limit, g.observer_bandwidth,
+                                         c.input_gain_scale(kind, motor) * nominal, period, -limit, limit,
+                                         input_lag=lag, input_delay=delay,
+                                         spring_compensation=spring_compensation(desc, joint_name))
+        if kind == "adrc":
+            return JointController.adrc(g.closed_loop_bandwidth, g.observer_bandwidth,
+                                        c.input_gain_scale(kind, motor) * nominal, period, -limit, limit,
+                                        input_lag=lag, input_delay=delay,
+                                        spring_compensation=spring_compensation(desc, joint_name))
+        kp, kd, ki = g.kp / nominal, g.kd / nominal, g.ki_over_kp * g.kp / nominal
+        if kind == "pid":
+            return JointController.pid(kp, ki, kd, c.pid_derivative_filter, period, -limit, limit)
+        return JointController.psmc(kp, ki, kd, g.sliding_time_constant, limit, period, -limit, limit)
 
 
-def input_model(desc: Description, joint_name: str) -> tuple[float, float]:
-    """The valve lag and delay (s) a LESO assumes for ``joint_name``: the datasheet values of
-    ``[valve]``, or none when ``controllers.observer_input_model`` is false (the paper's LESO)."""
-    if not desc["controllers"]["observer_input_model"] or is_motor(desc, joint_name):
-        return 0.0, 0.0
-    v = desc["valve"]
-    return v["time_constant_" + desc["joints"][joint_name]["valve_time_constant"]], v["transport_delay"]
+def check_arm(desc: Description, arm: PhysicalArm, label: str) -> None:
+    """Builds every Rust model of ``arm`` once, so that a bad value fails here, located, and
+    checks the joints' given limits against the muscle stroke."""
+    with located(desc, "control"):
+        arm_plant(desc, arm)
+    for j in arm.joints:
+        if j.is_motor or j.limits is None:
+            continue
+        lo, hi = _stroke_limits(arm, j)
+        if j.limits[0] < lo - 1e-12 or j.limits[1] > hi + 1e-12:
+            raise _error(desc.layers, f"{j.where}.limits", list(j.limits),
+                         f"the muscle stroke only reaches [{lo:.4f}, {hi:.4f}] rad ({label})")
+
+
+def check(desc: Description) -> None:
+    """Builds both arms and every controller of the model; checks the experiments' angles
+    against the joint limits."""
+    check_arm(desc, desc.model, "model")
+    check_arm(desc, desc.plant, "plant")
+    for kind in CONTROLLERS:
+        for name in desc.names:
+            controller(desc, kind, name)
+    limits = dict(zip(desc.names, joint_limits(desc.model)))
+    sp = desc.experiments.setpoint
+    lo, hi = limits[sp.joint]
+    for key in ("high", "low"):
+        v = getattr(sp, key)
+        if not lo <= v <= hi:
+            raise _error(desc.layers, f"experiments.setpoint.{key}", v,
+                         f"outside joint {sp.joint!r}'s limits [{lo:.4f}, {hi:.4f}] rad")
+    for key, angles in (("experiments.tracking.start_angles", desc.experiments.tracking.start_angles),
+                        ("dynamics.operating_angles", desc.model.operating_angles)):
+        for (name, (lo, hi)), v in zip(limits.items(), angles):
+            if not lo <= v <= hi:
+                raise _error(desc.layers, key, list(angles),
+                             f"joint {name!r} angle {v:.4f} rad is outside its limits [{lo:.4f}, {hi:.4f}]")

@@ -1,7 +1,8 @@
 """The arm's plants behind one call: MuJoCo multibody dynamics or the decoupled Rust model.
 
-Both run the same Rust decentralized loop (``ArmLoop``: six encoders, six controllers, the
-valves, muscles with hysteresis, and the motor). With ``mujoco`` the controllers run every
+Both run the same Rust decentralized loop (``ArmLoop``: every joint's encoder and controller,
+the valves, muscles with hysteresis, and motors). The controllers are designed from the
+description's model, the simulated arm is its plant. With ``mujoco`` the controllers run every
 period T and the loop hands MuJoCo the actuator torques every sub-step (``qfrc_applied``,
 MuJoCo's timestep T / substeps, the valves and muscles advanced in between, so a stiff muscle
 pair acts on the current angle rather than one held for 1 ms); MuJoCo adds gravity, coupling,
@@ -22,26 +23,25 @@ from pneumarm.description import Description
 PLANTS = ("mujoco", "decoupled")
 
 
-def mujoco_model(desc: Description):
-    """The compiled MuJoCo model of the description's arm."""
+def mujoco_model(desc: Description, arm=None):
+    """The compiled MuJoCo model of ``arm`` (default: the plant)."""
     import mujoco
 
     from pneumarm.export import mjcf
-    return mujoco.MjModel.from_xml_string(mjcf(desc))
+    return mujoco.MjModel.from_xml_string(mjcf(desc, arm))
 
 
 def arm_loop(desc: Description, controller: str, reference: np.ndarray, seed: int,
-             coupled: bool = True, plant_desc: Description | None = None,
-             gains: dict[str, dict] | None = None, abort_error: float | None = None) -> ArmLoop:
-    """Six controllers of kind ``controller`` (designed from ``desc``, b0 from the apparent
-    inertia when ``coupled``; ``gains`` per joint name overrides the description's) on the
-    plants of ``plant_desc`` (default ``desc``), starting at rest at the first reference
-    sample, stopping past ``abort_error`` (rad; default ``experiments.tracking.abort_error``)."""
+             coupled: bool = True, gains: dict | None = None, abort_error: float | None = None) -> ArmLoop:
+    """A controller of kind ``controller`` per joint (designed from the model, b0 from the
+    apparent inertia when ``coupled``; ``gains`` per joint name overrides the description's)
+    on the plant's joints, starting at rest at the first reference sample, stopping past
+    ``abort_error`` (rad; default ``experiments.tracking.abort_error``)."""
     ctrls = [models.controller(desc, controller, n, coupled=coupled,
                                joint_gains=None if gains is None else gains.get(n))
-             for n in models.JOINT_NAMES]
-    abort = desc["experiments"]["tracking"]["abort_error"] if abort_error is None else abort_error
-    return ArmLoop(models.arm_plant(plant_desc or desc), ctrls, reference, list(reference[0, :, 0]), seed,
+             for n in desc.names]
+    abort = desc.experiments.tracking.abort_error if abort_error is None else abort_error
+    return ArmLoop(models.arm_plant(desc), ctrls, reference, list(reference[0, :, 0]), seed,
                    abort_error=abort)
 
 
@@ -68,40 +68,39 @@ def run_mujoco(loop: ArmLoop, model, data, periods: int, substeps: int, progress
 
 def simulate(desc: Description, plant: str, controller: str, reference: np.ndarray,
              seed: int = 0, progress: bool = True, disturbance: np.ndarray | None = None,
-             plant_desc: Description | None = None, gains: dict[str, dict] | None = None,
-             abort_error: float | None = None) -> dict:
-    """Runs ``controller`` on every joint along ``reference`` (N, 6, 3).
+             gains: dict | None = None, abort_error: float | None = None) -> dict:
+    """Runs ``controller`` on every joint along ``reference`` (N, n, 3).
 
-    The controllers know ``desc``; the simulated arm is ``plant_desc`` (default ``desc``), so
-    a perturbed plant can be run under the nominal design. On ``decoupled`` the controllers'
-    b0 uses each joint's own inertia (the model they face); on ``mujoco`` the apparent one.
+    The controllers know ``desc.model``; the simulated arm is ``desc.plant``, so a perturbed
+    plant (:func:`pneumarm.description.perturbed`) runs under the nominal design. On
+    ``decoupled`` the controllers' b0 uses each joint's own inertia (the model they face); on
+    ``mujoco`` the apparent one.
 
     A run is stopped where it goes unstable: a non-finite state, or a joint error beyond
-    ``abort_error`` (rad; default ``experiments.tracking.abort_error``). Returns the loop's logged columns ((K, 6) arrays,
+    ``abort_error`` (rad; default ``experiments.tracking.abort_error``). Returns the loop's logged columns ((K, n) arrays,
     kept up to the stop), ``time`` (K,), ``completed`` (K), ``stable`` (whether the run went
     the whole way) and ``stopped`` (why it did not, or None).
     """
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(PLANTS)}")
     n = len(reference)
-    arm = plant_desc or desc
-    loop = arm_loop(desc, controller, reference, seed, coupled=plant == "mujoco",
-                    plant_desc=arm, gains=gains, abort_error=abort_error)
+    loop = arm_loop(desc, controller, reference, seed, coupled=plant == "mujoco", gains=gains,
+                    abort_error=abort_error)
     if plant == "decoupled":
-        loop.run_decoupled(np.zeros((n, 6)) if disturbance is None else disturbance)
+        loop.run_decoupled(np.zeros((n, len(desc.names))) if disturbance is None else disturbance)
     else:
         import mujoco
-        model = mujoco_model(arm)
+        model = mujoco_model(desc)
         data = mujoco.MjData(model)
         data.qpos[:] = reference[0, :, 0]
         mujoco.mj_forward(model, data)
         bar = tqdm(total=n, desc=f"mujoco {controller}", unit="step", disable=not progress,
                    mininterval=0.5, leave=False)
-        run_mujoco(loop, model, data, n, arm["control"]["substeps"], bar.update)
+        run_mujoco(loop, model, data, n, desc.control.substeps, bar.update)
         bar.close()
     out = loop.results()
     completed = loop.steps
-    out["time"] = np.arange(completed) * desc["control"]["period"]
+    out["time"] = np.arange(completed) * desc.control.period
     out["completed"] = completed
     out["stopped"] = loop.stopped
     out["stable"] = bool(completed == n and loop.stopped is None)

@@ -126,13 +126,12 @@ def workspace_figure(points: np.ndarray, path: Path) -> Path:
     return _save(fig, path)
 
 
-def robustness_figure(rows: list[dict], controllers: list[str], path: Path) -> Path:
-    """Distribution over perturbed plants of the end-effector max error (mm) and of each
-    joint's max error (deg), one box per controller (stable runs only)."""
-    from pneumarm.models import JOINT_NAMES
-
-    panels = [("end_effector.max_error_mm", "end effector max error (mm)")] + [
-        (f"{n}.max_abs_error_deg", f"{n} max |error| (deg)") for n in JOINT_NAMES]
+def robustness_figure(rows: list[dict], controllers: list[str], joints: list[str], path: Path) -> Path:
+    """Distribution over perturbed plants of the end-effector and tool max errors (mm) and
+    of each joint's max error (deg), one box per controller (stable runs only)."""
+    panels = [("end_effector.max_error_mm", "end effector max error (mm)"),
+              ("tool.max_error_mm", "tool point max error (mm)")] + [
+        (f"{n}.max_abs_error_deg", f"{n} max |error| (deg)") for n in joints]
     fig, axes = plt.subplots(1, len(panels), figsize=(2.2 * len(panels), 3.6))
     for ax, (key, label) in zip(axes, panels):
         data = [[r[key] for r in rows if r["controller"] == k and r["stable"]] for k in controllers]

@@ -30,7 +30,7 @@ def _add_spheres(scene, points: np.ndarray, rgba, radius: float) -> None:
 
 def frames(desc: Description, angles: np.ndarray, path: np.ndarray, tool: np.ndarray,
            times: list[int], size: tuple[int, int] = (300, 300)) -> list[np.ndarray]:
-    """RGB images (H, W, 3) of the arm at the periods ``times`` of ``angles`` (K, 6), with
+    """RGB images (H, W, 3) of the plant arm at the periods ``times`` of ``angles`` (K, n), with
     the desired ``path`` and the ``tool`` trace up to each time (both (K, 3), m)."""
     import mujoco
 
@@ -38,8 +38,8 @@ def frames(desc: Description, angles: np.ndarray, path: np.ndarray, tool: np.nda
     model = mujoco_model(desc)
     data = mujoco.MjData(model)
     camera = mujoco.MjvCamera()
-    camera.lookat[:] = [0.2, 0.05, -0.3]
-    camera.distance, camera.azimuth, camera.elevation = 1.2, 135.0, -15.0
+    camera.lookat[:] = (np.asarray(model.stat.center) + path.mean(axis=0)) / 2
+    camera.distance, camera.azimuth, camera.elevation = 2.2 * model.stat.extent, 135.0, -15.0
     height, width = size
     out = []
     with mujoco.Renderer(model, height, width, max_geom=2000) as renderer:
@@ -61,7 +61,7 @@ def render_run(desc: Description, angles: np.ndarray, path: np.ndarray, tool: np
     strip's frame times (s), or ``{"error": reason}`` when rendering is impossible."""
     from PIL import Image
 
-    period = desc["control"]["period"]
+    period = desc.control.period
     strip_times = np.linspace(0, len(angles) - 1, count).astype(int).tolist()
     gif_times = list(range(0, len(angles), max(1, round(0.5 / period))))
     times = sorted(set(strip_times + gif_times))

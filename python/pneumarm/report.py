@@ -61,7 +61,8 @@ def write(out: Path, desc: Description, workspace: dict, setpoint: dict, trackin
         f"<h2>Path tracking (Figs. 13-17), plant: {html.escape(tracking['plant'])}</h2>",
         "<h3>Table 2, ours beside the paper's NPSMC</h3>",
         _table(table_markdown(tracking["controllers"])),
-        "<p>The tool point is the wrist centre, so joints 4-6 do not enter the end-effector error.</p>",
+        "<p>End effector: the origin of the last joint frame (the paper's Eq. 6 p), which the path "
+        "follows; tool point: the description's tool, where wrist errors show.</p>",
         _render_section(out, tracking.get("render")),
         *([f"<h2>Robustness: {robustness['samples']} plants, every physical parameter × U(1 ± "
            f"{robustness['spread']:g}), plant: {html.escape(robustness['plant'])}</h2>",
@@ -69,7 +70,8 @@ def write(out: Path, desc: Description, workspace: dict, setpoint: dict, trackin
            _table(robustness_table(robustness))] if robustness else []),
         "<h2>Figures</h2>",
         *[f"<h3>{html.escape(str(f))}</h3><img src='{html.escape(str(f))}'>" for f in figs],
-        "<h2>Parameters</h2><pre>", html.escape(json.dumps(desc, indent=1, default=str)), "</pre>",
+        "<h2>Parameters (model, plant and where they differ)</h2><pre>",
+        html.escape(json.dumps(desc.as_dict(), indent=1, default=str)), "</pre>",
         "</body></html>",
     ]
     path = out / "report.html"

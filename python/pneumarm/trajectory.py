@@ -1,10 +1,13 @@
 """End-effector paths, smooth time scaling, and the joint references the controllers follow.
 
-A path is sampled at the control period into tool positions with analytic first and second
-time derivatives; the orientation is held at that of the path's start pose. Joint
-references come from the closed-form IK (branch nearest to the previous sample), and their
-rates from the Jacobian, ``q̇ = J⁻¹ v`` and ``q̈ = J⁻¹ (a - J̇ q̇)`` with the analytic ``J̇`` of
-the core, so the feed-forward terms of Eq. 29 carry no finite-difference noise.
+A path is sampled at the control period into positions of the tracked point (the tool, or
+the last joint frame's origin) with analytic first and second time derivatives; on an arm of
+six or more joints the orientation is held at that of the path's start pose, on a smaller
+one only the position is followed. Joint references come from the IK (closed form for the
+paper's 6R, numerical otherwise; the solution nearest to the previous sample), and their
+rates from the Jacobian, ``q̇ = J⁺ v`` and ``q̈ = J⁺ (a - J̇ q̇)`` with the analytic ``J̇`` of
+the core (``J⁺`` the inverse, or the least-squares solve of the task rows on a redundant or
+smaller arm), so the feed-forward terms of Eq. 29 carry no finite-difference noise.
 
 Paths (the paper does not give Fig. 12's path numerically, so the default is ours):
 
@@ -131,7 +134,7 @@ def segments(points: np.ndarray, speed: float, settle_time: float, period: float
 
 @dataclass(frozen=True)
 class JointReference:
-    """Joint references (N, 6, 3) of (θ, θ̇, θ̈), the path they follow and the fixed orientation.
+    """Joint references (N, n, 3) of (θ, θ̇, θ̈), the path they follow and the fixed orientation.
 
     The first ``path_start`` samples are the joint-space approach from the rest pose; the
     path's samples follow (``path`` holds only those)."""
@@ -143,7 +146,7 @@ class JointReference:
 
 
 def joint_move(start: np.ndarray, end: np.ndarray, duration: float, period: float) -> np.ndarray:
-    """Rest-to-rest quintic move in joint space: (N, 6, 3) of (θ, θ̇, θ̈)."""
+    """Rest-to-rest quintic move in joint space: (N, n, 3) of (θ, θ̇, θ̈)."""
     t = np.arange(int(round(duration / period))) * period
     s, sd, sdd = quintic(t / duration)
     delta = (np.asarray(end) - np.asarray(start))[None, :]
@@ -153,18 +156,19 @@ def joint_move(start: np.ndarray, end: np.ndarray, duration: float, period: floa
 
 def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
                     singular_tolerance: float = 1e-4) -> JointReference:
-    """IK of every sample (branch nearest the previous one) and analytic joint rates.
+    """IK of every sample (the solution nearest the previous one) and analytic joint rates.
 
     Refuses, naming the time and point, a path that leaves the workspace or the joint limits
     or comes within ``singular_tolerance`` (manipulability) of a singularity.
     """
     pose = np.array(arm.forward(list(start_angles)))
     orientation = pose[:3, :3]
-    n = len(path.time)
-    ref = np.zeros((n, 6, 3))
+    n_samples, n = len(path.time), len(start_angles)
+    rows = slice(0, 6) if n >= 6 else slice(0, 3)   # the task: pose, or position only
+    ref = np.zeros((n_samples, n, 3))
     q = list(start_angles)
     target = pose.copy()
-    for k in range(n):
+    for k in range(n_samples):
         target[:3, 3] = path.position[k]
         best = arm.nearest(target.tolist(), q)
         if best is None:
@@ -178,35 +182,29 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
             raise ValueError(f"path crosses a singularity at t = {path.time[k]:.3f} s, point "
                              f"{np.round(path.position[k], 4).tolist()} m (manipulability "
                              f"{arm.manipulability(q):.2e} < {singular_tolerance:g})")
-        jac = np.array(arm.jacobian(q))
-        twist = np.concatenate([path.velocity[k], np.zeros(3)])
-        qd = np.linalg.solve(jac, twist)
-        jd = np.array(arm.jacobian_derivative(q, qd.tolist()))
-        qdd = np.linalg.solve(jac, np.concatenate([path.acceleration[k], np.zeros(3)]) - jd @ qd)
+        jac = np.array(arm.jacobian(q))[rows]
+        twist = np.concatenate([path.velocity[k], np.zeros(3)])[rows]
+        qd = np.linalg.lstsq(jac, twist, rcond=None)[0]
+        jd = np.array(arm.jacobian_derivative(q, qd.tolist()))[rows]
+        accel = np.concatenate([path.acceleration[k], np.zeros(3)])[rows]
+        qdd = np.linalg.lstsq(jac, accel - jd @ qd, rcond=None)[0]
         ref[k, :, 0], ref[k, :, 1], ref[k, :, 2] = q, qd, qdd
     return JointReference(path, ref, orientation)
 
 
 def from_description(desc: Description, arm) -> JointReference:
-    """The path of ``[experiments.tracking]`` and its joint references."""
-    e = desc["experiments"]["tracking"]
-    period = desc["control"]["period"]
-    start = np.array(e["start_angles"], dtype=float)
-    if start.shape != (6,):
-        raise ValueError(f"experiments.tracking.start_angles must have 6 angles, got {start.size}")
-    tool = np.array(arm.forward(start.tolist()))[:3, 3]
-    kind = e["path"]
-    if kind in ("circle", "lemniscate"):
-        path = closed_path(kind, tool, e["radius"], e["tilt"], int(e["laps"]), e["lap_time"],
-                           e["settle_time"], period)
-    elif kind == "waypoints":
-        if not e["waypoints"]:
-            raise ValueError("experiments.tracking.waypoints must name a CSV file for path = 'waypoints'")
-        points = read_waypoints(e["waypoints"])
-        path = segments(np.vstack([tool, points]), e["speed"], e["settle_time"], period)
+    """The path of ``experiments.tracking`` for the chain ``arm`` (whose tip is the tracked
+    point) and its joint references, after the approach from rest."""
+    e = desc.experiments.tracking
+    period = desc.control.period
+    start = np.array(e.start_angles, dtype=float)
+    tip = np.array(arm.forward(start.tolist()))[:3, 3]
+    if e.path in ("circle", "lemniscate"):
+        path = closed_path(e.path, tip, e.radius, e.tilt, e.laps, e.lap_time, e.settle_time, period)
     else:
-        raise ValueError(f"unknown path {kind!r}: expected one of {', '.join(PATHS)}")
+        points = read_waypoints(e.waypoints)
+        path = segments(np.vstack([tip, points]), e.speed, e.settle_time, period)
     tracked = joint_reference(arm, path, start)
-    approach = joint_move(np.zeros(6), start, e["approach_time"], period)
+    approach = joint_move(np.zeros(len(start)), start, e.approach_time, period)
     return JointReference(path, np.concatenate([approach, tracked.reference]), tracked.orientation,
                           len(approach))

@@ -17,23 +17,26 @@ together, so a second stage runs each joint's best few candidates with the other
 description's current gains are the first trial, and the result falls back to them if the
 tuned set, run together, scores worse: tuning never reports worse gains.
 
->>> from pneumarm.description import load
->>> d = perturb(load(), {"friction.coulomb": 2.0})
->>> d["friction"]["coulomb"]
-0.6
+The spread perturbs the *plant* only (:func:`pneumarm.description.perturbed`): the
+controllers are always designed from the description's model.
+
+>>> from pneumarm.description import load, perturbed
+>>> d = perturbed(load(), {"joints.*.coulomb_friction": 2.0})
+>>> d.plant.joint("elbow").coulomb_friction, d.model.joint("elbow").coulomb_friction
+(0.6, 0.3)
 """
 
 from __future__ import annotations
 
-import copy
 import math
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from pneumarm import kinematics, models, plants, trajectory
-from pneumarm.description import Description
+from pneumarm import kinematics, plants, trajectory
+from pneumarm.description import GAINS, Description, perturbed, physical_parameters
 from pneumarm.results import write_json
 
 #: Search ranges (all log-uniform) of each controller's per-joint gains.
@@ -44,19 +47,6 @@ SEARCH = {
     "psmc": {"kp": (10.0, 1e6), "kd": (1.0, 3000.0), "ki_over_kp": (0.1, 100.0), "sliding_time_constant": (0.005, 1.0)},
     "adrc": {"closed_loop_bandwidth": (1.0, 300.0), "observer_bandwidth": (20.0, 1500.0)},
 }
-
-#: The physical parameters a perturbation may scale (dotted keys of the description). The
-#: kinematics stay nominal: the controllers' references come from them.
-PHYSICAL = (
-    "valve.transport_delay", "valve.time_constant_short", "valve.time_constant_long",
-    "friction.coulomb", "friction.viscous", "hysteresis.half_width", "hysteresis.stroke",
-    "links.base_mass", "links.upper_arm_mass", "links.forearm_mass", "links.wrist_mass",
-    "links.payload_mass", "links.wrist_length", "links.link_radius",
-    "pneumatics.pre_contraction", "encoder.noise_std",
-    "joints.base.torque_constant", "joints.base.resistance", "joints.base.rotor_inertia",
-    "joints.shoulder.pulley_radius", "joints.elbow.pulley_radius", "joints.forearm.pulley_radius",
-    "joints.wrist.pulley_radius", "joints.hand.pulley_radius",
-)
 
 #: Weight in a score of the robust spread's extra plants: constraints more than targets,
 #: allowed four times the error (instability still dominates).
@@ -69,69 +59,57 @@ COMBINE_CANDIDATES = 6
 UNSTABLE_SCORE = 1e3
 
 
-def perturb(desc: Description, factors: dict[str, float]) -> Description:
-    """A copy of ``desc`` with each dotted key's value multiplied by its factor."""
-    out = copy.deepcopy(desc)
-    for key, factor in factors.items():
-        if not math.isfinite(factor) or factor <= 0.0:
-            raise ValueError(f"perturbation factor for {key!r} = {factor}: must be finite and > 0")
-        *parents, leaf = key.split(".")
-        node = out
-        for p in parents:
-            node = node.get(p) if isinstance(node, dict) else None
-            if not isinstance(node, dict):
-                raise ValueError(f"unknown parameter {key!r}")
-        if not isinstance(node.get(leaf), (int, float)) or isinstance(node.get(leaf), bool):
-            raise ValueError(f"parameter {key!r} is not a number")
-        node[leaf] = float(node[leaf]) * factor
-    return out
-
-
-def random_factors(seed: int, spread: float) -> dict[str, float]:
-    """A factor uniform in ``[1 - spread, 1 + spread]`` for every :data:`PHYSICAL` parameter."""
+def random_factors(desc: Description, seed: int, spread: float) -> dict[str, float]:
+    """A factor uniform in ``[1 - spread, 1 + spread]`` for every physical parameter of the
+    plant (:func:`pneumarm.description.physical_parameters`)."""
     rng = np.random.default_rng(seed)
-    return {key: float(rng.uniform(1.0 - spread, 1.0 + spread)) for key in PHYSICAL}
+    return {key: float(rng.uniform(1.0 - spread, 1.0 + spread)) for key in physical_parameters(desc)}
 
 
 def spread(desc: Description, robust: bool = False) -> list[tuple[str, str, Description, float]]:
-    """The (label, plant, description, weight) of every plant a tuning is judged on: on the
-    decoupled arm the nominal plant, slow valves (lag and delay × 1.5), heavy (payload × 2.5,
-    friction and hysteresis × 1.5) and light (payload × 0.25, wrist × 0.7, friction × 0.5);
+    """The (label, plant, description, weight) of every plant a tuning is judged on (each a
+    perturbation of the description's plant): on the decoupled arm the nominal plant, slow
+    valves (lag and delay × 1.5), heavy (payload × 2.5, friction and hysteresis × 1.5) and
+    light (payload × 0.25, the last three links × 0.7, friction × 0.5);
     and the nominal MuJoCo arm, where coupling limits how stiff the light wrist joints may be
     tuned. ``robust`` adds, at :data:`ROBUST_WEIGHT`, MuJoCo with slow valves and two MuJoCo
     plants with every physical parameter off by up to ±20 % (seeds 900 and 901, apart from
     the robustness sweep's, which stays an independent check). Plant ``k`` of the list draws
     its sensor noise from seed ``k``."""
-    slow = {"valve.time_constant_short": 1.5, "valve.time_constant_long": 1.5, "valve.transport_delay": 1.5}
+    slow = {"valves.*.time_constant": 1.5, "valves.*.transport_delay": 1.5}
+    last = {f"joints.{n}.link.mass": 0.7 for n in desc.names[-3:]}
+    payload = {"payload.mass": 2.5} if desc.plant.payload.mass > 0 else {}
+    heavy = {**payload, "joints.*.coulomb_friction": 1.5}
+    if desc.plant.canonical["muscles"]:
+        heavy["muscles.*.hysteresis_half_width"] = 1.5
+    light = {**({"payload.mass": 0.25} if payload else {}), **last, "joints.*.coulomb_friction": 0.5}
     out = [
         ("nominal", "decoupled", desc, 1.0),
-        ("slow valves", "decoupled", perturb(desc, slow), 1.0),
-        ("heavy", "decoupled", perturb(desc, {"links.payload_mass": 2.5, "friction.coulomb": 1.5,
-                                              "hysteresis.half_width": 1.5}), 1.0),
-        ("light", "decoupled", perturb(desc, {"links.payload_mass": 0.25, "links.wrist_mass": 0.7,
-                                              "friction.coulomb": 0.5}), 1.0),
+        ("slow valves", "decoupled", perturbed(desc, slow), 1.0),
+        ("heavy", "decoupled", perturbed(desc, heavy), 1.0),
+        ("light", "decoupled", perturbed(desc, light), 1.0),
         ("nominal on MuJoCo", "mujoco", desc, 1.0),
     ]
     if robust:
-        out += [("slow valves on MuJoCo", "mujoco", perturb(desc, slow), ROBUST_WEIGHT)] + [
-            (f"random ±20 % on MuJoCo (seed {k})", "mujoco", perturb(desc, random_factors(k, 0.2)), ROBUST_WEIGHT)
-            for k in (900, 901)]
+        out += [("slow valves on MuJoCo", "mujoco", perturbed(desc, slow), ROBUST_WEIGHT)] + [
+            (f"random ±20 % on MuJoCo (seed {k})", "mujoco", perturbed(desc, random_factors(desc, k, 0.2)),
+             ROBUST_WEIGHT) for k in (900, 901)]
     return out
 
 
-def joint_errors(desc: Description, kind: str, reference: np.ndarray, plant_desc: Description,
-                 gains: dict[str, dict] | None = None, seed: int = 0, start: int = 0,
-                 plant: str = "decoupled") -> np.ndarray:
+def joint_errors(desc: Description, kind: str, reference: np.ndarray, gains: dict | None = None,
+                 seed: int = 0, start: int = 0, plant: str = "decoupled") -> np.ndarray:
     """Each joint's maximum absolute error (deg) along ``reference[start:]`` on ``plant``
-    (of ``plant_desc``) under ``kind`` designed from ``desc``. A joint whose error anywhere
-    (the approach included) passes ``experiments.tracking.abort_error`` scores
-    :data:`UNSTABLE_SCORE`, as do all if the run did not finish; the run itself goes on, so
-    on the decoupled arm the other joints' scores stay exact."""
-    abort = desc["experiments"]["tracking"]["abort_error"]
-    r = plants.simulate(desc, plant, kind, reference, seed=seed, progress=False,
-                        plant_desc=plant_desc, gains=gains, abort_error=math.inf)
+    (of ``desc.plant``) under ``kind`` designed from ``desc.model`` (``gains``: joint name ->
+    gains object). A joint whose error anywhere (the approach included) passes
+    ``experiments.tracking.abort_error`` scores :data:`UNSTABLE_SCORE`, as do all if the run
+    did not finish; the run itself goes on, so on the decoupled arm the other joints' scores
+    stay exact."""
+    abort = desc.experiments.tracking.abort_error
+    r = plants.simulate(desc, plant, kind, reference, seed=seed, progress=False, gains=gains,
+                        abort_error=math.inf)
     if not r["stable"]:
-        return np.full(len(models.JOINT_NAMES), UNSTABLE_SCORE)
+        return np.full(len(desc.names), UNSTABLE_SCORE)
     error = np.abs(r["angle"] - r["reference"])
     return np.where(error.max(axis=0) > abort, UNSTABLE_SCORE, np.degrees(error[start:].max(axis=0)))
 
@@ -148,23 +126,25 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
     if trials < 1:
         raise ValueError(f"trials = {trials}: must be >= 1")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    ref = trajectory.from_description(desc, kinematics.arm(desc))
+    ref = trajectory.from_description(desc, kinematics.tracked(desc))
     plant_set = spread(desc, robust)
+    cls = GAINS[kind]
     weights = np.array([w for *_, w in plant_set])[:, None]
 
     def worst(scores: np.ndarray) -> np.ndarray:
         """Per joint, the largest weighted score over the plants."""
         return (weights * scores).max(axis=0)
 
-    names = models.JOINT_NAMES
+    names = desc.names
     studies = {n: optuna.create_study(sampler=optuna.samplers.TPESampler(seed=seed + i))
                for i, n in enumerate(names)}
     for n in names:
-        studies[n].enqueue_trial(models.gains(desc, kind, n))
+        studies[n].enqueue_trial(asdict(desc.controllers.gains[kind][n]))
 
     def together(gains: dict[str, dict]) -> np.ndarray:
-        """(plant, joint) scores of ``gains`` run together."""
-        return np.array([joint_errors(desc, kind, ref.reference, p, gains, seed=k, start=ref.path_start, plant=name)
+        """(plant, joint) scores of ``gains`` (joint -> parameters) run together."""
+        typed = {n: cls(**g) for n, g in gains.items()}
+        return np.array([joint_errors(p, kind, ref.reference, typed, seed=k, start=ref.path_start, plant=name)
                          for k, (_, name, p, _) in enumerate(plant_set)])
 
     best: dict[str, tuple[float, dict]] = {}
@@ -204,7 +184,7 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
                 chosen, combined = trial, scores
     steps.close()
     if total(combined) > total(default_scores):
-        chosen, combined = {n: models.gains(desc, kind, n) for n in names}, default_scores
+        chosen, combined = {n: asdict(desc.controllers.gains[kind][n]) for n in names}, default_scores
     result = {
         "controller": kind, "trials": trials, "spread": [label for label, *_ in plant_set],
         "score": "largest weighted max |error| of the joint along the tracking path over the spread (deg), "

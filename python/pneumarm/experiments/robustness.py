@@ -1,9 +1,9 @@
 """Robustness sweep: Table 2 over many plants with every physical parameter perturbed.
 
-Sample ``k`` multiplies each parameter of :data:`pneumarm.tuning.PHYSICAL` by a factor drawn
-uniformly from ``[1 - spread, 1 + spread]`` (seeded by ``seed + k``); the controllers stay
-those designed from the nominal description, as on a real arm whose parameters are only known
-to within ``spread``. Samples run in parallel processes. Writes ``robustness.parquet`` (one
+Sample ``k`` multiplies each physical parameter of the *plant*
+(:func:`pneumarm.description.physical_parameters`) by a factor drawn uniformly from
+``[1 - spread, 1 + spread]`` (seeded by ``seed + k``); the controllers stay those designed from
+the model, as on a real arm whose parameters are only known to within ``spread``. Samples run in parallel processes. Writes ``robustness.parquet`` (one
 row per sample and controller: the factors and the Table 2 metrics), ``robustness.json``
 (median, 5th and 95th percentiles, worst and the stable fraction per controller and metric)
 and ``robustness.png``.
@@ -20,40 +20,39 @@ import numpy as np
 from tqdm import tqdm
 
 from pneumarm import kinematics, plants, plots, trajectory
-from pneumarm.description import Description
+from pneumarm.description import Description, perturbed, physical_parameters
 from pneumarm.experiments import tracking
-from pneumarm.models import JOINT_NAMES
 from pneumarm.results import write_json, write_table
-from pneumarm.tuning import PHYSICAL, perturb, random_factors
-
-#: The Table 2 metrics summarised, as (group, field) of :func:`tracking.metrics`.
-METRICS = [("end_effector", "max_error_mm"), ("end_effector", "mse_mm2")] + [
-    (n, f) for n in JOINT_NAMES for f in ("max_abs_error_deg", "mse_deg2")]
+from pneumarm.tuning import random_factors
 
 
-def factors(sample: int, spread: float, seed: int) -> dict[str, float]:
-    """The factor of each physical parameter for ``sample``."""
-    return random_factors(seed + sample, spread)
+def metric_keys(joints: tuple[str, ...] | list[str]) -> list[tuple[str, str]]:
+    """The Table 2 metrics summarised, as (group, field) of :func:`tracking.metrics`."""
+    return [(p, f) for p, _ in tracking.POINTS for f in ("max_error_mm", "mse_mm2")] + [
+        (n, f) for n in joints for f in ("max_abs_error_deg", "mse_deg2")]
+
+
+def factors(desc: Description, sample: int, spread: float, seed: int) -> dict[str, float]:
+    """The factor of each physical parameter of the plant for ``sample``."""
+    return random_factors(desc, seed + sample, spread)
 
 
 def _one(desc: Description, plant: str, controllers: list[str], sample: int, spread: float, seed: int) -> list[dict]:
-    arm = kinematics.arm(desc)
-    ref = trajectory.from_description(desc, arm)
-    f = factors(sample, spread, seed)
-    plant_desc = perturb(desc, f)
+    ref = trajectory.from_description(desc, kinematics.tracked(desc))
+    f = factors(desc, sample, spread, seed)
+    sampled = perturbed(desc, f)
     rows = []
     for kind in controllers:
-        r = plants.simulate(desc, plant, kind, ref.reference, seed=seed + sample, progress=False,
-                            plant_desc=plant_desc)
-        m = tracking.metrics(arm, ref, r)
+        r = plants.simulate(sampled, plant, kind, ref.reference, seed=seed + sample, progress=False)
+        m = tracking.metrics(sampled, ref, r)
         row = {"sample": sample, "controller": kind, "stable": m["stable"], "stopped": m["stopped"] or ""}
-        row.update({f"{g}.{k}": m[g][k] for g, k in METRICS})
+        row.update({f"{g}.{k}": m[g][k] for g, k in metric_keys(desc.names)})
         row.update({f"factor.{k}": v for k, v in f.items()})
         rows.append(row)
     return rows
 
 
-def summarise(rows: list[dict], controllers: list[str]) -> dict:
+def summarise(rows: list[dict], controllers: list[str], joints: tuple[str, ...]) -> dict:
     """Per controller and metric: median, 5th and 95th percentiles and worst (stable runs),
     and the fraction of runs that stayed stable."""
     out = {}
@@ -61,7 +60,7 @@ def summarise(rows: list[dict], controllers: list[str]) -> dict:
         mine = [r for r in rows if r["controller"] == kind]
         ok = [r for r in mine if r["stable"]]
         stats = {}
-        for g, k in METRICS:
+        for g, k in metric_keys(joints):
             v = np.array([r[f"{g}.{k}"] for r in ok], dtype=float)
             stats[f"{g}.{k}"] = ({"median": float(np.median(v)), "p5": float(np.percentile(v, 5)),
                                   "p95": float(np.percentile(v, 95)), "worst": float(v.max())}
@@ -79,7 +78,7 @@ def run(desc: Description, controllers: list[str], samples: int, spread: float, 
         raise ValueError(f"spread = {spread}: valid range is [0, 1)")
     if plant not in plants.PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(plants.PLANTS)}")
-    trajectory.from_description(desc, kinematics.arm(desc))  # refuse a bad path before forking
+    trajectory.from_description(desc, kinematics.tracked(desc))  # refuse a bad path before forking
     rows: list[dict] = []
     workers = workers or os.cpu_count() or 1
     # "spawn", not fork: a forked child inherits the parent's rayon pool (batch kinematics) and
@@ -92,18 +91,19 @@ def run(desc: Description, controllers: list[str], samples: int, spread: float, 
     rows.sort(key=lambda r: (r["sample"], controllers.index(r["controller"])))
     write_table(out / "robustness.parquet", {k: [r[k] for r in rows] for k in rows[0]})
     summary = {"experiment": "robustness sweep (Table 2 over perturbed plants)", "plant": plant,
-               "samples": samples, "spread": spread, "seed": seed, "parameters": list(PHYSICAL),
-               "controllers": summarise(rows, controllers)}
+               "samples": samples, "spread": spread, "seed": seed, "joints": list(desc.names),
+               "parameters": physical_parameters(desc), "controllers": summarise(rows, controllers, desc.names)}
     write_json(out / "robustness.json", summary)
-    plots.robustness_figure(rows, controllers, out / "robustness.png")
+    plots.robustness_figure(rows, controllers, list(desc.names), out / "robustness.png")
     return summary
 
 
 def table_markdown(summary: dict) -> str:
     """Median [5th-95th percentile] of the end-effector and joint maximum errors per controller."""
     kinds = list(summary["controllers"])
-    keys = [("end_effector.max_error_mm", "end effector max error (mm)")] + [
-        (f"{n}.max_abs_error_deg", f"{n} max abs error (deg)") for n in JOINT_NAMES]
+    keys = [("end_effector.max_error_mm", "end effector max error (mm)"),
+            ("tool.max_error_mm", "tool point max error (mm)")] + [
+        (f"{n}.max_abs_error_deg", f"{n} max abs error (deg)") for n in summary["joints"]]
     lines = ["| metric | " + " | ".join(kinds) + " |", "|---|" + "---|" * len(kinds),
              "| stable runs | " + " | ".join(f"{summary['controllers'][k]['stable_fraction']:.0%}" for k in kinds) + " |"]
     for key, label in keys:

@@ -30,30 +30,25 @@ class Scenario:
 
 
 def scenario(desc: Description) -> Scenario:
-    """The Eq. 38 reference and the load windows of ``experiments.setpoint``."""
-    s = desc["experiments"]["setpoint"]
-    period = desc["control"]["period"]
-    if not 0.0 < s["switch_time"] < s["duration"]:
-        raise ValueError(
-            f"invalid experiments.setpoint.switch_time = {s['switch_time']}: "
-            f"valid range is (0, duration = {s['duration']})")
-    n = int(round(s["duration"] / period))
+    """The Eq. 38 reference and the load windows of ``experiments.setpoint`` (checked when
+    the description was loaded)."""
+    s = desc.experiments.setpoint
+    period = desc.control.period
+    n = int(round(s.duration / period))
     t = np.arange(n) * period
     reference = np.zeros((n, 3))
-    reference[:, 0] = np.where(t < s["switch_time"], s["high"], s["low"])
+    reference[:, 0] = np.where(t < s.switch_time, s.high, s.low)
     load = np.zeros(n)
-    windows = [tuple(map(float, w)) for w in s["load_windows"]]
+    windows = list(s.load_windows)
     for i, (start, end) in enumerate(windows):
-        if not 0.0 <= start < end <= s["duration"]:
-            raise ValueError(f"invalid load window {[start, end]}: need 0 <= start < end <= duration")
-        load[(t >= start) & (t < end)] = s["load_torque"] * (-1) ** i
+        load[(t >= start) & (t < end)] = s.load_torque * (-1) ** i
     return Scenario(t, reference, load, windows)
 
 
 def _segments(desc: Description, sc: Scenario) -> list[tuple[float, float]]:
     """Intervals between successive events (steps, load on, load off)."""
-    s = desc["experiments"]["setpoint"]
-    marks = sorted({0.0, s["switch_time"], s["duration"], *[x for w in sc.events for x in w]})
+    s = desc.experiments.setpoint
+    marks = sorted({0.0, s.switch_time, s.duration, *[x for w in sc.events for x in w]})
     return list(zip(marks[:-1], marks[1:]))
 
 
@@ -67,15 +62,15 @@ def metrics(desc: Description, sc: Scenario, run: dict[str, np.ndarray]) -> dict
     """Overshoot (% of step), settling time (2 % band), steady-state error, peak velocity
     and RMS error, in degrees and seconds. Steady state is the last 0.5 s of each quiet
     segment (after a step or a release, before the next event)."""
-    s = desc["experiments"]["setpoint"]
+    s = desc.experiments.setpoint
     t, angle = run["time"], np.degrees(run["angle"])
     err = np.degrees(run["reference"] - run["angle"])
-    high, low = math.degrees(s["high"]), math.degrees(s["low"])
+    high, low = math.degrees(s.high), math.degrees(s.low)
     step = abs(high - low)
-    first_load = min([w[0] for w in sc.events] + [s["switch_time"]])
-    second_load = min([w[0] for w in sc.events if w[0] >= s["switch_time"]] + [s["duration"]])
+    first_load = min([w[0] for w in sc.events] + [s.switch_time])
+    second_load = min([w[0] for w in sc.events if w[0] >= s.switch_time] + [s.duration])
     up = t < first_load
-    down = (t >= s["switch_time"]) & (t < second_load)
+    down = (t >= s.switch_time) & (t < second_load)
     overshoot_up = _overshoot(angle[up], float(angle[0]), high)
     overshoot_down = _overshoot(angle[down], high, low)
 
@@ -98,7 +93,7 @@ def metrics(desc: Description, sc: Scenario, run: dict[str, np.ndarray]) -> dict
         "overshoot_percent": max(overshoot_up, overshoot_down),
         "overshoot_step_up_percent": overshoot_up,
         "overshoot_step_down_percent": overshoot_down,
-        "settling_time_s": max(settling(up, 0.0), settling(down, s["switch_time"])),
+        "settling_time_s": max(settling(up, 0.0), settling(down, s.switch_time)),
         "steady_state_error_deg": float(max(quiet)),
         "peak_velocity_deg_s": float(np.degrees(np.abs(run["velocity"])).max()),
         "rms_error_deg": float(np.sqrt(np.mean(err**2))),
@@ -111,14 +106,14 @@ def metrics(desc: Description, sc: Scenario, run: dict[str, np.ndarray]) -> dict
 def run(desc: Description, controllers: list[str], out: Path, progress: bool = True) -> dict:
     """Runs the set-point test for ``controllers``; writes ``setpoint.parquet``,
     ``setpoint_metrics.json`` and ``fig11_setpoint.png`` into ``out``; returns the metrics."""
-    s = desc["experiments"]["setpoint"]
-    joint = s["joint"]
+    s = desc.experiments.setpoint
+    joint = s.joint
     plant = models.pma_plant(desc, joint)
     sc = scenario(desc)
     runs, results = {}, {}
     for kind in tqdm(controllers, desc="set-point", unit="controller", disable=not progress):
         ctrl = models.controller(desc, kind, joint)
-        r = plant.simulate(ctrl, sc.reference, sc.external_torque, seed=s["seed"])
+        r = plant.simulate(ctrl, sc.reference, sc.external_torque, seed=s.seed)
         runs[kind] = r
         results[kind] = metrics(desc, sc, r)
     columns: dict[str, list] = {"controller": []}
@@ -134,7 +129,8 @@ def run(desc: Description, controllers: list[str], out: Path, progress: bool = T
         "joint": joint,
         "controllers": results,
         "units": {"angles": "deg", "time": "s", "velocity": "deg/s"},
-        "parameters": {"setpoint": s, "controllers": desc["controllers"], "control": desc["control"]},
+        "parameters": {k: v for k, v in desc.as_dict().items() if k in ("controllers", "control")}
+        | {"setpoint": desc.as_dict()["experiments"]["setpoint"]},
     }
     write_json(out / "setpoint_metrics.json", summary)
     plots.setpoint_figure(runs, out / "fig11_setpoint.png", title=f"Set-point compliance test, {joint} joint")

@@ -1,9 +1,11 @@
 """End-effector path tracking (paper Figs. 13-17, Table 2) on the arm, every controller.
 
 Table 2 metrics, over the path (the approach move from rest is excluded): per joint the
-maximum absolute error and the mean-square error (deg, deg²); for the end effector the
-maximum Euclidean error of Eq. 39 and its mean square (mm, mm²). The end-effector error is
-that of the true joint angles' tool point against the desired path.
+maximum absolute error and the mean-square error (deg, deg²); the maximum Euclidean error of
+Eq. 39 and its mean square (mm, mm²) of two points: ``end_effector``, the origin of the last
+joint frame (the paper's quantity, Eq. 6's p), and ``tool``, the tool point, where wrist
+errors show. Each compares the point of the true joint angles (the plant's kinematics)
+with the same point of the reference angles (the model's).
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ from tqdm import tqdm
 
 from pneumarm import kinematics, plants, plots, trajectory
 from pneumarm.description import Description
-from pneumarm.models import JOINT_NAMES
 from pneumarm.results import write_json, write_table
 
 #: The paper's Table 2 (NPSMC on the real arm): max |error| and MSE, deg and deg², mm and mm².
@@ -23,21 +24,28 @@ PAPER_TABLE2 = {"end_effector": (8.6751, 6.8802), "shoulder": (0.3302, 0.0194),
                 "elbow": (0.3082, 0.0080), "wrist": (0.2435, 0.0117)}
 
 
-def metrics(arm, ref: trajectory.JointReference, run: dict) -> dict:
+#: The two points of Table 2 and the tip of their chains.
+POINTS = (("end_effector", False), ("tool", True))
+
+
+def metrics(desc: Description, ref: trajectory.JointReference, run: dict) -> dict:
     """Table 2 for one run (path part only). A run stopped as unstable keeps the metrics of
     the part it ran (None if it never reached the path) and says why in ``stopped``."""
     k0 = ref.path_start
     angle, desired = run["angle"][k0:], run["reference"][k0:]
+    names = desc.names
     if len(angle) == 0:
-        empty = {n: {"max_abs_error_deg": None, "mse_deg2": None} for n in JOINT_NAMES}
-        return {**empty, "end_effector": {"max_error_mm": None, "mse_mm2": None},
-                "stable": run["stable"], "stopped": run["stopped"]}
+        empty = {n: {"max_abs_error_deg": None, "mse_deg2": None} for n in names}
+        points = {p: {"max_error_mm": None, "mse_mm2": None} for p, _ in POINTS}
+        return {**empty, **points, "stable": run["stable"], "stopped": run["stopped"]}
     err = np.degrees(angle - desired)
-    tool = arm.forward_batch(np.ascontiguousarray(angle))[:, :3, 3]
-    ee = np.linalg.norm(tool - ref.path.position[: len(tool)], axis=1) * 1000
     out = {n: {"max_abs_error_deg": float(np.abs(err[:, i]).max()),
-               "mse_deg2": float(np.mean(err[:, i] ** 2))} for i, n in enumerate(JOINT_NAMES)}
-    out["end_effector"] = {"max_error_mm": float(ee.max()), "mse_mm2": float(np.mean(ee**2))}
+               "mse_deg2": float(np.mean(err[:, i] ** 2))} for i, n in enumerate(names)}
+    for point, tool in POINTS:
+        true = kinematics.chain(desc.plant, tool).forward_batch(np.ascontiguousarray(angle))[:, :3, 3]
+        wanted = kinematics.chain(desc.model, tool).forward_batch(np.ascontiguousarray(desired))[:, :3, 3]
+        e = np.linalg.norm(true - wanted, axis=1) * 1000
+        out[point] = {"max_error_mm": float(e.max()), "mse_mm2": float(np.mean(e**2))}
     out["stable"] = run["stable"]
     out["stopped"] = run["stopped"]
     return out
@@ -48,8 +56,12 @@ def table_markdown(results: dict[str, dict]) -> str:
     lines = ["| quantity | paper (NPSMC) | " + " | ".join(results) + " |",
              "|---|---|" + "---|" * len(results)]
     rows = [("end effector max error (mm)", "end_effector", "max_error_mm", 0),
-            ("end effector MSE (mm²)", "end_effector", "mse_mm2", 1)]
-    for n in JOINT_NAMES:
+            ("end effector MSE (mm²)", "end_effector", "mse_mm2", 1),
+            ("tool point max error (mm)", "tool", "max_error_mm", 0),
+            ("tool point MSE (mm²)", "tool", "mse_mm2", 1)]
+    first = next(iter(results.values()))
+    names = [k for k, v in first.items() if isinstance(v, dict) and "max_abs_error_deg" in v]
+    for n in names:
         rows += [(f"{n} max abs error (deg)", n, "max_abs_error_deg", 0), (f"{n} MSE (deg²)", n, "mse_deg2", 1)]
     def cell(r: dict, key: str, field: str) -> str:
         v = r[key][field]
@@ -71,30 +83,33 @@ def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujo
     MuJoCo frame strip and GIF of the first controller's run into ``out``."""
     if plant not in plants.PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(plants.PLANTS)}")
-    arm = kinematics.arm(desc)
-    ref = trajectory.from_description(desc, arm)
-    seed = desc["experiments"]["tracking"]["seed"]
+    ref = trajectory.from_description(desc, kinematics.tracked(desc))
+    seed = desc.experiments.tracking.seed
+    names = desc.names
     runs, results = {}, {}
     for kind in tqdm(controllers, desc=f"tracking ({plant})", unit="controller", disable=not progress):
         r = plants.simulate(desc, plant, kind, ref.reference, seed=seed, progress=progress)
-        runs[kind], results[kind] = r, metrics(arm, ref, r)
+        runs[kind], results[kind] = r, metrics(desc, ref, r)
     columns: dict[str, list] = {"controller": [], "time": []}
     for kind, r in runs.items():
         columns["controller"].extend([kind] * r["completed"])
         columns["time"].extend(r["time"].tolist())
         for name, values in r.items():
             if isinstance(values, np.ndarray) and values.ndim == 2:
-                for i, joint in enumerate(JOINT_NAMES):
+                for i, joint in enumerate(names):
                     columns.setdefault(f"{name}_{joint}", []).extend(values[:, i].tolist())
     write_table(out / "tracking.parquet", columns)
     summary = {"experiment": "path tracking (Figs. 13-17, Table 2)", "plant": plant,
-               "path": desc["experiments"]["tracking"], "controllers": results,
+               "joints": list(names), "path": desc.as_dict()["experiments"]["tracking"], "controllers": results,
                "paper_table2": PAPER_TABLE2,
                "units": {"joint errors": "deg, deg^2", "end effector": "mm, mm^2"}}
-    for number, joint in ((13, "shoulder"), (14, "elbow"), (15, "wrist")):
-        plots.joint_tracking_figure(runs, JOINT_NAMES.index(joint), ref.path_start,
+    figures = [(n, j) for n, j in ((13, "shoulder"), (14, "elbow"), (15, "wrist")) if j in names]
+    figures = figures or [(13 + i, j) for i, j in enumerate(names[:3])]
+    for number, joint in figures:
+        plots.joint_tracking_figure(runs, names.index(joint), ref.path_start,
                                     out / f"fig{number}_{joint}.png", f"{joint} joint")
-    traces = {k: arm.forward_batch(np.ascontiguousarray(r["angle"]))[:, :3, 3] for k, r in runs.items()}
+    tip = kinematics.tracked(desc, desc.plant)
+    traces = {k: tip.forward_batch(np.ascontiguousarray(r["angle"]))[:, :3, 3] for k, r in runs.items()}
     tools = {k: t[ref.path_start:] for k, t in traces.items()}
     plots.path_figure(ref.path.position, tools, out / "fig16_path.png")
     plots.end_effector_error_figure(ref.path.time, ref.path.position, tools, out / "fig17_ee_error.png")
