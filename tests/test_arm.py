@@ -13,12 +13,12 @@ from pneumarm.experiments import tracking, workspace
 
 @pytest.fixture(scope="module")
 def arm(desc):
-    return kinematics.arm(desc)
+    return kinematics.chain(desc.model, tool=False)
 
 
 def random_angles(arm, n, seed=0):
     lim = np.array(arm.limits)
-    return np.random.default_rng(seed).uniform(lim[:, 0], lim[:, 1], size=(n, 6))
+    return np.random.default_rng(seed).uniform(lim[:, 0], lim[:, 1], size=(n, len(lim)))
 
 
 def test_mjcf_and_urdf_match_our_kinematics(desc, arm):
@@ -26,15 +26,19 @@ def test_mjcf_and_urdf_match_our_kinematics(desc, arm):
     d = mujoco.MjData(m)
     model = pin.buildModelFromXML(export.urdf(desc))
     data = model.createData()
+    tool_frame = model.getFrameId("tool")
     tool = m.site("tool").id
+    with_tool = kinematics.chain(desc.model)
     for q in random_angles(arm, 1000):
-        ours = np.array(arm.forward(q.tolist()))
+        ours, ours_tool = np.array(arm.forward(q.tolist())), np.array(with_tool.forward(q.tolist()))
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
-        assert np.abs(d.site_xpos[tool] - ours[:3, 3]).max() < 1e-12
-        assert np.abs(d.site_xmat[tool].reshape(3, 3) - ours[:3, :3]).max() < 1e-12
+        assert np.abs(d.site_xpos[tool] - ours_tool[:3, 3]).max() < 1e-12
+        assert np.abs(d.site_xmat[tool].reshape(3, 3) - ours_tool[:3, :3]).max() < 1e-12
         pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
         assert np.abs(data.oMi[6].homogeneous - ours).max() < 1e-12
+        assert np.abs(data.oMf[tool_frame].homogeneous - ours_tool).max() < 1e-12
 
 
 def test_mjcf_inertia_equals_pinocchio_crba_of_the_urdf(desc, arm):
@@ -56,7 +60,7 @@ def test_mjcf_inertia_equals_pinocchio_crba_of_the_urdf(desc, arm):
 
 def test_joint_reference_rates_are_the_derivatives_of_the_ik_angles(desc, arm):
     ref = trajectory.from_description(desc, arm)
-    r, dt = ref.reference, desc["control"]["period"]
+    r, dt = ref.reference, desc.control.period
     velocity = np.gradient(r[:, :, 0], dt, axis=0)
     acceleration = np.gradient(r[:, :, 1], dt, axis=0)
     inner = slice(ref.path_start + 5, -5)
@@ -101,8 +105,8 @@ def test_unknown_plant_is_refused(desc):
 
 
 def test_workspace_reach_is_bounded_by_eq8(desc):
-    k = desc["kinematics"]
-    outer = math.sqrt(k["d2"] ** 2 + (k["a2"] + k["d4"]) ** 2)
+    dh = desc.model.kinematics.dh   # Table 1: d2 = dh[1][2], a2 = dh[2][1], d4 = dh[3][2]
+    outer = math.sqrt(dh[1][2] ** 2 + (dh[2][1] + dh[3][2]) ** 2)
     points = workspace.sample(desc, 20000, seed=0)
     reach = np.linalg.norm(points, axis=1)
     assert reach.max() <= outer + 1e-12 and reach.max() > outer - 0.01
@@ -117,14 +121,14 @@ def test_an_unstable_run_is_stopped_and_its_data_kept(desc, arm):
     assert 0 < r["completed"] < len(ref.reference) and len(r["angle"]) == r["completed"]
     worst = np.abs(r["angle"][-1] - r["reference"][-1]).max()
     assert worst > math.radians(30.0)
-    m = tracking.metrics(arm, ref, r)
+    m = tracking.metrics(bad, ref, r)
     assert m["stopped"] == r["stopped"] and not m["stable"]
     assert "unstable" in tracking.table_markdown({"npsmc": m})
 
 
 def test_spring_compensation_is_the_pair_stiffness_over_its_torque_gain(desc):
     from pneumarm import models
-    j = models.pma_joint(desc, "hand")
+    j = models.pma_joint(desc, "hand", desc.model)
     g = models.spring_compensation(desc, "hand")
     # Holding angle θ needs the muscle torque to vanish at the command ΔP = g θ (small θ);
     # a command ΔP sets the muscles to P0 ± ΔP.

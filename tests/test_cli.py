@@ -18,7 +18,7 @@ def test_help(argv, capsys):
 
 @pytest.mark.parametrize("override, message", [
     ("pneumatics.bias_pressure=nan", "bias_pressure"),
-    ("pneumatics.nope=1", "unknown parameter"),
+    ("pneumatics.nope=1", "unknown key"),
     ("pneumatics.supply_pressure=1.0e5", "supply_pressure"),
     ("control.period=-1.0", "period"),
     ("pneumatics.bias_pressure=abc", "must be a number"),

@@ -77,8 +77,8 @@ def test_terms_exposed_for_logging():
 @pytest.mark.parametrize("override", [
     "controllers.npsmc.input_gain_scale=0.65",   # b0 = 0.65 x true gain
     "controllers.npsmc.input_gain_scale=1.5",
-    "links.payload_mass=0.6",                    # three times the payload
-    "friction.coulomb=0.6",
+    "plant.payload.mass=0.6",                    # three times the payload, unknown to the controller
+    "plant.friction.coulomb=0.6",
 ])
 def test_npsmc_setpoint_over_a_spread_of_plants(desc, override, tmp_path):
     from pneumarm.description import apply_overrides

@@ -26,7 +26,7 @@ def test_torque_matches_eq2(desc):
 def test_static_equilibrium_matches_root_of_eq2(desc):
     """Open loop, constant valve commands: the joint settles where Eq. 2's torques cancel."""
     overrides = ["friction.coulomb=0.0", "friction.viscous=0.5", "encoder.noise_std=0.0",
-                 "hysteresis.half_width=0.0"]
+                 "plant.muscles.mas20_300.hysteresis_half_width=0.0"]
     d = __import__("pneumarm.description", fromlist=["x"]).apply_overrides(desc, overrides)
     plant = models.pma_plant(d, "elbow")
     joint = models.pma_joint(d, "elbow")
@@ -64,7 +64,9 @@ def test_hysteresis_loop_width_and_rate_independence(desc):
     """Maxwell-slip: once saturated, the torque going up and coming down differ by
     2 r h (P_L + P_R) / P_supply (h the force half-width), at any sampling of the path."""
     j = models.pma_joint(desc, "elbow")
-    h, r, supply = desc["hysteresis"]["half_width"], 0.03, desc["pneumatics"]["supply_pressure"]
+    muscle = desc.plant.joint("elbow").left.muscle   # half-width at the muscle's rated pressure
+    h, r, supply = muscle.hysteresis_half_width, 0.03, muscle.max_pressure
+    assert h == 15.0 and desc.model.joint("elbow").left.muscle.hysteresis_half_width == 0.0
     pl, pr = 3.4e5, 2.6e5
     for n in (50, 5000):
         path = np.concatenate([np.linspace(-0.5, 0.5, n), np.linspace(0.5, -0.5, n)])

@@ -82,11 +82,16 @@ def test_every_branch_reproduces_the_pose_and_none_is_missed(q):
     # sqrt(machine epsilon) of error, and the generating branch is one of a continuum.
     rho = -A2 * math.sin(q[1]) + D4 * math.sin(q[2] - q[1])
     singular = min(abs(rho), abs(math.sin(q[2])), abs(math.sin(q[4]))) < 1e-6
+    # θ4 and θ6 come from the rows of R_3^6 scaled by sin θ5: the arm angles' error (up to
+    # about 1e-7 rad next to the shoulder and elbow singularities) reaches them divided by
+    # |sin θ5|, so their tolerance grows as the wrist approaches its singularity.
+    wrist = max(1e-6, 1e-7 / max(abs(math.sin(q[4])), 1e-12))
+    tolerance = np.array([1e-6, 1e-6, 1e-6, wrist, 1e-6, wrist])
     found = False
     for s in result["solutions"]:
         np.testing.assert_allclose(np.array(arm.forward(s["angles"])), target, atol=1e-6 if singular else 1e-9)
         diff = np.angle(np.exp(1j * (np.array(s["angles"]) - np.array(q))))
-        found |= bool(np.abs(diff).max() < 1e-6)
+        found |= bool((np.abs(diff) < tolerance).all())
     assert found or singular, "the configuration that produced the pose is among the branches"
 
 
@@ -165,7 +170,7 @@ def test_dense_numerical_search_finds_no_branch_we_miss():
 
     from pneumarm import description, kinematics
 
-    limited = kinematics.arm(description.load())
+    limited = kinematics.chain(description.load().model, tool=False)
     lo, hi = np.array(limited.limits).T
     rng = np.random.default_rng(8)
 
@@ -210,7 +215,7 @@ def test_inverse_batch_equals_single_calls(arm):
 def test_nearest_position_is_the_closest_within_limits_branch():
     from pneumarm import description, kinematics
 
-    limited = kinematics.arm(description.load())
+    limited = kinematics.chain(description.load().model, tool=False)
     rng = np.random.default_rng(11)
     for _ in range(50):
         target = np.array(limited.forward(rng.uniform(-1.0, 1.0, 6).tolist()))[:3, 3].tolist()

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from pneumarm import tuning
+from pneumarm.description import physical_parameters
 from pneumarm.experiments import robustness
 from pneumarm.results import read_table
 
@@ -16,11 +16,11 @@ def test_sweep_writes_every_sample_with_its_factors(desc, tmp_path):
     rows = read_table(tmp_path / "robustness.parquet")
     assert list(rows["controller"]) == ["npsmc", "pid"] * 3 and list(rows["sample"]) == [0, 0, 1, 1, 2, 2]
     for k in range(3):
-        f = robustness.factors(k, 0.2, 100)
-        assert all(0.8 <= v <= 1.2 for v in f.values()) and set(f) == set(tuning.PHYSICAL)
+        f = robustness.factors(desc, k, 0.2, 100)
+        assert all(0.8 <= v <= 1.2 for v in f.values()) and set(f) == set(physical_parameters(desc))
         for key, v in f.items():
             assert rows[f"factor.{key}"][2 * k] == v
-    assert robustness.factors(0, 0.2, 100) != robustness.factors(1, 0.2, 100)
+    assert robustness.factors(desc, 0, 0.2, 100) != robustness.factors(desc, 1, 0.2, 100)
     for kind in ("npsmc", "pid"):
         s = summary["controllers"][kind]
         assert s["runs"] == 3 and 0.0 <= s["stable_fraction"] <= 1.0

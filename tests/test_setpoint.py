@@ -46,7 +46,7 @@ def test_metrics_on_a_known_response(desc):
     """Overshoot and settling computed on a synthetic response with known values."""
     sc = setpoint.scenario(desc)
     t = sc.time
-    high = desc["experiments"]["setpoint"]["high"]
+    high = desc.experiments.setpoint.high
     angle = np.where(t < 7.5, high * np.minimum(1.0, t / 0.2) + 0.1 * high * np.exp(-((t - 0.5) / 0.05) ** 2), 0.0)
     run = {"time": t, "angle": angle, "reference": sc.reference[:, 0], "velocity": np.gradient(angle, t),
            "completed": len(t)}

@@ -922,9 +922,9 @@ def _relabel(layers: _Layers) -> _Layers:
 
 def build(layers: _Layers) -> Description:
     """The typed description of ``layers``; checks everything but the Rust constructors."""
-    for key, value in layers.data.items():
+    for key in layers.data:
         if key not in TABLES:
-            raise _error(layers, key, value, f"unknown table (valid: {', '.join(TABLES)})")
+            raise DescriptionError(f"{layers.source(key)}: [{key}]: unknown table (valid: {', '.join(TABLES)})")
     ct = _Table(layers, "control", layers.data.get("control", {}), ("period", "substeps"))
     control = Control(ct.number("period", lo=1e-5, hi=1.0), ct.integer("substeps", lo=1, hi=1000))
     model = _arm(_resolve_arm(layers, layers.data))

@@ -150,7 +150,7 @@ def _inertia(shape: str, mass: float, a: np.ndarray, b: np.ndarray, radius: floa
 def urdf(desc: Description, arm: PhysicalArm | None = None) -> str:
     """``arm`` (default: the plant) as URDF: links ``link0`` (base) to ``link<n>``, revolute
     joints named as in the description, inertias of the same solids as :func:`mjcf`, and the
-    tool point as link ``tool`` on a fixed joint."""
+    tool point as link ``tool`` on the fixed joint ``tool_mount``."""
     arm = arm or desc.plant
     robot = ET.Element("robot", name="pneumarm")
     ET.SubElement(robot, "link", name="link0")
@@ -178,7 +178,7 @@ def urdf(desc: Description, arm: PhysicalArm | None = None) -> str:
         ET.SubElement(joint, "dynamics", damping=f"{j.viscous_friction:.17g}", friction=f"{j.coulomb_friction:.17g}")
     tool = tool_pose(arm)
     ET.SubElement(robot, "link", name="tool")
-    fixed = ET.SubElement(robot, "joint", name="tool", type="fixed")
+    fixed = ET.SubElement(robot, "joint", name="tool_mount", type="fixed")
     ET.SubElement(fixed, "parent", link=f"link{len(arm.joints)}")
     ET.SubElement(fixed, "child", link="tool")
     ET.SubElement(fixed, "origin", xyz=_fmt(tool[:3, 3]), rpy=_fmt(_rpy(tool[:3, :3])))

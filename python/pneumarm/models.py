@@ -43,9 +43,11 @@ class JointLoad:
 
 
 @contextmanager
-def located(desc: Description, key: str):
+def located(desc: Description, key: str, *also: str, plant: bool = False):
     """Turns a Rust constructor's ``ValueError`` ("invalid NAME = V: valid range ...") into a
-    :class:`DescriptionError` naming the description file and table ``key``."""
+    :class:`DescriptionError` naming the description file and the table: the first of
+    ``key, *also`` that sets NAME (for the ``plant``, its ``[plant.*]`` override first),
+    else ``key``."""
     try:
         yield
     except DescriptionError:
@@ -53,9 +55,12 @@ def located(desc: Description, key: str):
     except ValueError as exc:
         text = str(exc)
         match = re.match(r"invalid (\w+)", text)
-        leaf = f"{key}.{match.group(1)}" if match else key
-        source = desc.layers.source(leaf if leaf in desc.layers.sources else key)
-        raise DescriptionError(f"{source}: [{key}] {text}") from None
+        prefixes = ("plant.", "") if plant else ("",)
+        tables = [f"{p}{t}" for t in (key, *also) for p in prefixes]
+        found = [t for t in tables if match and f"{t}.{match.group(1)}" in desc.layers.sources]
+        table = found[0] if found else key
+        source = desc.layers.source(f"{table}.{match.group(1)}" if match else table)
+        raise DescriptionError(f"{source}: [{table}] {text}") from None
 
 
 def operating_angles(desc: Description, arm: PhysicalArm) -> np.ndarray:
@@ -114,18 +119,19 @@ def valve(v: ValveType) -> Valve:
     return Valve(v.full_scale_pressure, v.max_voltage, v.time_constant, v.transport_delay)
 
 
-def _side(desc: Description, joint: PmaJoint, which: str) -> PairSide:
+def _side(desc: Description, arm: PhysicalArm, joint: PmaJoint, which: str) -> PairSide:
     s = getattr(joint, which)
-    with located(desc, f"muscles.{s.muscle.name}"):
+    plant = arm is desc.plant
+    with located(desc, f"muscles.{s.muscle.name}", plant=plant):
         rust_muscle = muscle(s.muscle)
-    with located(desc, f"{joint.where}.{which}" if f"{joint.where}.{which}" in desc.layers.sources else joint.where):
+    with located(desc, f"{joint.where}.{which}", joint.where, "pneumatics", plant=plant):
         return PairSide(rust_muscle, s.pulley_radius, s.pre_contraction, s.muscle.hysteresis_half_width,
                         s.muscle.hysteresis_stroke)
 
 
 def _pma_joint(desc: Description, arm: PhysicalArm, joint: PmaJoint, load: JointLoad) -> AntagonisticJoint:
-    left, right = _side(desc, joint, "left"), _side(desc, joint, "right")
-    with located(desc, joint.where):
+    left, right = _side(desc, arm, joint, "left"), _side(desc, arm, joint, "right")
+    with located(desc, joint.where, "pneumatics", "friction", plant=arm is desc.plant):
         return AntagonisticJoint(left, right, arm.pneumatics.bias_pressure, arm.pneumatics.supply_pressure,
                                  inertia=load.inertia, gravity_torque=load.gravity_torque,
                                  gravity_angle=load.gravity_angle, coulomb_friction=joint.coulomb_friction,
@@ -155,7 +161,7 @@ def motor_plant(desc: Description, name: str, arm: PhysicalArm | None = None) ->
     j: MotorJoint = arm.joint(name)
     load = joint_loads(desc, arm)[_index(arm, name)]
     e, c = arm.encoder, desc.control
-    with located(desc, j.where):
+    with located(desc, j.where, "friction", "encoder", "control", plant=arm is desc.plant):
         return MotorJointPlant(
             load.inertia, j.gear_ratio, j.torque_constant, j.resistance, j.rotor_inertia, j.voltage_limit,
             e.counts_per_revolution, e.noise_std, c.period, c.substeps, gravity_torque=load.gravity_torque,
@@ -171,9 +177,9 @@ def pma_plant(desc: Description, name: str, arm: PhysicalArm | None = None) -> P
     e, c = arm.encoder, desc.control
     valves = []
     for side in (j.left, j.right):
-        with located(desc, f"valves.{side.valve.name}" if side.valve.name != "default" else "valve"):
+        with located(desc, f"valves.{side.valve.name}", "valve", plant=arm is desc.plant):
             valves.append(valve(side.valve))
-    with located(desc, "encoder"):
+    with located(desc, "encoder", "control", plant=arm is desc.plant):
         return PmaJointPlant(joint, *valves, e.counts_per_revolution, e.noise_std, c.period, c.substeps)
 
 
@@ -297,9 +303,28 @@ def controller(desc: Description, kind: str, joint_name: str, coupled: bool = Fa
 
 
 def check_arm(desc: Description, arm: PhysicalArm, label: str) -> None:
-    """Builds every Rust model of ``arm`` once, so that a bad value fails here, located, and
-    checks the joints' given limits against the muscle stroke."""
-    with located(desc, "control"):
+    """Builds every Rust model of ``arm`` once, so that a bad value fails here, located;
+    checks the joints' given limits against the muscle stroke and that every valve reaches
+    the pressures its muscle may see."""
+    plant = arm is desc.plant
+    for j in arm.joints:
+        if j.is_motor:
+            continue
+        _pma_joint(desc, arm, j, _UNIT)
+        caps = AntagonisticJoint(*(PairSide(muscle(s.muscle), s.pulley_radius, s.pre_contraction)
+                                   for s in (j.left, j.right)),
+                                 arm.pneumatics.bias_pressure, arm.pneumatics.supply_pressure, inertia=1.0).pressure_caps
+        for side, cap in zip((j.left, j.right), caps):
+            with located(desc, f"valves.{side.valve.name}", "valve", plant=plant):
+                valve(side.valve)
+            if side.valve.full_scale_pressure < cap:
+                tables = ([f"valves.{side.valve.name}"] if side.valve.name != "default" else []) + ["valve"]
+                keys = [f"{p}{t}.full_scale_pressure" for t in tables for p in (("plant.", "") if plant else ("",))]
+                key = next((k for k in keys if k in desc.layers.sources), keys[-1])
+                raise _error(desc.layers, key, side.valve.full_scale_pressure,
+                             f"joint {j.name!r}'s valve must reach its muscle's pressure cap {cap:g} Pa "
+                             f"(the supply or the muscle's max_pressure) ({label})")
+    with located(desc, "control", plant=plant):
         arm_plant(desc, arm)
     for j in arm.joints:
         if j.is_motor or j.limits is None:
