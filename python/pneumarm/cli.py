@@ -21,7 +21,7 @@ from pneumarm import description, models
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", action="append", default=[],
-                   help="robot description (TOML; repeatable, applied in order): with [joints] an arm of its "
+                   help="robot description (TOML; repeatable, applied in order): with [kinematics] and [joints] an arm of its "
                         "own, else an overlay on the reference arm; or a shipped preset: accurate (gains tuned "
                         "on the nominal plants only)")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
@@ -55,8 +55,15 @@ def _number(text: str) -> float:
     return v
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (exit code 2); ``--help`` shows the usage."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pneumarm", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="pneumarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     sp = sub.add_parser("setpoint", help="set-point compliance test (Eq. 38, Fig. 11)",

@@ -5,7 +5,8 @@ A description is TOML in SI units, in layers, each merged key by key over the on
 1. ``data/defaults.toml`` (control period, pneumatics, valves, encoder, friction,
    controllers, experiments: what every arm shares);
 2. the arm: the shipped ``data/reference_arm.toml``, unless the first ``--config`` file
-   describes joints of its own (``[joints.*]``), in which case that file is the arm;
+   describes an arm of its own (it has both ``[kinematics]`` and ``[joints.*]``), in which
+   case that file is the arm; a file with only some of the arm's tables adjusts the reference;
 3. each further ``--config`` file, then every ``--set table.key=value`` (a TOML literal).
 
 It holds two arms. The **model** (every table but ``[plant]``) is what the controllers are
@@ -306,6 +307,7 @@ class TrackingExperiment:
     start_angles: tuple[float, ...]
     radius: float
     tilt: float
+    yaw: float
     laps: int
     lap_time: float
     approach_time: float
@@ -479,8 +481,8 @@ def _override(layers: _Layers, item: str) -> None:
 
 
 def layered(configs: list[str | Path] | None = None, overrides: list[str] | None = None) -> _Layers:
-    """Defaults, the arm (the reference unless the first config names joints), each config,
-    each override, merged with the source of every key."""
+    """Defaults, the arm (the reference unless the first config describes an arm of its own),
+    each config, each override, merged with the source of every key."""
     defaults, label = _data_file("data/defaults.toml")
     layers = _Layers({}, {})
     _merge(layers, defaults, label)
@@ -490,7 +492,7 @@ def layered(configs: list[str | Path] | None = None, overrides: list[str] | None
         if not path.exists() and str(config) in PRESETS:
             path = Path(str(resources.files("pneumarm").joinpath(PRESETS[str(config)])))
         files.append((path, _read_toml(path, str(config))))
-    if not files or "joints" not in files[0][1]:
+    if not files or not {"joints", "kinematics"} <= set(files[0][1]):
         reference, label = _data_file("data/reference_arm.toml")
         _merge(layers, reference, label)
     for path, data in files:
@@ -855,7 +857,7 @@ def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Contr
     setpoint = SetpointExperiment(joint, sp.number("high", lo=-100, hi=100), sp.number("low", lo=-100, hi=100),
                                   switch, duration, sp.number("load_torque", lo=-1e4, hi=1e4), tuple(pairs),
                                   sp.integer("seed"))
-    tr = t.table("tracking", ("path", "tracked_point", "start_angles", "radius", "tilt", "laps", "lap_time",
+    tr = t.table("tracking", ("path", "tracked_point", "start_angles", "radius", "tilt", "yaw", "laps", "lap_time",
                               "approach_time", "settle_time", "waypoints", "speed", "abort_error", "seed"))
     n = len(model.joints)
     start = tr.numbers("start_angles", lo=-100, hi=100) or (0.0,) * n
@@ -868,6 +870,7 @@ def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Contr
     tracking = TrackingExperiment(
         path, tr.string("tracked_point", choices=TRACKED_POINTS), start,
         tr.number("radius", lo=0.0, hi=10.0, lo_open=True), tr.number("tilt", lo=-10, hi=10),
+        tr.number("yaw", lo=-10, hi=10),
         tr.integer("laps", lo=1, hi=1000), tr.number("lap_time", lo=10 * control.period, hi=3600.0),
         tr.number("approach_time", lo=10 * control.period, hi=3600.0), tr.number("settle_time", lo=0.0, hi=3600.0),
         waypoints, tr.number("speed", lo=0.0, hi=10.0, lo_open=True),

@@ -56,14 +56,17 @@ class CartesianSamples:
     acceleration: np.ndarray
 
 
-def _plane(tilt: float) -> np.ndarray:
+def _plane(tilt: float, yaw: float = 0.0) -> np.ndarray:
+    """``R_z(yaw) R_y(tilt)``: the horizontal plane tilted about y, then turned about z."""
     c, s = math.cos(tilt), math.sin(tilt)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]]) @ np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def closed_path(kind: str, start: np.ndarray, size: float, tilt: float, laps: int,
-                lap_time: float, settle_time: float, period: float) -> CartesianSamples:
-    """A circle or lemniscate through ``start`` traversed ``laps`` times, rest to rest."""
+                lap_time: float, settle_time: float, period: float, yaw: float = 0.0) -> CartesianSamples:
+    """A circle or lemniscate through ``start`` traversed ``laps`` times, rest to rest, in the
+    plane ``R_z(yaw) R_y(tilt)`` of the horizontal."""
     if size <= 0 or laps < 1 or lap_time <= 0 or settle_time < 0:
         raise ValueError(f"path needs radius > 0, laps >= 1, lap_time > 0 and settle_time >= 0; "
                          f"got {size}, {laps}, {lap_time}, {settle_time}")
@@ -83,7 +86,7 @@ def closed_path(kind: str, start: np.ndarray, size: float, tilt: float, laps: in
         f2 = np.stack([-size * np.sin(phi), -2 * size * np.sin(2 * phi), 0 * phi], 1)
     else:
         raise ValueError(f"unknown closed path {kind!r}: expected circle or lemniscate")
-    rot = _plane(tilt)
+    rot = _plane(tilt, yaw)
     return CartesianSamples(t, start + f @ rot.T, (f1 * dphi[:, None]) @ rot.T,
                             (f2 * dphi[:, None] ** 2 + f1 * ddphi[:, None]) @ rot.T)
 
@@ -173,8 +176,13 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
         best = arm.nearest(target.tolist(), q)
         if best is None:
             result = arm.inverse(target.tolist())
-            why = (f"{result['distance'] * 1000:.1f} mm outside the workspace" if not result["reachable"]
-                   else "reachable only outside the joint limits")
+            if "residual" in result and not result["reachable"]:   # numerical IK: its best miss
+                why = (f"no IK solution within the joint limits; the closest misses by "
+                       f"{result['residual'] * 1000:.3f} mm at {np.round(np.degrees(result['best_angles']), 2).tolist()} deg")
+            elif not result["reachable"]:
+                why = f"{result['distance'] * 1000:.1f} mm outside the workspace"
+            else:
+                why = "reachable only outside the joint limits"
             raise ValueError(f"path leaves the workspace at t = {path.time[k]:.3f} s, point "
                              f"{np.round(path.position[k], 4).tolist()} m: {why}")
         q = best
@@ -200,7 +208,7 @@ def from_description(desc: Description, arm) -> JointReference:
     start = np.array(e.start_angles, dtype=float)
     tip = np.array(arm.forward(start.tolist()))[:3, 3]
     if e.path in ("circle", "lemniscate"):
-        path = closed_path(e.path, tip, e.radius, e.tilt, e.laps, e.lap_time, e.settle_time, period)
+        path = closed_path(e.path, tip, e.radius, e.tilt, e.laps, e.lap_time, e.settle_time, period, e.yaw)
     else:
         points = read_waypoints(e.waypoints)
         path = segments(np.vstack([tip, points]), e.speed, e.settle_time, period)
