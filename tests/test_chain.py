@@ -172,3 +172,97 @@ def test_nearest_follows_a_path_from_its_seed():
 def test_bad_input_names_the_parameter(build, message):
     with pytest.raises(ValueError, match=message):
         build()
+
+
+def test_the_shipped_arm_through_its_urdf_equals_arm():
+    from pneumarm import description, export, kinematics
+    from pneumarm.models import JOINT_NAMES
+    from pneumarm.urdf import chain_from_urdf
+    desc = description.load()
+    arm = kinematics.arm(desc)
+    chain, names, limits = chain_from_urdf(export.urdf(desc))
+    assert names == list(JOINT_NAMES) and limits == arm.limits
+    for q in np.random.default_rng(4).uniform(-math.pi, math.pi, size=(300, 6)).tolist():
+        np.testing.assert_allclose(chain.forward(q), arm.forward(q), atol=1e-12)
+        np.testing.assert_allclose(chain.frames(q), arm.frames(q), atol=1e-12)
+
+
+def random_urdf(rng, movable):
+    """A serial URDF of ``movable`` revolute joints (random origins, unit axes, some exactly
+    ±z or x) with fixed joints between some of them and at the tip."""
+    parts, link = ['<robot name="random">', '<link name="l0"/>'], 0
+    axes = []
+    for i in range(movable):
+        kinds = ["revolute"] if rng.uniform() < 0.6 else ["fixed", "revolute"]
+        for kind in kinds:
+            xyz = " ".join(f"{v:.17g}" for v in rng.uniform(-0.4, 0.4, 3))
+            rpy = " ".join(f"{v:.17g}" for v in rng.uniform(-3, 3, 3))
+            axis = [np.array([0, 0, 1.0]), np.array([0, 0, -1.0]), np.array([1.0, 0, 0]), rng.normal(size=3)][rng.integers(4)]
+            body = f'<origin xyz="{xyz}" rpy="{rpy}"/>'
+            if kind == "revolute":
+                axes.append(axis / np.linalg.norm(axis))
+                body += f'<axis xyz="{" ".join(f"{v:.17g}" for v in axis)}"/><limit lower="-2" upper="2" effort="1" velocity="1"/>'
+            parts += [f'<link name="l{link + 1}"/>',
+                      f'<joint name="{kind[0]}{link}" type="{kind}"><parent link="l{link}"/><child link="l{link + 1}"/>{body}</joint>']
+            link += 1
+    parts += [f'<link name="tip"/>', f'<joint name="tool" type="fixed"><parent link="l{link}"/><child link="tip"/>'
+              f'<origin xyz="0.05 -0.02 0.1" rpy="0.3 0.2 -0.1"/></joint>', "</robot>"]
+    return "".join(parts), axes
+
+
+@pytest.mark.parametrize("movable", [1, 3, 5, 7])
+def test_random_urdf_chains_match_pinocchio(movable):
+    import pinocchio as pin
+    from pneumarm.urdf import chain_from_urdf
+    rng = np.random.default_rng(movable)
+    for _ in range(5):
+        text, axes = random_urdf(rng, movable)
+        chain, names, limits = chain_from_urdf(text)
+        assert len(names) == movable and limits == [(-2.0, 2.0)] * movable
+        model = pin.buildModelFromXML(text)
+        data = model.createData()
+        tip = model.getFrameId("tip")
+        for q in rng.uniform(-2, 2, size=(30, movable)):
+            pin.forwardKinematics(model, data, q)
+            pin.updateFramePlacements(model, data)
+            np.testing.assert_allclose(chain.forward(q.tolist()), data.oMf[tip].homogeneous, atol=1e-12)
+            for i, frame in enumerate(np.array(chain.frames(q.tolist()))):
+                joint = data.oMi[i + 1]
+                np.testing.assert_allclose(frame[:3, 3], joint.translation, atol=1e-12)
+                np.testing.assert_allclose(frame[:3, 2], joint.rotation @ axes[i], atol=1e-12)
+
+
+def test_a_continuous_joint_gets_a_full_turn_and_names_are_kept():
+    from pneumarm.urdf import chain_from_urdf
+    text = ('<robot name="c"><link name="a"/><link name="b"/>'
+            '<joint name="spin" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint></robot>')
+    chain, names, limits = chain_from_urdf(text)
+    assert names == ["spin"] and limits == [(-math.pi, math.pi)]
+
+
+BAD = '<robot name="b"><link name="a"/><link name="b"/>{}</robot>'
+BRANCHED = '<robot name="b"><link name="a"/><link name="b"/><link name="c"/>{}</robot>'
+JOINT = '<joint name="{}" type="{}"><parent link="{}"/><child link="{}"/>{}</joint>'
+LIMIT = '<limit lower="-1" upper="1"/>'
+
+
+@pytest.mark.parametrize("text, kwargs, message", [
+    (BAD.format(JOINT.format("slide", "prismatic", "a", "b", LIMIT)), {}, r"^joint 'slide': type 'prismatic' is not supported"),
+    (BAD.format(JOINT.format("free", "floating", "a", "b", "")), {}, r"^joint 'free': type 'floating' is not supported"),
+    (BRANCHED.format(JOINT.format("j1", "revolute", "a", "b", LIMIT) + JOINT.format("j2", "revolute", "a", "c", LIMIT)), {},
+     r"^link 'a': branches into joints \['j1', 'j2'\]; give tip_link"),
+    (BAD.format(JOINT.format("j1", "revolute", "a", "b", "")), {}, r"^joint 'j1': a revolute joint needs <limit"),
+    (BAD.format(JOINT.format("j1", "revolute", "a", "x", LIMIT)), {}, r"^joint 'j1': child link 'x' is not a <link>"),
+    (BAD.format(JOINT.format("j1", "revolute", "a", "b", '<axis xyz="0 0 0"/>' + LIMIT)), {}, r"^joint 'j1' <axis>: xyz must not be zero$"),
+    (BAD.format(JOINT.format("j1", "revolute", "a", "b", '<origin xyz="0 1"/>' + LIMIT)), {}, r"^joint 'j1' <origin>: xyz='0 1' must be three"),
+    (BAD.format(JOINT.format("j1", "fixed", "a", "b", "")), {}, r"^URDF: no revolute or continuous joint"),
+    (BRANCHED.format(JOINT.format("j1", "revolute", "a", "b", LIMIT)), {"base_link": "a", "tip_link": "c"}, r"^tip_link 'c' is not below base_link 'a'$"),
+    (BRANCHED.format(JOINT.format("j1", "revolute", "a", "b", LIMIT)), {}, r"^URDF: 2 root links \['a', 'c'\]; give base_link$"),
+    ("<robot><link", {}, r"^URDF: not well-formed XML"),
+    ("/no/such/file.urdf", {}, r"^URDF: '/no/such/file.urdf' is neither XML nor an existing file$"),
+])
+def test_malformed_urdf_gives_one_line_errors(text, kwargs, message):
+    from pneumarm.urdf import chain_from_urdf
+    with pytest.raises(ValueError, match=message) as e:
+        chain_from_urdf(text, **kwargs)
+    assert "\n" not in str(e.value)
