@@ -1,0 +1,128 @@
+"""Numerical IK of general chains: pneumarm ``Chain`` against roboticstoolbox ``ets.ik_LM``.
+
+Run: ``python benchmarks/ik_vs_rtb.py [--markdown]`` (after ``bash scripts/setup``). Both solve
+the same reachable targets (FK of random angles within the limits) on roboticstoolbox's DH
+Panda: all 7 joints for the full pose, its first 5 for the position. Both use the same
+tolerance (position and orientation errors ≤ 1e-6: ours directly, ik_LM's ``tol`` on
+``E = ½|e|²`` set to ½·1e-12) and up to 100 restarts, joint limits respected. A solve
+counts as a success only if roboticstoolbox's own FK of the returned angles is within the
+tolerance and the angles are within the limits, for both solvers. Times are medians over
+repeats. Writes ``benchmarks/results/ik_vs_rtb.json``, prints a Markdown table, and with
+``--markdown`` rewrites the section of BENCHMARKS.md between its ``ik_vs_rtb`` markers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import platform
+
+import numpy as np
+import roboticstoolbox as rtb
+from scipy.spatial.transform import Rotation
+
+from timing import per_call
+
+from pneumarm import Chain
+
+TOL = 1e-6
+N_TARGETS = 200
+REPEATS = 5
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+BEGIN, END = "<!-- ik_vs_rtb:begin -->", "<!-- ik_vs_rtb:end -->"
+
+
+def chains(n: int):
+    robot = rtb.models.DH.Panda()
+    tool = robot.tool.A if n == 7 else np.eye(4)
+    links = robot.links[:n]
+    ref = rtb.DHRobot([rtb.RevoluteMDH(alpha=l.alpha, a=l.a, d=l.d, offset=l.offset, qlim=l.qlim) for l in links], tool=tool)
+    ours = Chain.from_modified_dh([(l.alpha, l.a, l.d, l.offset) for l in links], [tuple(l.qlim) for l in links], tool.tolist())
+    return ref, ours.with_ik_options(position_tolerance=TOL, orientation_tolerance=TOL, restarts=100)
+
+
+def success(ets, q, target, lo, hi, position_only) -> bool:
+    if np.any(q < lo - 1e-12) or np.any(q > hi + 1e-12):
+        return False
+    got = ets.eval(q)
+    if np.linalg.norm(got[:3, 3] - target[:3, 3]) > TOL:
+        return False
+    return position_only or Rotation.from_matrix(got[:3, :3].T @ target[:3, :3]).magnitude() <= TOL
+
+
+def case(n: int) -> list[dict]:
+    ref, ours = chains(n)
+    ets = ref.ets()
+    lo, hi = ref.qlim
+    position_only = n < 6
+    mask = [1, 1, 1, 0, 0, 0] if position_only else [1] * 6
+    targets = np.array([ets.eval(q) for q in np.random.default_rng(n).uniform(lo, hi, size=(N_TARGETS, n))])
+    listed = [t.tolist() for t in targets]
+    np.testing.assert_allclose(ours.forward(((lo + hi) / 2).tolist()), ets.eval((lo + hi) / 2), atol=1e-12)
+
+    def rtb_all():
+        return [ets.ik_LM(t, tol=TOL**2 / 2, slimit=100, mask=mask, joint_limits=True) for t in targets]
+
+    def single():
+        return [ours.inverse(t) for t in listed]
+
+    def batch():
+        return ours.inverse_batch(targets)
+
+    theirs, mine, batched = rtb_all(), single(), batch()
+    rates = {
+        "rtb": np.mean([s.success and success(ets, s.q, t, lo, hi, position_only) for s, t in zip(theirs, targets)]),
+        "single": np.mean([r["reachable"] and success(ets, np.array(r["solutions"][0]["angles"]), t, lo, hi, position_only)
+                           for r, t in zip(mine, targets)]),
+        "batch": np.mean([c == 1 and success(ets, a[0], t, lo, hi, position_only)
+                          for c, a, t in zip(batched["count"], batched["angles"], targets)]),
+    }
+    times = {
+        "rtb": per_call(rtb_all, N_TARGETS, REPEATS),
+        "single": per_call(single, N_TARGETS, REPEATS),
+        "batch": per_call(batch, N_TARGETS, REPEATS),
+    }
+    task = f"{n} joints, {'position' if position_only else 'pose'}"
+    labels = {"single": "pneumarm `Chain.inverse` (one call per target)",
+              "batch": f"pneumarm `Chain.inverse_batch`, {N_TARGETS} targets (one core)",
+              "rtb": "roboticstoolbox `ets.ik_LM` (C++)"}
+    return [{"task": task, "solver": labels[k], "us_per_solve": times[k] * 1e6, "success": float(rates[k]),
+             "speedup_vs_ik_lm": times["rtb"] / times[k],
+             "mean_iterations": float(np.mean(batched["iterations"][batched["count"] == 1])) if k != "rtb" else float(np.mean([s.iterations for s in theirs])),
+             "mean_restarts": float(np.mean(batched["restarts"][batched["count"] == 1])) if k != "rtb" else float(np.mean([s.searches - 1 for s in theirs]))}
+            for k in ("single", "batch", "rtb")]
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| task | solver | median µs/solve | ik_LM / this | success | mean iterations | mean restarts |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['task']} | {r['solver']} | {r['us_per_solve']:.1f} | {r['speedup_vs_ik_lm']:.1f} | "
+                     f"{100 * r['success']:.1f} % | {r['mean_iterations']:.1f} | {r['mean_restarts']:.2f} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--markdown", action="store_true", help="rewrite the ik_vs_rtb section of BENCHMARKS.md")
+    args = parser.parse_args()
+    rows = case(7) + case(5)
+    out = ROOT / "benchmarks" / "results" / "ik_vs_rtb.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"machine": platform.platform(), "targets": N_TARGETS, "tolerance": TOL, "repeats": REPEATS,
+                               "rows": rows}, indent=2) + "\n")
+    text = table(rows)
+    print(text)
+    if args.markdown:
+        path = ROOT / "BENCHMARKS.md"
+        doc = path.read_text()
+        start, end = doc.index(BEGIN) + len(BEGIN), doc.index(END)
+        section = (f"\n\nCommand: `python benchmarks/ik_vs_rtb.py --markdown` ({N_TARGETS} reachable targets per task, "
+                   f"tolerance {TOL:g} m and rad, up to 100 restarts, median of {REPEATS} repeats; "
+                   "generated by the script).\n\n" + text + "\n\n")
+        path.write_text(doc[:start] + section + doc[end:])
+
+
+if __name__ == "__main__":
+    main()
