@@ -1,6 +1,6 @@
 //! Cost of a general chain against the specialised six-joint `Arm` on the same reference
 //! chain (forward kinematics), and of the numerical IK on a 7-joint (full pose) and a 5-joint
-//! (position) chain. Run: `cargo bench -p pneumarm-core --bench chain`.
+//! (position) chain, 64 targets per iteration, seeded at the middle of the limits. Run: `cargo bench -p pneumarm-core --bench chain`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use pneumarm_core::chain::{Chain, ChainIk, IkOptions};
@@ -38,7 +38,10 @@ fn chain(c: &mut Criterion) {
     let options = IkOptions::new(1e-6, 1e-6, 100, 50, 1e-3).unwrap();
     for (name, chain) in [("chain_inverse_7_pose", seven), ("chain_inverse_5_position", panda(5))] {
         let targets: Vec<Pose> = (0..64).map(|k| chain.forward(&within(&chain, k))).collect();
-        let seed = [0.0; MAX_JOINTS];
+        let mut seed = [0.0; MAX_JOINTS];
+        for (v, (lo, hi)) in seed.iter_mut().zip(chain.limits()) {
+            *v = (lo + hi) / 2.0;
+        }
         c.bench_function(name, |b| {
             b.iter(|| targets.iter().map(|t| matches!(chain.inverse(black_box(t), &seed, &options), ChainIk::Solved { .. }) as usize).sum::<usize>())
         });
