@@ -181,3 +181,20 @@ def test_seven_joints_load_export_and_run(tmp_path):
     with pytest.raises(DescriptionError, match="an arm has 1 to 7 joints"):
         cfg.write_text(cfg.read_text() + "[joints.j7]\nmuscle = \"m\"\npulley_radius = 0.02\nlink = { mass = 0.3 }\n")
         load(cfg)
+
+
+def test_kinematics_from_a_urdf_equal_the_dh_chain_it_was_exported_from(tmp_path, desc):
+    """Export the reference arm's URDF (its tool on a fixed joint), describe the same arm
+    with ``convention = "urdf"`` and no tool of its own: the same FK to 1e-12."""
+    from pneumarm import export, kinematics
+    (tmp_path / "arm.urdf").write_text(export.urdf(desc))
+    cfg = tmp_path / "urdf.toml"
+    cfg.write_text('[kinematics]\nconvention = "urdf"\nurdf = "arm.urdf"\n[tool]\nposition = [0.0, 0.0, 0.0]\n')
+    d = load(cfg)
+    assert d.model.kinematics.urdf == tmp_path / "arm.urdf"
+    ours, theirs = kinematics.chain(desc.model), kinematics.chain(d.model)
+    for q in np.random.default_rng(3).uniform(-1.0, 1.0, size=(200, 6)):
+        np.testing.assert_allclose(np.array(theirs.forward(q.tolist())), np.array(ours.forward(q.tolist())), atol=1e-12)
+    cfg.write_text('[kinematics]\nconvention = "urdf"\nurdf = "missing.urdf"\n')
+    with pytest.raises(DescriptionError, match=r"\[kinematics\] urdf = \"missing.urdf\""):
+        load(cfg)

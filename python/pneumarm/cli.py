@@ -275,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
             _print_setpoint(summary)
             tr = tracking.run(desc, list(models.CONTROLLERS), args.out / "tracking", plant=args.plant,
                               progress=not args.quiet)
-            print(tracking.table_markdown(tr["controllers"]))
+            print(tracking.table_markdown(tr["controllers"], tr["paper_table2"] is not None))
             rs = desc.experiments.robustness
             rb = robustness.run(desc, list(models.CONTROLLERS), rs.samples, rs.spread,
                                 args.out / "robustness", plant=args.plant, seed=rs.seed,
@@ -286,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
             from pneumarm.experiments import tracking
             kinds = args.controller or list(models.CONTROLLERS)
             tr = tracking.run(desc, kinds, args.out, plant=args.plant, progress=not args.quiet)
-            print(tracking.table_markdown(tr["controllers"]))
+            print(tracking.table_markdown(tr["controllers"], tr["paper_table2"] is not None))
             print(f"results in {args.out}")
         elif args.command == "tune":
             from pneumarm import tuning

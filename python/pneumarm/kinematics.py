@@ -45,7 +45,8 @@ def table1_lengths(arm: PhysicalArm) -> tuple[float, float, float] | None:
 
 def chain(arm: PhysicalArm, tool: bool = True) -> Arm | Chain:
     """The kinematic chain of ``arm`` with its joint limits; its tip is the tool point
-    (``tool``) or the origin of the last joint frame."""
+    (``tool``) or the origin of the last joint frame (for a URDF: of its last link, after
+    any fixed joints)."""
     from pneumarm.export import tool_pose
     from pneumarm.models import joint_limits
     limits = joint_limits(arm)
@@ -59,8 +60,14 @@ def chain(arm: PhysicalArm, tool: bool = True) -> Arm | Chain:
     if k.convention == "standard":
         return Chain.from_standard_dh([list(r) for r in k.dh], limits, tool=pose)
     from pneumarm.urdf import chain_from_urdf
-    fixed, offsets = chain_from_urdf(k.urdf)
-    return Chain(fixed, offsets, limits, tool=pose)
+    imported, names, _ = chain_from_urdf(str(k.urdf))
+    if len(names) != len(arm.joints):
+        raise ValueError(f"URDF {str(k.urdf)!r} has {len(names)} moving joints ({', '.join(names)}); "
+                         f"the description has {len(arm.joints)} ({', '.join(arm.names)})")
+    # Fixed joints after the last moving one are part of the flange; the description's tool follows.
+    flange = np.array(imported.tool)
+    tip = flange @ np.array(pose) if tool else flange
+    return Chain(imported.fixed, imported.offsets, limits, tool=tip.tolist())
 
 
 def tracked(desc: Description, arm: PhysicalArm | None = None) -> Arm | Chain:

@@ -60,7 +60,7 @@ def write(out: Path, desc: Description, workspace: dict, setpoint: dict, trackin
         f"<table><tr><th>controller</th><th>overshoot (%)</th><th>steady-state error (deg)</th></tr>{sp_rows}</table>",
         f"<h2>Path tracking (Figs. 13-17), plant: {html.escape(tracking['plant'])}</h2>",
         "<h3>Table 2, ours beside the paper's NPSMC</h3>",
-        _table(table_markdown(tracking["controllers"])),
+        _table(table_markdown(tracking["controllers"], tracking.get("paper_table2") is not None)),
         "<p>End effector: the origin of the last joint frame (the paper's Eq. 6 p), which the path "
         "follows; tool point: the description's tool, where wrist errors show.</p>",
         _render_section(out, tracking.get("render")),

@@ -51,10 +51,11 @@ def metrics(desc: Description, ref: trajectory.JointReference, run: dict) -> dic
     return out
 
 
-def table_markdown(results: dict[str, dict]) -> str:
-    """Table 2 as Markdown, ours per controller beside the paper's NPSMC."""
-    lines = ["| quantity | paper (NPSMC) | " + " | ".join(results) + " |",
-             "|---|---|" + "---|" * len(results)]
+def table_markdown(results: dict[str, dict], paper: bool = True) -> str:
+    """Table 2 as Markdown, ours per controller beside the paper's NPSMC (``paper``: for the
+    paper's arm only)."""
+    lines = ["| quantity | " + ("paper (NPSMC) | " if paper else "") + " | ".join(results) + " |",
+             "|---|" + ("---|" if paper else "") + "---|" * len(results)]
     rows = [("end effector max error (mm)", "end_effector", "max_error_mm", 0),
             ("end effector MSE (mm²)", "end_effector", "mse_mm2", 1),
             ("tool point max error (mm)", "tool", "max_error_mm", 0),
@@ -69,9 +70,9 @@ def table_markdown(results: dict[str, dict]) -> str:
         return text if r["stable"] else f"{text} (unstable)"
 
     for label, key, field, col in rows:
-        paper = f"{PAPER_TABLE2[key][col]:.4f}" if key in PAPER_TABLE2 else "–"
+        theirs = (f"{PAPER_TABLE2[key][col]:.4f} | " if key in PAPER_TABLE2 else "– | ") if paper else ""
         ours = " | ".join(cell(r, key, field) for r in results.values())
-        lines.append(f"| {label} | {paper} | {ours} |")
+        lines.append(f"| {label} | {theirs}{ours} |")
     stops = [f"- {k}: stopped as unstable, {r['stopped']}" for k, r in results.items() if r["stopped"]]
     return "\n".join(lines + ([""] + stops if stops else [])) + "\n"
 
@@ -101,7 +102,7 @@ def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujo
     write_table(out / "tracking.parquet", columns)
     summary = {"experiment": "path tracking (Figs. 13-17, Table 2)", "plant": plant,
                "joints": list(names), "path": desc.as_dict()["experiments"]["tracking"], "controllers": results,
-               "paper_table2": PAPER_TABLE2,
+               "paper_table2": PAPER_TABLE2 if kinematics.table1_lengths(desc.model) else None,
                "units": {"joint errors": "deg, deg^2", "end effector": "mm, mm^2"}}
     figures = [(n, j) for n, j in ((13, "shoulder"), (14, "elbow"), (15, "wrist")) if j in names]
     figures = figures or [(13 + i, j) for i, j in enumerate(names[:3])]
@@ -119,5 +120,5 @@ def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujo
         summary["render"] = {"controller": first, **rendering.render_run(
             desc, runs[first]["angle"], ref.path.position, traces[first], out)}
     write_json(out / "table2.json", summary)
-    (out / "table2.md").write_text(table_markdown(results))
+    (out / "table2.md").write_text(table_markdown(results, summary["paper_table2"] is not None))
     return summary
