@@ -176,12 +176,11 @@ def test_bad_input_names_the_parameter(build, message):
 
 def test_the_shipped_arm_through_its_urdf_equals_arm():
     from pneumarm import description, export, kinematics
-    from pneumarm.models import JOINT_NAMES
     from pneumarm.urdf import chain_from_urdf
     desc = description.load()
-    arm = kinematics.arm(desc)
+    arm = kinematics.chain(desc.model)   # the URDF ends at the tool point, on a fixed joint
     chain, names, limits = chain_from_urdf(export.urdf(desc))
-    assert names == list(JOINT_NAMES) and limits == arm.limits
+    assert names == list(desc.names) and limits == arm.limits
     for q in np.random.default_rng(4).uniform(-math.pi, math.pi, size=(300, 6)).tolist():
         np.testing.assert_allclose(chain.forward(q), arm.forward(q), atol=1e-12)
         np.testing.assert_allclose(chain.frames(q), arm.frames(q), atol=1e-12)
