@@ -180,7 +180,7 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
                 why = (f"no IK solution within the joint limits; the closest misses by "
                        f"{result['residual'] * 1000:.3f} mm at {np.round(np.degrees(result['best_angles']), 2).tolist()} deg")
             elif not result["reachable"]:
-                why = f"{result['distance'] * 1000:.1f} mm outside the workspace"
+                why = f"{result['distance'] * 1000:.3f} mm outside the workspace"
             else:
                 why = "reachable only outside the joint limits"
             raise ValueError(f"path leaves the workspace at t = {path.time[k]:.3f} s, point "
