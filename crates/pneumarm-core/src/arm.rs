@@ -17,6 +17,8 @@ use crate::plant::{Actuation, MotorJointPlant, MotorJointPlantState, Plant, PmaJ
 use crate::MAX_JOINTS;
 
 /// One joint's plant: a motor or a PMA pair.
+// The pair is the larger variant; boxing it would need the heap this crate does without.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum JointPlant {
     /// Geared DC motor; command in V.
