@@ -28,6 +28,7 @@ pub enum JointPlant {
 }
 
 /// Data of a [`JointPlant`].
+#[allow(clippy::large_enum_variant)] // as JointPlant: no heap
 #[derive(Debug, Clone, PartialEq)]
 pub enum JointPlantState {
     /// Motor joint data.
