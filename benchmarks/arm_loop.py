@@ -25,9 +25,9 @@ from pneumarm import description, kinematics, plants, trajectory
 
 def main() -> None:
     desc = description.load()
-    ref = trajectory.from_description(desc, kinematics.arm(desc)).reference
+    ref = trajectory.from_description(desc, kinematics.tracked(desc)).reference
     n = len(ref)
-    substeps = desc["control"]["substeps"]
+    substeps = desc.control.substeps
     model = plants.mujoco_model(desc)
 
     def bare():
@@ -58,7 +58,7 @@ def main() -> None:
     print(f"| closed loop, `plants.run_mujoco` | {t_closed * 1e6:.2f} | {t_closed / t_bare:.2f} |")
     print(f"| decoupled 6-joint plant, `run_decoupled` (Rust, GIL released, logging included) | {t_dec * 1e6:.2f} | {t_dec / t_bare:.2f} |")
     print(f"\ndecoupled: {1 / t_dec / 1e6:.2f} M arm periods/s = {6 / t_dec / 1e6:.2f} M joint steps/s "
-          f"(substeps = {desc['control']['substeps']})")
+          f"(substeps = {desc.control.substeps})")
 
 
 if __name__ == "__main__":

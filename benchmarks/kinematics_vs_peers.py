@@ -23,7 +23,7 @@ N_FK, N_IK, N_BATCH = 20000, 300, 4096
 
 def main() -> None:
     desc = description.load()
-    arm = kinematics.arm(desc)
+    arm = kinematics.chain(desc.model, tool=False)
     limits = np.array(arm.limits)
     rows = arm.dh_table()
     robot = rtb.DHRobot([rtb.RevoluteMDH(alpha=al, a=a, d=d, offset=off, qlim=[lo, hi]) for al, a, d, off, lo, hi in rows])

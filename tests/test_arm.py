@@ -118,6 +118,7 @@ def test_an_unstable_run_is_stopped_and_its_data_kept(desc, arm):
     bad = description.apply_overrides(desc, ["controllers.npsmc.input_gain_scale=0.1"])
     r = plants.simulate(bad, "mujoco", "npsmc", ref.reference, progress=False)
     assert not r["stable"] and "passed abort_error 30.0 deg" in r["stopped"]
+    assert r["stopped"].split()[1] in desc.names, "the stop names the joint"
     assert 0 < r["completed"] < len(ref.reference) and len(r["angle"]) == r["completed"]
     worst = np.abs(r["angle"][-1] - r["reference"][-1]).max()
     assert worst > math.radians(30.0)

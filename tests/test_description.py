@@ -109,7 +109,7 @@ BAD = [
     (['experiments.setpoint.joint="base"'], None, "must be an antagonistic joint"),
     (["controllers.spring_compensation=False"], None, 'spring_compensation = "False": must be true or false'),
     (["muscles.mas20_300.max_contraction=5.0"], None, "[muscles.mas20_300] invalid max_contraction = 5"),
-    (["valve.full_scale_pressure=1.0"], None, "[valve] full_scale_pressure = 1.0: joint 'shoulder''s valve must reach"),
+    (["valve.full_scale_pressure=1.0"], None, "[valve] full_scale_pressure = 1.0: the valves of joint 'shoulder' must reach"),
     (["experiments.setpoint.high=1e308"], None, "[experiments.setpoint] high = 1e+308"),
     (["experiments.setpoint.high=2.0"], None, "outside joint 'elbow''s limits"),
     (["control.period=1e-300"], None, "[control] period = 1e-300"),
@@ -123,6 +123,9 @@ BAD = [
     (["controllers.npsmc.gains.elbow.kp=-1"], None, "[controllers.npsmc.gains.elbow] invalid kp = -1"),
     (["no_such.key=1"], None, "[no_such]: unknown table"),
     (["pneumatics.bias_pressure"], None, "must look like table.key=value"),
+    (['joints.elbow.left.pre_contraction="x"'], None, '[joints.elbow.left] pre_contraction = "x": must be a number'),
+    (["muscles.mas20_300.max_pressure=2.5e5"], None, "[muscles.mas20_300] max_pressure = 250000.0: must exceed the bias pressure"),
+    (['muscles.spare.nominal_length=0.3'], None, "[muscles.spare] sarosi = (missing): a muscle needs a force law"),
     ([], "[control]\nperiod = \"fast\"\n", '[control] period = "fast": must be a number'),
     ([], "[valve]\nmax_voltage = true\n", "[valve] max_voltage = true: must be a number"),
     ([], "[muscles.mine]\nnominal_length = 0.3\n[joints.elbow]\nmuscle = \"mine\"\n", "needs a force law"),
@@ -146,7 +149,7 @@ def test_every_description_error_is_one_located_line(tmp_path, overrides, text, 
     line = str(e.value)
     assert message in line and "\n" not in line
     where = str(config) if text is not None else "--set"
-    assert line.startswith(where) or line.startswith(f"override") or where in line
+    assert line.startswith(where) or line.startswith("--set")
 
 
 @pytest.mark.parametrize("argv", [
@@ -195,6 +198,43 @@ def test_kinematics_from_a_urdf_equal_the_dh_chain_it_was_exported_from(tmp_path
     ours, theirs = kinematics.chain(desc.model), kinematics.chain(d.model)
     for q in np.random.default_rng(3).uniform(-1.0, 1.0, size=(200, 6)):
         np.testing.assert_allclose(np.array(theirs.forward(q.tolist())), np.array(ours.forward(q.tolist())), atol=1e-12)
+    import mujoco
+    m = mujoco.MjModel.from_xml_string(export.mjcf(d))   # the URDF's fixed tip joint is the flange
+    data = mujoco.MjData(m)
+    for q in np.random.default_rng(4).uniform(-1.0, 1.0, size=(50, 6)):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(m, data)
+        np.testing.assert_allclose(data.site_xpos[m.site("tool").id], np.array(ours.forward(q.tolist()))[:3, 3], atol=1e-12)
     cfg.write_text('[kinematics]\nconvention = "urdf"\nurdf = "missing.urdf"\n')
     with pytest.raises(DescriptionError, match=r"\[kinematics\] urdf = \"missing.urdf\""):
         load(cfg)
+
+
+def test_an_arm_of_motors_only_loads_and_has_no_setpoint_joint(tmp_path):
+    cfg = tmp_path / "motors.toml"
+    motor = ("actuator = \"motor\"\ngear_ratio = 50.0\ntorque_constant = 0.03\nresistance = 2.0\n"
+             "rotor_inertia = 1e-6\nvoltage_limit = 24.0\nlink = { mass = 0.5 }\n")
+    cfg.write_text(f"[kinematics]\ndh = [[0, 0, 0, 0], [1.5707963267948966, 0.2, 0, 0]]\n"
+                   f"[joints.yaw]\n{motor}[joints.pitch]\n{motor}")
+    d = load(cfg)
+    assert d.experiments.setpoint.joint is None and all(j.is_motor for j in d.model.joints)
+    from pneumarm.experiments import setpoint
+    with pytest.raises(ValueError, match="needs an antagonistic joint"):
+        setpoint.run(d, ["npsmc"], tmp_path)
+
+
+def test_a_weaker_muscle_limits_only_its_own_direction(tmp_path):
+    """Left rated 6 bar, right 4 bar, P0 = 3 bar: ΔP from -min(3, 4 - 3) = -1 bar to
+    +min(3, 6 - 3) = +3 bar, and the controllers get that range."""
+    cfg = tmp_path / "weak.toml"
+    cfg.write_text("[muscles.weak]\npreset = \"festo_mas20\"\nnominal_length = 0.3\nmax_pressure = 4e5\n"
+                   "[joints.elbow]\nright = { muscle = \"weak\" }\n")
+    d = load(cfg)
+    assert models.command_limits(d, "elbow") == pytest.approx((-1e5, 3e5))
+    assert models.controller(d, "pid", "elbow").output_limits == pytest.approx((-1e5, 3e5))
+
+
+def test_ik_refuses_an_orientation_for_a_small_arm():
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "ik", "0.3", "0", "-0.2", "0", "0", "0",
+                        "--config", "examples/planar_2dof.toml"], capture_output=True, text=True)
+    assert p.returncode == 2 and "fewer than an orientation needs" in p.stderr

@@ -29,7 +29,7 @@ def test_kinematics_equal_roboticstoolbox(example):
     """FK and the geometric Jacobian of the tool point, from the description's DH rows as
     rtb's RevoluteMDH links (with offsets) and its tool, on random angles within the limits."""
     rows = example.model.kinematics.dh
-    tool = np.array(export.tool_pose(example.model))
+    tool = kinematics.tool_pose(example.model)
     robot = rtb.DHRobot([rtb.RevoluteMDH(alpha=a, a=l, d=d, offset=o) for a, l, d, o in rows], tool=SE3(tool))
     ours = kinematics.chain(example.model)
     lim = np.array(ours.limits)

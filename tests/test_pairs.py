@@ -66,9 +66,10 @@ def test_asymmetric_limits_and_pressure_range():
              RIGHT["e0"] * RIGHT["length"] / RIGHT["radius"])
     assert (lo, hi) == pytest.approx((-1.2, 0.5), abs=1e-12)
     assert j.angle_limits == pytest.approx((lo, hi), abs=1e-12)
-    # Each muscle sees at most min(supply, its rating): 6 and 7 bar, so ΔP <= 2.5 bar.
+    # Each muscle sees at most min(supply, its rating): 6 and 7 bar, so ΔP rises to 2.5 bar
+    # (the left muscle's cap) and falls to -min(P0, 7 bar - P0) (the right one's).
     assert j.pressure_caps == (6e5, 7e5)
-    assert j.max_pressure_difference == pytest.approx(min(P0, 6e5 - P0, 7e5 - P0))
+    assert j.pressure_difference_range == pytest.approx((-min(P0, 7e5 - P0), min(P0, 6e5 - P0)))
     with pytest.raises(ValueError, match=r"bias_pressure = 600000: valid range is \(0, 600000\)"):
         AntagonisticJoint(side(LEFT), side(RIGHT), 6e5, SUPPLY, J)
 

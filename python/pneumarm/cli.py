@@ -1,7 +1,8 @@
 """The ``pneumarm`` command line. Degrees and bar appear here; everything below is SI.
 
 Every command takes ``--config FILE`` (repeatable: a description of an arm of its own when it
-has ``[joints]``, else an overlay on the shipped reference arm; or a preset name) and
+has ``[kinematics]`` and ``[joints]``, else an adjustment of the shipped reference arm; or a
+preset name) and
 ``--set table.key=value`` (repeatable; ``--set plant.table.key=value`` changes only the
 simulated truth, not what the controllers believe). Bad input exits with code 2 and one line.
 """
@@ -191,7 +192,6 @@ def _kinematics(args: argparse.Namespace, desc: description.Description) -> int:
         elif args.convention == "modified" and k.convention == "standard":
             from pneumarm import dh_to_modified
             rows, tool = dh_to_modified(rows)
-            rows = [[r[3], r[2], r[0], r[1]] for r in rows]
             print("(converted from the description's standard DH; the fixed tool screw follows the last joint)")
         if args.convention == "standard":
             print(f"{'i':>2} {'joint':<10} {'d_i m':>7} {'offset deg':>11} {'a_i m':>7} {'alpha_i deg':>12} {'limits deg':>16}")
@@ -223,12 +223,18 @@ def _kinematics(args: argparse.Namespace, desc: description.Description) -> int:
     if any(abs(v) > 1e3 for v in args.values):
         raise ValueError(f"ik target {args.values} is beyond 1 km (and beyond any arm's reach)")
     xyz = args.values[:3]
+    if len(args.values) == 6 and n < 6:
+        raise ValueError(f"ik: this arm has {n} joints, fewer than an orientation needs; give X Y Z only "
+                         "(position-only IK of the tool point)")
     if len(args.values) == 3:
         a = kinematics.chain(desc.model, tool=False) if kinematics.table1_lengths(desc.model) else tool
         result = a.inverse_position(xyz)
     else:
         from pneumarm import pose_from_rpy
         result = tool.inverse(pose_from_rpy(xyz, *[math.radians(v) for v in args.values[3:]]))
+    if not result["reachable"] and "residual" in result:   # numerical IK: its best miss, not a distance
+        raise ValueError(f"ik target {xyz} m: no solution within the joint limits; the closest of "
+                         f"{result['restarts'] + 1} starts misses by {result['residual']:.3g} (m and rad)")
     if not result["reachable"]:
         raise ValueError(f"ik target {xyz} m is out of reach: {result['distance'] * 1000:.1f} mm from the workspace")
     for s in result["solutions"]:

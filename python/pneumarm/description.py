@@ -45,6 +45,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from pneumarm._core import MAX_JOINTS
+
 #: Shipped configs that ``--config NAME`` finds by name.
 PRESETS = {"accurate": "data/gains_accurate.toml"}
 
@@ -61,8 +63,15 @@ PHYSICAL_TABLES = ("pneumatics", "valve", "valves", "encoder", "friction", "dyna
 #: Tables a description may have at its top level.
 TABLES = ("control", *PHYSICAL_TABLES, "controllers", "experiments", "plant")
 
-MAX_JOINTS = 7
 _MAX_DEPTH = 8
+
+
+class _Missing:
+    def __repr__(self) -> str:
+        return "(missing)"
+
+
+_MISSING = _Missing()
 
 
 class DescriptionError(ValueError):
@@ -166,6 +175,7 @@ class Kinematics:
     convention: str
     dh: tuple[tuple[float, float, float, float], ...]
     urdf: Path | None
+    urdf_limits: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -290,7 +300,7 @@ class Controllers:
 
 @dataclass(frozen=True)
 class SetpointExperiment:
-    joint: str
+    joint: str | None     # None: the arm has no antagonistic joint to test
     high: float
     low: float
     switch_time: float
@@ -534,7 +544,7 @@ class _Table:
                hi: float = math.inf, lo_open: bool = False, hi_open: bool = False) -> float:
         v = self.data.get(name, default)
         if v is None:
-            raise _error(self.layers, self._at(name), "(missing)", "required, a number")
+            raise _error(self.layers, self._at(name), _MISSING, "required, a number")
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.error(name, "must be a number")
         v = float(v)
@@ -626,9 +636,10 @@ def _resolve_muscle(layers: _Layers, name: str, raw: dict) -> dict:
     own_forms = [k for k in ("sarosi", "coefficients") if t.has(k)]
     if len(own_forms) == 2:
         raise t.error("coefficients", "give either sarosi or coefficients, not both")
-    if own_forms:
+    if own_forms:   # the type's own force law replaces the preset's, and so does its source
         base.pop("sarosi", None)
         base.pop("coefficients", None)
+        base["source"] = f"user-defined {own_forms[0]}" + (f" (over preset {t.string('preset')!r})" if t.has("preset") else "")
     merged = {**base, **{k: v for k, v in raw.items() if k != "preset"}}
     m = _Table(layers, f"muscles.{name}", merged, _MUSCLE_KEYS)
     out = {"source": m.string("source", "user-defined")}
@@ -639,7 +650,7 @@ def _resolve_muscle(layers: _Layers, name: str, raw: dict) -> dict:
         c = m.table("coefficients", _EQ1)
         out["coefficients"] = {k: c.number(k) for k in _EQ1}
     else:
-        raise _error(layers, f"muscles.{name}.sarosi", "(missing)",
+        raise _error(layers, f"muscles.{name}.sarosi", _MISSING,
                      f"a muscle needs a force law: preset (one of {', '.join(presets)}), sarosi or coefficients")
     out["nominal_length"] = m.number("nominal_length")
     out["max_contraction"] = m.number("max_contraction")
@@ -687,13 +698,12 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
         raise _error(layers, "joints", joints_raw, "the arm needs [joints.<name>] tables, one per joint")
     if len(joints_raw) > MAX_JOINTS:
         raise _error(layers, "joints", list(joints_raw), f"an arm has 1 to {MAX_JOINTS} joints, got {len(joints_raw)}")
-    used_muscles: list[str] = []
     joints = {}
     for name, raw in joints_raw.items():
         key = f"joints.{name}"
         if not isinstance(raw, dict):
             raise _error(layers, key, raw, "must be a table")
-        actuator = _Table(layers, key, raw, _PMA_KEYS + _MOTOR_KEYS).string("actuator", "pma", ACTUATORS)
+        actuator = _Table(layers, key, raw, tuple(dict.fromkeys(_PMA_KEYS + _MOTOR_KEYS))).string("actuator", "pma", ACTUATORS)
         t = _Table(layers, key, raw, _MOTOR_KEYS if actuator == "motor" else _PMA_KEYS)
         link = t.table("link", _LINK_KEYS)
         j: dict = {"actuator": actuator,
@@ -706,25 +716,21 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
         else:
             for side in ("left", "right"):
                 s = t.table(side, _SIDE_KEYS)
-                pick = lambda k, default=None: s.raw(k, t.raw(k, default))  # noqa: E731
-                where = s if s.has("muscle") else t
-                muscle = pick("muscle")
+                # Each key from the side's own table, else the joint's (else the default).
+                where = {k: s if s.has(k) else t for k in _SIDE_KEYS}
+                muscle = where["muscle"].raw("muscle")
                 if not isinstance(muscle, str):
-                    raise where.error("muscle", "a PMA joint names its muscle type (muscle = \"<type>\")")
+                    raise where["muscle"].error("muscle", "a PMA joint names its muscle type (muscle = \"<type>\")")
                 if muscle not in muscles_raw:
                     defined = ", ".join(muscles_raw) or "none"
-                    raise where.error("muscle", f"no such muscle type in [muscles] (defined: {defined})")
-                valve_name = pick("valve", DEFAULT_VALVE)
+                    raise where["muscle"].error("muscle", f"no such muscle type in [muscles] (defined: {defined})")
+                valve_name = where["valve"].raw("valve", DEFAULT_VALVE)
                 if valve_name not in valves:
-                    raise (s if s.has("valve") else t).error(
-                        "valve", f"no such valve type (defined: {', '.join(valves)})")
-                side_t = _Table(layers, f"{key}.{side}" if s.has("pulley_radius") else key,
-                                {"pulley_radius": pick("pulley_radius"),
-                                 "pre_contraction": pick("pre_contraction", pn.number("pre_contraction"))},
-                                ("pulley_radius", "pre_contraction"))
-                j[side] = {"muscle": muscle, "pulley_radius": side_t.number("pulley_radius"),
-                           "pre_contraction": side_t.number("pre_contraction"), "valve": valve_name}
-                used_muscles.append(muscle)
+                    raise where["valve"].error("valve", f"no such valve type (defined: {', '.join(valves)})")
+                pre = (where["pre_contraction"].number("pre_contraction") if where["pre_contraction"].has("pre_contraction")
+                       else pn.number("pre_contraction"))
+                j[side] = {"muscle": muscle, "pulley_radius": where["pulley_radius"].number("pulley_radius"),
+                           "pre_contraction": pre, "valve": valve_name}
             j["limits"] = list(t.numbers("limits", 2, lo=-100, hi=100)) if t.has("limits") else []
         shape = link.string("shape", "segment", LINK_SHAPES)
         j["link"] = {"shape": shape, "mass": link.number("mass", lo=0.0, hi=1e4, lo_open=True),
@@ -735,14 +741,23 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
             raise t.error("limits", "must be [min, max] with min <= max (rad)")
         joints[name] = j
     out["valves"] = valves
-    out["muscles"] = {n: _resolve_muscle(layers, n, muscles_raw[n]) for n in dict.fromkeys(used_muscles)}
+    out["muscles"] = {n: _resolve_muscle(layers, n, raw) for n, raw in muscles_raw.items()}
     convention = kin.string("convention", "modified", CONVENTIONS)
     n = len(joints)
     if convention == "urdf":
         path = kin.path("urdf")
         if path is None or not path.is_file():
             raise kin.error("urdf", "convention = \"urdf\" needs the URDF file (relative to the description file)")
-        out["kinematics"] = {"convention": convention, "urdf": str(path), "dh": []}
+        from pneumarm.urdf import chain_from_urdf
+        try:
+            _, names, limits = chain_from_urdf(str(path))
+        except ValueError as exc:
+            raise kin.error("urdf", str(exc)) from None
+        if len(names) != n:
+            raise kin.error("urdf", f"has {len(names)} moving joints ({', '.join(names)}); "
+                                    f"the description has {n} ({', '.join(joints)})")
+        out["kinematics"] = {"convention": convention, "urdf": str(path), "dh": [],
+                             "urdf_limits": [list(lim) for lim in limits]}
     else:
         rows = kin.raw("dh")
         if not isinstance(rows, list) or len(rows) != n:
@@ -790,7 +805,8 @@ def _arm(canonical: dict) -> PhysicalArm:
     k = c["kinematics"]
     return PhysicalArm(
         tuple(joints),
-        Kinematics(k["convention"], tuple(tuple(r) for r in k["dh"]), Path(k["urdf"]) if k["urdf"] else None),
+        Kinematics(k["convention"], tuple(tuple(r) for r in k["dh"]), Path(k["urdf"]) if k["urdf"] else None,
+                   tuple(tuple(lim) for lim in k.get("urdf_limits", []))),
         Pneumatics(**c["pneumatics"]), Encoder(**c["encoder"]), c["dynamics"]["gravity"],
         tuple(c["dynamics"]["operating_angles"]), Tool(tuple(c["tool"]["position"]), tuple(c["tool"]["rpy"])),
         Payload(**c["payload"]), canonical)
@@ -819,7 +835,7 @@ def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers
             g = src.table(entry, keys)
             missing = [k for k in keys if not g.has(k)]
             if missing:
-                raise _error(layers, f"{g.key}.{missing[0]}", "(missing)",
+                raise _error(layers, f"{g.key}.{missing[0]}", _MISSING,
                              f"gains of {kind} for joint {j.name!r} need {', '.join(keys)}")
             gains[kind][j.name] = cls(**{k: g.number(k) for k in keys})
             where[f"{kind}.{j.name}"] = g.key
@@ -835,12 +851,8 @@ def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Contr
     t = _Table(layers, "experiments", data, ("setpoint", "tracking", "robustness", "workspace"))
     sp = t.table("setpoint", ("joint", "high", "low", "switch_time", "duration", "load_torque", "load_windows", "seed"))
     pma = [j.name for j in model.joints if not j.is_motor]
-    joint = sp.string("joint")
-    if not joint:
-        if not pma:
-            raise sp.error("joint", "the set-point test needs an antagonistic joint; this arm has none")
-        joint = pma[0]
-    elif joint not in pma:
+    joint = sp.string("joint") or (pma[0] if pma else None)
+    if joint is not None and joint not in pma:
         raise sp.error("joint", f"must be an antagonistic joint of the arm: one of {', '.join(pma) or 'none'}")
     duration = sp.number("duration", lo=10 * control.period, hi=3600.0)
     switch = sp.number("switch_time", lo=0.0, hi=duration, lo_open=True, hi_open=True)

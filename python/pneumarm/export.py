@@ -18,6 +18,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from pneumarm.description import Description, PhysicalArm
+from pneumarm.kinematics import tool_pose
 from pneumarm.models import joint_limits
 
 
@@ -59,16 +60,11 @@ def _fmt(v) -> str:
     return " ".join(f"{x:.17g}" for x in v)
 
 
-def tool_pose(arm: PhysicalArm) -> np.ndarray:
-    """The tool point's pose (4×4) in the last joint frame."""
-    from pneumarm import pose_from_rpy
-    return np.array(pose_from_rpy(list(arm.tool.position), *arm.tool.rpy))
-
-
 def _masses(arm: PhysicalArm) -> list[list[tuple[str, float, np.ndarray, np.ndarray, float]]]:
     """Per link: (shape, mass, from, to, radius) solids in the link frame; a sphere sits at
     ``from``."""
-    offsets = [pos for pos, _ in _link_offsets(arm)[1:]] + [np.array(arm.tool.position)]
+    tip = tool_pose(arm)[:3, 3]
+    offsets = [pos for pos, _ in _link_offsets(arm)[1:]] + [tip]
     z = np.zeros(3)
     out = []
     for j, tip in zip(arm.joints, offsets):
@@ -82,7 +78,6 @@ def _masses(arm: PhysicalArm) -> list[list[tuple[str, float, np.ndarray, np.ndar
             solids = [("sphere", link.mass, z, z, link.radius)]
         out.append(solids)
     if arm.payload.mass > 0:
-        tip = np.array(arm.tool.position)
         out[-1].append(("sphere", arm.payload.mass, tip, tip, arm.payload.radius))
     return out
 

@@ -43,11 +43,25 @@ def table1_lengths(arm: PhysicalArm) -> tuple[float, float, float] | None:
     return d2, a2, d4
 
 
+def flange(arm: PhysicalArm) -> np.ndarray:
+    """The last joint frame's fixed continuation (4×4): a URDF's fixed joints after its last
+    moving one, identity for a DH chain."""
+    if arm.kinematics.convention != "urdf":
+        return np.eye(4)
+    from pneumarm.urdf import chain_from_urdf
+    return np.array(chain_from_urdf(str(arm.kinematics.urdf))[0].tool)
+
+
+def tool_pose(arm: PhysicalArm) -> np.ndarray:
+    """The tool point's pose (4×4) in the last joint frame: the flange, then ``[tool]``."""
+    from pneumarm import pose_from_rpy
+    return flange(arm) @ np.array(pose_from_rpy(list(arm.tool.position), *arm.tool.rpy))
+
+
 def chain(arm: PhysicalArm, tool: bool = True) -> Arm | Chain:
     """The kinematic chain of ``arm`` with its joint limits; its tip is the tool point
     (``tool``) or the origin of the last joint frame (for a URDF: of its last link, after
     any fixed joints)."""
-    from pneumarm.export import tool_pose
     from pneumarm.models import joint_limits
     limits = joint_limits(arm)
     pose = tool_pose(arm).tolist() if tool else None
@@ -60,14 +74,8 @@ def chain(arm: PhysicalArm, tool: bool = True) -> Arm | Chain:
     if k.convention == "standard":
         return Chain.from_standard_dh([list(r) for r in k.dh], limits, tool=pose)
     from pneumarm.urdf import chain_from_urdf
-    imported, names, _ = chain_from_urdf(str(k.urdf))
-    if len(names) != len(arm.joints):
-        raise ValueError(f"URDF {str(k.urdf)!r} has {len(names)} moving joints ({', '.join(names)}); "
-                         f"the description has {len(arm.joints)} ({', '.join(arm.names)})")
-    # Fixed joints after the last moving one are part of the flange; the description's tool follows.
-    flange = np.array(imported.tool)
-    tip = flange @ np.array(pose) if tool else flange
-    return Chain(imported.fixed, imported.offsets, limits, tool=tip.tolist())
+    imported = chain_from_urdf(str(k.urdf))[0]   # its joint count is checked at load
+    return Chain(imported.fixed, imported.offsets, limits, tool=pose if tool else flange(arm).tolist())
 
 
 def tracked(desc: Description, arm: PhysicalArm | None = None) -> Arm | Chain:

@@ -55,11 +55,13 @@ def located(desc: Description, key: str, *also: str, plant: bool = False):
     except ValueError as exc:
         text = str(exc)
         match = re.match(r"invalid (\w+)", text)
+        if match is None:   # not a constructor's range error: its own message says what it is
+            raise
         prefixes = ("plant.", "") if plant else ("",)
         tables = [f"{p}{t}" for t in (key, *also) for p in prefixes]
-        found = [t for t in tables if match and f"{t}.{match.group(1)}" in desc.layers.sources]
+        found = [t for t in tables if f"{t}.{match.group(1)}" in desc.layers.sources]
         table = found[0] if found else key
-        source = desc.layers.source(f"{table}.{match.group(1)}" if match else table)
+        source = desc.layers.source(f"{table}.{match.group(1)}")
         raise DescriptionError(f"{source}: [{table}] {text}") from None
 
 
@@ -198,16 +200,10 @@ def arm_plant(desc: Description, arm: PhysicalArm | None = None) -> ArmPlant:
 def joint_limits(arm: PhysicalArm) -> list[tuple[float, float]]:
     """(min, max) per joint, rad: the motor's from the description; each pair's where a muscle
     reaches zero or maximum contraction (its hard stop), or the narrower ``limits`` given."""
-    out = []
-    for j in arm.joints:
-        if j.is_motor:
-            out.append(j.limits)
-            continue
-        stroke = _stroke_limits(arm, j)
-        if j.limits is None:
-            out.append(stroke)
-        else:
-            out.append(j.limits)
+    out = [j.limits if j.is_motor or j.limits is not None else _stroke_limits(arm, j) for j in arm.joints]
+    # A URDF's own limits narrow them further.
+    for i, (lo, hi) in enumerate(arm.kinematics.urdf_limits):
+        out[i] = (max(out[i][0], lo), min(out[i][1], hi))
     return out
 
 
@@ -246,12 +242,13 @@ def spring_compensation(desc: Description, joint_name: str) -> float:
     return stiffness / (joint.input_gain(0.0) * joint.inertia)
 
 
-def command_limit(desc: Description, joint_name: str) -> float:
-    """The largest command magnitude of the model's joint: the motor's voltage or the pair's
-    pressure difference."""
+def command_limits(desc: Description, joint_name: str) -> tuple[float, float]:
+    """The command range ``(lo, hi)`` of the model's joint: the motor's voltage, or the
+    pressure differences ΔP that keep both muscles within their pressure range."""
     if desc.model.joint(joint_name).is_motor:
-        return motor_plant(desc, joint_name, desc.model).voltage_limit
-    return pma_joint(desc, joint_name, desc.model).max_pressure_difference
+        limit = motor_plant(desc, joint_name, desc.model).voltage_limit
+        return -limit, limit
+    return pma_joint(desc, joint_name, desc.model).pressure_difference_range
 
 
 def input_model(desc: Description, joint_name: str) -> tuple[float, float]:
@@ -281,25 +278,26 @@ def controller(desc: Description, kind: str, joint_name: str, coupled: bool = Fa
     g = desc.controllers.gains[kind][joint_name] if joint_gains is None else joint_gains
     c = desc.controllers
     period = desc.control.period
-    limit = command_limit(desc, joint_name)
+    lo, hi = command_limits(desc, joint_name)
     nominal = nominal_input_gain(desc, joint_name, coupled)
     motor = desc.model.joint(joint_name).is_motor
     lag, delay = input_model(desc, joint_name)
     with located(desc, c.where.get(f"{kind}.{joint_name}", f"controllers.{kind}")):
         if kind == "npsmc":
             return JointController.npsmc(g.kp, g.kd, g.lambda_h, g.coupling_limit, g.observer_bandwidth,
-                                         c.input_gain_scale(kind, motor) * nominal, period, -limit, limit,
+                                         c.input_gain_scale(kind, motor) * nominal, period, lo, hi,
                                          input_lag=lag, input_delay=delay,
                                          spring_compensation=spring_compensation(desc, joint_name))
         if kind == "adrc":
             return JointController.adrc(g.closed_loop_bandwidth, g.observer_bandwidth,
-                                        c.input_gain_scale(kind, motor) * nominal, period, -limit, limit,
+                                        c.input_gain_scale(kind, motor) * nominal, period, lo, hi,
                                         input_lag=lag, input_delay=delay,
                                         spring_compensation=spring_compensation(desc, joint_name))
         kp, kd, ki = g.kp / nominal, g.kd / nominal, g.ki_over_kp * g.kp / nominal
         if kind == "pid":
-            return JointController.pid(kp, ki, kd, c.pid_derivative_filter, period, -limit, limit)
-        return JointController.psmc(kp, ki, kd, g.sliding_time_constant, limit, period, -limit, limit)
+            return JointController.pid(kp, ki, kd, c.pid_derivative_filter, period, lo, hi)
+        # Kikuuwe's force limit F bounds the coupling both ways: the smaller side's reach.
+        return JointController.psmc(kp, ki, kd, g.sliding_time_constant, min(-lo, hi), period, lo, hi)
 
 
 def check_arm(desc: Description, arm: PhysicalArm, label: str) -> None:
@@ -310,6 +308,12 @@ def check_arm(desc: Description, arm: PhysicalArm, label: str) -> None:
     for j in arm.joints:
         if j.is_motor:
             continue
+        for side in (j.left, j.right):   # P0 must leave each muscle room to rise
+            if side.muscle.max_pressure <= arm.pneumatics.bias_pressure:
+                key = f"muscles.{side.muscle.name}.max_pressure"
+                raise _error(desc.layers, f"plant.{key}" if plant and f"plant.{key}" in desc.layers.sources else key,
+                             side.muscle.max_pressure, f"must exceed the bias pressure P0 = "
+                             f"{arm.pneumatics.bias_pressure:g} Pa of the pair of joint {j.name!r} ({label})")
         _pma_joint(desc, arm, j, _UNIT)
         caps = AntagonisticJoint(*(PairSide(muscle(s.muscle), s.pulley_radius, s.pre_contraction)
                                    for s in (j.left, j.right)),
@@ -322,10 +326,14 @@ def check_arm(desc: Description, arm: PhysicalArm, label: str) -> None:
                 keys = [f"{p}{t}.full_scale_pressure" for t in tables for p in (("plant.", "") if plant else ("",))]
                 key = next((k for k in keys if k in desc.layers.sources), keys[-1])
                 raise _error(desc.layers, key, side.valve.full_scale_pressure,
-                             f"joint {j.name!r}'s valve must reach its muscle's pressure cap {cap:g} Pa "
+                             f"the valves of joint {j.name!r} must reach their muscles' pressure cap {cap:g} Pa "
                              f"(the supply or the muscle's max_pressure) ({label})")
     with located(desc, "control", plant=plant):
         arm_plant(desc, arm)
+    for j, (lo, hi) in zip(arm.joints, joint_limits(arm)):
+        if lo > hi:
+            raise _error(desc.layers, "kinematics.urdf", str(arm.kinematics.urdf),
+                         f"its limits of joint {j.name!r} leave nothing of the description's ({label})")
     for j in arm.joints:
         if j.is_motor or j.limits is None:
             continue
@@ -345,7 +353,7 @@ def check(desc: Description) -> None:
             controller(desc, kind, name)
     limits = dict(zip(desc.names, joint_limits(desc.model)))
     sp = desc.experiments.setpoint
-    lo, hi = limits[sp.joint]
+    lo, hi = limits[sp.joint] if sp.joint is not None else (-math.inf, math.inf)
     for key in ("high", "low"):
         v = getattr(sp, key)
         if not lo <= v <= hi:

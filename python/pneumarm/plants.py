@@ -42,7 +42,7 @@ def arm_loop(desc: Description, controller: str, reference: np.ndarray, seed: in
              for n in desc.names]
     abort = desc.experiments.tracking.abort_error if abort_error is None else abort_error
     return ArmLoop(models.arm_plant(desc), ctrls, reference, list(reference[0, :, 0]), seed,
-                   abort_error=abort)
+                   abort_error=abort, names=list(desc.names))
 
 
 def run_mujoco(loop: ArmLoop, model, data, periods: int, substeps: int, progress=None) -> None:

@@ -186,6 +186,10 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
             raise ValueError(f"path leaves the workspace at t = {path.time[k]:.3f} s, point "
                              f"{np.round(path.position[k], 4).tolist()} m: {why}")
         q = best
+        at = [i for i, (v, (lo, hi)) in enumerate(zip(q, arm.limits)) if min(v - lo, hi - v) < 1e-6]
+        if at:   # a solution on a hard stop: the joint rates below would not be the path's
+            raise ValueError(f"path reaches joint {at[0] + 1}'s limit at t = {path.time[k]:.3f} s, point "
+                             f"{np.round(path.position[k], 4).tolist()} m")
         if arm.manipulability(q) < singular_tolerance:
             raise ValueError(f"path crosses a singularity at t = {path.time[k]:.3f} s, point "
                              f"{np.round(path.position[k], 4).tolist()} m (manipulability "

@@ -9,7 +9,7 @@ use pneumarm_core::controller::{Controller, OutputLimits, Reference};
 use pneumarm_core::encoder::EncoderParams;
 use pneumarm_core::hysteresis::MaxwellSlipParams;
 use pneumarm_core::joint::{AntagonisticJointParams, JointLoad};
-use pneumarm_core::joint_controller::JointController;
+use pneumarm_core::joint_controller::{JointController, JointControllerState};
 use pneumarm_core::motor::MotorJointParams;
 use pneumarm_core::muscle::MuscleParams;
 use pneumarm_core::npsmc::NpsmcParams;
@@ -48,7 +48,7 @@ fn decoupled(c: &mut Criterion) {
         g.bench_function(format!("1000_periods_substeps_{substeps}"), |b| {
             b.iter(|| {
                 let mut s = plant.initial_state(&[0.0; MAX_JOINTS], 1);
-                let mut cs = core::array::from_fn(|i| ctrls[i].initial_state(0.0));
+                let mut cs: [JointControllerState; MAX_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.0));
                 let mut last = 0.0;
                 for r in &refs {
                     last = plant.period_step(&mut s, &ctrls, &mut cs, r, &Dynamics::Decoupled([0.0; MAX_JOINTS])).joint[1].angle;

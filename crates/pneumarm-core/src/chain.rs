@@ -26,7 +26,7 @@
 //! assert!((0..3).all(|i| (a.p[i] - b.p[i]).abs() < 1e-15));
 //! ```
 
-use crate::dh::{x_screw, DhRow, StandardDhRow};
+use crate::dh::{to_modified, x_screw, DhRow, StandardDhRow};
 use crate::error::{check, finite, positive, ParamError};
 use crate::kinematics::{check_pose, cross, determinant, geometric_jacobian, jacobian_rate, sub, Pose};
 use crate::MAX_JOINTS;
@@ -131,16 +131,13 @@ impl Chain {
     pub fn from_standard_dh(rows: &[StandardDhRow], tool: Pose) -> Result<Self, ParamError> {
         check("joints", rows.len() as f64, 1.0, MAX_JOINTS as f64, false, false)?;
         check_pose("tool.rotation", "tool.translation", &tool)?;
-        let mut modified = [DhRow { alpha: 0.0, a: 0.0, d: 0.0, offset: 0.0, min: 0.0, max: 0.0 }; MAX_JOINTS];
         for (i, s) in rows.iter().enumerate() {
             for (name, v) in [(ROW_ALPHA[i], s.alpha), (ROW_A[i], s.a)] {
                 finite(name, v)?;
             }
-            let (alpha, a) = if i == 0 { (0.0, 0.0) } else { (rows[i - 1].alpha, rows[i - 1].a) };
-            modified[i] = DhRow { alpha, a, d: s.d, offset: s.offset, min: s.min, max: s.max };
         }
-        let last = rows[rows.len() - 1];
-        Self::from_modified_dh(&modified[..rows.len()], x_screw(last.alpha, last.a).compose(&tool))
+        let (modified, screw) = to_modified(rows);
+        Self::from_modified_dh(&modified[..rows.len()], screw.compose(&tool))
     }
 
     /// Number of joints.
@@ -541,9 +538,16 @@ impl IkOptions {
     pub fn restarts(&self) -> usize {
         self.restarts
     }
+
     /// Initial damping λ.
     pub fn damping(&self) -> f64 {
         self.damping
+    }
+
+    /// The same options without restarts: a solve from the seed alone, so that a path
+    /// followed sample by sample never jumps to another solution.
+    pub fn from_seed_only(&self) -> Self {
+        IkOptions { restarts: 0, ..*self }
     }
 }
 

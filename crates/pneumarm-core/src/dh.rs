@@ -19,11 +19,12 @@
 //! let q = [0.1, -0.7, 0.4, 1.2, -0.3, 2.0];
 //! let (base, standard) = to_standard(arm.rows());
 //! let a = modified_forward(arm.rows(), &q);
-//! let b = base.compose(&standard_forward(&standard, &q));
+//! let b = base.compose(&standard_forward(&standard[..6], &q));
 //! assert!((0..3).all(|i| (a.p[i] - b.p[i]).abs() < 1e-12));
 //! ```
 
 use crate::kinematics::Pose;
+use crate::MAX_JOINTS;
 use libm::sincos;
 
 /// One modified-DH row: `α_{i-1}`, `a_{i-1}`, `d_i`, angle offset, limits (rad, m).
@@ -94,37 +95,46 @@ impl StandardDhRow {
     }
 }
 
-/// The modified chain equal to `standard`, and the fixed tool screw `TransX(a_N) RotX(α_N)`
-/// that follows its last joint.
-pub fn to_modified<const N: usize>(standard: &[StandardDhRow; N]) -> ([DhRow; N], Pose) {
-    let rows = core::array::from_fn(|i| {
+const ZERO_ROW: DhRow = DhRow { alpha: 0.0, a: 0.0, d: 0.0, offset: 0.0, min: 0.0, max: 0.0 };
+const ZERO_STANDARD: StandardDhRow = StandardDhRow { d: 0.0, offset: 0.0, a: 0.0, alpha: 0.0, min: 0.0, max: 0.0 };
+
+/// The modified chain equal to `standard` (its first `standard.len()` entries; at most
+/// [`MAX_JOINTS`] rows are read), and the fixed tool screw `TransX(a_N) RotX(α_N)` that
+/// follows its last joint.
+pub fn to_modified(standard: &[StandardDhRow]) -> ([DhRow; MAX_JOINTS], Pose) {
+    let n = standard.len().min(MAX_JOINTS);
+    let mut rows = [ZERO_ROW; MAX_JOINTS];
+    for i in 0..n {
         let s = &standard[i];
         let (alpha, a) = if i == 0 { (0.0, 0.0) } else { (standard[i - 1].alpha, standard[i - 1].a) };
-        DhRow { alpha, a, d: s.d, offset: s.offset, min: s.min, max: s.max }
-    });
-    let tool = if N == 0 { Pose::IDENTITY } else { x_screw(standard[N - 1].alpha, standard[N - 1].a) };
+        rows[i] = DhRow { alpha, a, d: s.d, offset: s.offset, min: s.min, max: s.max };
+    }
+    let tool = if n == 0 { Pose::IDENTITY } else { x_screw(standard[n - 1].alpha, standard[n - 1].a) };
     (rows, tool)
 }
 
 /// The fixed base screw `RotX(α_0) TransX(a_0)` and the standard chain that, after it, equals
-/// `modified` (the last standard link has `a_N = α_N = 0`).
-pub fn to_standard<const N: usize>(modified: &[DhRow; N]) -> (Pose, [StandardDhRow; N]) {
-    let rows = core::array::from_fn(|i| {
+/// `modified` (its first `modified.len()` entries, at most [`MAX_JOINTS`]; the last standard
+/// link has `a_N = α_N = 0`).
+pub fn to_standard(modified: &[DhRow]) -> (Pose, [StandardDhRow; MAX_JOINTS]) {
+    let n = modified.len().min(MAX_JOINTS);
+    let mut rows = [ZERO_STANDARD; MAX_JOINTS];
+    for i in 0..n {
         let m = &modified[i];
-        let (alpha, a) = if i + 1 < N { (modified[i + 1].alpha, modified[i + 1].a) } else { (0.0, 0.0) };
-        StandardDhRow { d: m.d, offset: m.offset, a, alpha, min: m.min, max: m.max }
-    });
-    let base = if N == 0 { Pose::IDENTITY } else { x_screw(modified[0].alpha, modified[0].a) };
+        let (alpha, a) = if i + 1 < n { (modified[i + 1].alpha, modified[i + 1].a) } else { (0.0, 0.0) };
+        rows[i] = StandardDhRow { d: m.d, offset: m.offset, a, alpha, min: m.min, max: m.max };
+    }
+    let base = if n == 0 { Pose::IDENTITY } else { x_screw(modified[0].alpha, modified[0].a) };
     (base, rows)
 }
 
-/// Forward kinematics of any modified-DH chain.
-pub fn modified_forward<const N: usize>(rows: &[DhRow; N], q: &[f64; N]) -> Pose {
+/// Forward kinematics of any modified-DH chain (`rows` and `q` of one length).
+pub fn modified_forward(rows: &[DhRow], q: &[f64]) -> Pose {
     rows.iter().zip(q).fold(Pose::IDENTITY, |t, (r, v)| t.compose(&r.transform(*v)))
 }
 
-/// Forward kinematics of any standard-DH chain.
-pub fn standard_forward<const N: usize>(rows: &[StandardDhRow; N], q: &[f64; N]) -> Pose {
+/// Forward kinematics of any standard-DH chain (`rows` and `q` of one length).
+pub fn standard_forward(rows: &[StandardDhRow], q: &[f64]) -> Pose {
     rows.iter().zip(q).fold(Pose::IDENTITY, |t, (r, v)| t.compose(&r.transform(*v)))
 }
 
@@ -151,11 +161,12 @@ mod tests {
             let standard = random_standard(seed);
             let q: [f64; 5] = core::array::from_fn(|i| (seed as f64 * 0.37 + i as f64 * 1.3).sin() * 3.0);
             let (modified, tool) = to_modified(&standard);
-            assert!(close(&standard_forward(&standard, &q), &modified_forward(&modified, &q).compose(&tool)));
-            let (base, back) = to_standard(&modified);
+            let modified = &modified[..5];
+            assert!(close(&standard_forward(&standard, &q), &modified_forward(modified, &q).compose(&tool)));
+            let (base, back) = to_standard(modified);
             assert!(close(&base, &Pose::IDENTITY), "the converted chain starts with α0 = a0 = 0");
             assert_eq!(&back[..4], &standard[..4]);
-            assert!(close(&modified_forward(&modified, &q), &base.compose(&standard_forward(&back, &q))));
+            assert!(close(&modified_forward(modified, &q), &base.compose(&standard_forward(&back[..5], &q))));
         }
     }
 
@@ -164,7 +175,7 @@ mod tests {
         let rows = [DhRow { alpha: 0.4, a: 0.2, d: 0.1, offset: 0.3, min: -1.0, max: 1.0 }; 3];
         let (base, standard) = to_standard(&rows);
         let q = [0.5, -0.2, 0.9];
-        assert!(close(&modified_forward(&rows, &q), &base.compose(&standard_forward(&standard, &q))));
+        assert!(close(&modified_forward(&rows, &q), &base.compose(&standard_forward(&standard[..3], &q))));
         assert_eq!((standard[2].a, standard[2].alpha), (0.0, 0.0));
     }
 }

@@ -326,12 +326,13 @@ impl AntagonisticJointParams {
         &self.load
     }
 
-    /// Largest `|ΔP|` (Pa) that keeps each pressure in `[0, its cap]`:
-    /// `min(P0, cap_L - P0, cap_R - P0)`.
-    pub fn max_pressure_difference(&self) -> f64 {
+    /// The range `(lo, hi)` of ΔP (Pa) that keeps each pressure in `[0, its cap]`:
+    /// `lo = -min(P0, cap_R - P0)` (the right muscle rises), `hi = min(P0, cap_L - P0)` (the
+    /// left one does). A weaker muscle on one side limits only its own direction.
+    pub fn pressure_difference_range(&self) -> (f64, f64) {
         let (cl, cr) = self.pressure_caps;
         let p0 = self.bias_pressure;
-        p0.min(cl - p0).min(cr - p0)
+        (-p0.min(cr - p0), p0.min(cl - p0))
     }
 
     /// Joint range `(lo, hi)` (rad) over which each muscle's contraction stays within
@@ -520,9 +521,10 @@ mod tests {
         // So the low end is the left muscle's (slack), the high end the right's (slack).
         let (lo, hi) = j.angle_limits();
         assert!((lo + 1.2).abs() < 1e-12 && (hi - 0.5).abs() < 1e-12);
-        // Caps: left min(7, 6) = 6 bar, right min(7, 8) = 7 bar; ΔP ≤ min(3.5, 2.5, 3.5) bar.
+        // Caps: left min(7, 6) = 6 bar, right min(7, 8) = 7 bar; P0 = 3.5 bar, so ΔP up to
+        // min(3.5, 6 - 3.5) = 2.5 bar and down to -min(3.5, 7 - 3.5) = -3.5 bar.
         assert_eq!(j.pressure_caps(), (6e5, 7e5));
-        assert_eq!(j.max_pressure_difference(), 2.5e5);
+        assert_eq!(j.pressure_difference_range(), (-3.5e5, 2.5e5));
         assert_eq!(j.pressures(4e5), (6e5, 0.0));
         assert_eq!(j.pressures(-4e5), (0.0, 7e5));
         // The hard stop holds at each end.

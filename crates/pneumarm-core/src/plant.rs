@@ -98,7 +98,10 @@ impl PmaJointPlant {
             encoder,
             period,
             substeps,
-            limits: OutputLimits::symmetric(joint.max_pressure_difference())?,
+            limits: {
+                let (lo, hi) = joint.pressure_difference_range();
+                OutputLimits::new(lo, hi)?
+            },
         })
     }
 

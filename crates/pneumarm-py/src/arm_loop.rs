@@ -118,6 +118,8 @@ pub(crate) struct ArmLoop {
     log: Vec<ArmSample>,
     abort_error: f64,
     stopped: Option<String>,
+    /// Joint names for the messages of `stopped`.
+    names: Vec<String>,
 }
 
 impl ArmLoop {
@@ -128,12 +130,13 @@ impl ArmLoop {
         for i in 0..self.plant.joints() {
             let (q, v) = (s.joint[i].angle, s.joint[i].velocity);
             let error = (q - s.reference[i].position).abs();
+            let name = &self.names[i];
             if !q.is_finite() || !v.is_finite() {
-                self.stopped = Some(format!("joint {} state not finite at period {k}", i + 1));
+                self.stopped = Some(format!("joint {name} state not finite at period {k}"));
             } else if error > self.abort_error {
                 self.stopped = Some(format!(
-                    "joint {} error {:.1} deg passed abort_error {:.1} deg at period {k}",
-                    i + 1, error.to_degrees(), self.abort_error.to_degrees()
+                    "joint {name} error {:.1} deg passed abort_error {:.1} deg at period {k}",
+                    error.to_degrees(), self.abort_error.to_degrees()
                 ));
             }
             if self.stopped.is_some() {
@@ -201,7 +204,8 @@ fn external_io<'a>(q: &[f64], v: &[f64], out: &'a mut [f64], n: usize) -> PyResu
 #[pymethods]
 impl ArmLoop {
     #[new]
-    #[pyo3(signature = (plant, controllers, reference, initial_angles, seed=0, abort_error=f64::INFINITY))]
+    #[pyo3(signature = (plant, controllers, reference, initial_angles, seed=0, abort_error=f64::INFINITY, names=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         plant: &ArmPlant,
         controllers: Vec<PyRef<'_, JointController>>,
@@ -209,6 +213,7 @@ impl ArmLoop {
         initial_angles: Vec<f64>,
         seed: u64,
         abort_error: f64,
+        names: Option<Vec<String>>,
     ) -> PyResult<Self> {
         if abort_error.is_nan() || abort_error <= 0.0 {
             return Err(PyValueError::new_err(format!("abort_error = {abort_error}: must be > 0 rad (inf to never abort)")));
@@ -223,6 +228,10 @@ impl ArmLoop {
         }
         if let Some(v) = r.iter().find(|v| !v.is_finite()) {
             return Err(PyValueError::new_err(format!("reference must be finite; found {v}")));
+        }
+        let names = names.unwrap_or_else(|| (1..=n).map(|i| i.to_string()).collect());
+        if names.len() != n {
+            return Err(PyValueError::new_err(format!("names: expected {n} (one per joint), got {}", names.len())));
         }
         let q0 = padded("initial_angles", &initial_angles, n)?;
         let reference: Vec<[Reference; MAX_JOINTS]> = (0..r.shape()[0])
@@ -239,6 +248,7 @@ impl ArmLoop {
             reference,
             abort_error,
             stopped: None,
+            names,
         })
     }
 

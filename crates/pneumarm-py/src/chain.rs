@@ -287,21 +287,21 @@ impl Chain {
         self.ik_dict(py, result)
     }
 
-    /// The IK solution for the 4×4 `pose` reached from `seed` (for following a path sample
-    /// by sample), or None when none was found.
+    /// The IK solution for the 4×4 `pose` reached from `seed` alone, without restarts (for
+    /// following a path sample by sample: it never jumps to another solution), or None.
     fn nearest(&self, py: Python<'_>, pose: Matrix, seed: Vec<f64>) -> PyResult<Option<Vec<f64>>> {
         let target = Self::target(pose)?;
         let seed = self.angles("seed", &seed)?;
-        let n = self.n();
-        Ok(py.detach(|| self.chain.inverse(&target, &seed, &self.options)).solved().map(|q| q[..n].to_vec()))
+        let (n, options) = (self.n(), self.options.from_seed_only());
+        Ok(py.detach(|| self.chain.inverse(&target, &seed, &options)).solved().map(|q| q[..n].to_vec()))
     }
 
-    /// The position-IK solution for `target` (m) reached from `seed`, or None.
+    /// The position-IK solution for `target` (m) reached from `seed` alone, or None.
     fn nearest_position(&self, py: Python<'_>, target: [f64; 3], seed: Vec<f64>) -> PyResult<Option<Vec<f64>>> {
         let target = Self::point(target)?;
         let seed = self.angles("seed", &seed)?;
-        let n = self.n();
-        Ok(py.detach(|| self.chain.inverse_position(target, &seed, &self.options)).solved().map(|q| q[..n].to_vec()))
+        let (n, options) = (self.n(), self.options.from_seed_only());
+        Ok(py.detach(|| self.chain.inverse_position(target, &seed, &options)).solved().map(|q| q[..n].to_vec()))
     }
 
     /// IK of an (N, 4, 4) array of poses from `seeds` (N, n) (the middle of the limits if

@@ -6,6 +6,7 @@
 
 use core::f64::consts::PI;
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use pneumarm_core::MAX_JOINTS;
 use pneumarm_core::adrc::AdrcParams;
 use pneumarm_core::controller::{Controller, OutputLimits, Reference, Terms};
 use pneumarm_core::encoder::EncoderParams;
@@ -221,8 +222,8 @@ impl AntagonisticJoint {
     }
 
     #[getter]
-    fn max_pressure_difference(&self) -> f64 {
-        self.0.max_pressure_difference()
+    fn pressure_difference_range(&self) -> (f64, f64) {
+        self.0.pressure_difference_range()
     }
 
     #[getter]
@@ -807,10 +808,11 @@ impl Arm {
 
 type Row4 = [f64; 4];
 
-fn six(rows: Vec<Row4>, convention: &str) -> PyResult<[Row4; JOINTS]> {
-    let rows: [Row4; JOINTS] = rows
-        .try_into()
-        .map_err(|v: Vec<Row4>| PyValueError::new_err(format!("expected {JOINTS} {convention} DH rows, got {}", v.len())))?;
+/// 1 to `MAX_JOINTS` finite DH rows.
+fn dh_rows(rows: Vec<Row4>, convention: &str) -> PyResult<Vec<Row4>> {
+    if rows.is_empty() || rows.len() > MAX_JOINTS {
+        return Err(PyValueError::new_err(format!("expected 1 to {MAX_JOINTS} {convention} DH rows, got {}", rows.len())));
+    }
     for (i, r) in rows.iter().enumerate() {
         for v in r {
             finite(&format!("{convention} DH row {}", i + 1), *v)?;
@@ -832,22 +834,23 @@ fn pose_from_rpy(position: [f64; 3], roll: f64, pitch: f64, yaw: f64) -> PyResul
 /// (d_i, offset, a_i, alpha_i)) with `base · standard chain` = the modified chain.
 #[pyfunction]
 fn dh_to_standard(rows: Vec<Row4>) -> PyResult<([[f64; 4]; 4], Vec<Row4>)> {
-    let rows = six(rows, "modified")?.map(|[alpha, a, d, offset]| DhRow { alpha, a, d, offset, min: -PI, max: PI });
+    let rows: Vec<DhRow> = dh_rows(rows, "modified")?.into_iter().map(|[alpha, a, d, offset]| DhRow { alpha, a, d, offset, min: -PI, max: PI }).collect();
     let (base, standard) = dh::to_standard(&rows);
-    Ok((matrix(&base), standard.iter().map(|r| [r.d, r.offset, r.a, r.alpha]).collect()))
+    Ok((matrix(&base), standard[..rows.len()].iter().map(|r| [r.d, r.offset, r.a, r.alpha]).collect()))
 }
 
 /// Standard-DH rows (d_i, offset, a_i, alpha_i) → (modified rows (alpha_{i-1}, a_{i-1}, d_i,
 /// offset), tool 4×4) with `modified chain · tool` = the standard chain.
 #[pyfunction]
 fn dh_to_modified(rows: Vec<Row4>) -> PyResult<(Vec<Row4>, [[f64; 4]; 4])> {
-    let rows = six(rows, "standard")?.map(|[d, offset, a, alpha]| StandardDhRow { d, offset, a, alpha, min: -PI, max: PI });
+    let rows: Vec<StandardDhRow> = dh_rows(rows, "standard")?.into_iter().map(|[d, offset, a, alpha]| StandardDhRow { d, offset, a, alpha, min: -PI, max: PI }).collect();
     let (modified, tool) = dh::to_modified(&rows);
-    Ok((modified.iter().map(|r| [r.alpha, r.a, r.d, r.offset]).collect(), matrix(&tool)))
+    Ok((modified[..rows.len()].iter().map(|r| [r.alpha, r.a, r.d, r.offset]).collect(), matrix(&tool)))
 }
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("MAX_JOINTS", MAX_JOINTS)?;
     m.add_class::<Muscle>()?;
     m.add_class::<PairSide>()?;
     m.add_class::<AntagonisticJoint>()?;

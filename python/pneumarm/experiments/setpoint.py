@@ -108,6 +108,8 @@ def run(desc: Description, controllers: list[str], out: Path, progress: bool = T
     ``setpoint_metrics.json`` and ``fig11_setpoint.png`` into ``out``; returns the metrics."""
     s = desc.experiments.setpoint
     joint = s.joint
+    if joint is None:
+        raise ValueError("the set-point test needs an antagonistic joint; this arm has none")
     plant = models.pma_plant(desc, joint)
     sc = scenario(desc)
     runs, results = {}, {}
