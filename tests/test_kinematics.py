@@ -7,9 +7,9 @@ import pytest
 import roboticstoolbox as rtb
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from spatialmath import SE3
 
 from pneumarm import Arm, dh_to_modified, dh_to_standard
-from spatialmath import SE3
 from pneumarm.cli import main
 
 D2, A2, D4 = 0.06, 0.30, 0.25
@@ -149,17 +149,43 @@ def test_modified_dh_of_puma560_matches_its_standard_chain():
     np.testing.assert_allclose(np.array(back)[:5], np.array(rows)[:5], atol=1e-15)
 
 
-def test_dh_conversion_rejects_bad_rows():
-    with pytest.raises(ValueError, match="expected 6 standard DH rows, got 2"):
-        dh_to_modified([[0.0] * 4] * 2)
+def test_dh_conversion_of_any_length_against_roboticstoolbox():
+    rng = np.random.default_rng(7)
+    for n in (1, 3, 7):
+        rows = rng.uniform(-1.0, 1.0, size=(n, 4)).tolist()   # standard (d, offset, a, alpha)
+        standard = rtb.DHRobot([rtb.RevoluteDH(d=d, offset=o, a=a, alpha=al) for d, o, a, al in rows])
+        modified, tool = dh_to_modified(rows)
+        assert len(modified) == n
+        mdh = rtb.DHRobot([rtb.RevoluteMDH(alpha=al, a=a, d=d, offset=o) for al, a, d, o in modified],
+                          tool=SE3(np.array(tool)))
+        for q in rng.uniform(-math.pi, math.pi, size=(50, n)):
+            np.testing.assert_allclose(mdh.fkine(q).A, standard.fkine(q).A, atol=1e-12)
+    with pytest.raises(ValueError, match="expected 1 to 7 standard DH rows, got 8"):
+        dh_to_modified([[0.0] * 4] * 8)
+    with pytest.raises(ValueError, match="expected 1 to 7 modified DH rows, got 0"):
+        dh_to_standard([])
     with pytest.raises(ValueError, match="modified DH row 3"):
         dh_to_standard([[0.0] * 4] * 2 + [[0.0, float("inf"), 0.0, 0.0]] + [[0.0] * 4] * 3)
 
 
+def _table_rows(out: str) -> list[list[str]]:
+    return [line.split() for line in out.splitlines() if line.strip()[:1].isdigit()]
+
+
 def test_cli_shows_the_standard_table(capsys):
+    """The reference chain in standard DH, by the regrouping rule by hand: each link takes the
+    next modified row's a and α (the last none): a = (0, 0.3, 0, 0, 0, 0) m,
+    α = (-90, 180, -90, 90, -90, 0) deg; d and the offsets stay with their joint."""
     assert main(["kinematics", "show", "--convention", "standard"]) == 0
     out = capsys.readouterr().out
-    assert "standard DH" in out and len([l for l in out.splitlines() if l.strip()[:1].isdigit()]) == 6
+    rows = _table_rows(out)
+    assert "standard DH" in out and len(rows) == 6
+    got = [(float(r[2]), float(r[3]), float(r[4]), float(r[5])) for r in rows]   # d, offset, a, alpha
+    want = [(0.0, 0.0, 0.0, -90.0), (0.06, 90.0, 0.3, 180.0), (0.0, -90.0, 0.0, -90.0),
+            (0.25, 0.0, 0.0, 90.0), (0.0, 0.0, 0.0, -90.0), (0.0, 0.0, 0.0, 0.0)]
+    np.testing.assert_allclose(got, want, atol=1e-3)
+    assert main(["kinematics", "show", "--convention", "standard", "--config", "examples/arm_4dof.toml"]) == 0
+    assert len(_table_rows(capsys.readouterr().out)) == 4
 
 
 def test_dense_numerical_search_finds_no_branch_we_miss():

@@ -53,16 +53,17 @@ def write(out: Path, desc: Description, workspace: dict, setpoint: dict, trackin
         "<!doctype html><html><head><meta charset='utf-8'><title>pneumarm reproduction</title>",
         "<style>body{font-family:sans-serif;max-width:1000px;margin:auto}table{border-collapse:collapse}"
         "td,th{border:1px solid #aaa;padding:3px 8px}img{max-width:100%}</style></head><body>",
-        "<h1>Reproduction of Lee et al., 6-DOF arm driven by PMAs and a motor</h1>",
+        "<h1>pneumarm: the paper's experiments (Lee et al.) on the described arm</h1>",
         f"<h2>Workspace (Fig. 7)</h2><p>{workspace['samples']} samples, reachable volume "
         f"{workspace['volume_m3']:.4f} m³, reach {workspace['reach_min_m']:.3f}–{workspace['reach_max_m']:.3f} m.</p>",
         f"<h2>Set-point compliance (Eq. 38, Fig. 11), {html.escape(setpoint['joint'])} joint</h2>",
         f"<table><tr><th>controller</th><th>overshoot (%)</th><th>steady-state error (deg)</th></tr>{sp_rows}</table>",
         f"<h2>Path tracking (Figs. 13-17), plant: {html.escape(tracking['plant'])}</h2>",
-        "<h3>Table 2, ours beside the paper's NPSMC</h3>",
+        "<h3>Table 2" + (", ours beside the paper's NPSMC" if tracking.get("paper_table2") else "") + "</h3>",
         _table(table_markdown(tracking["controllers"], tracking.get("paper_table2") is not None)),
-        "<p>End effector: the origin of the last joint frame (the paper's Eq. 6 p), which the path "
-        "follows; tool point: the description's tool, where wrist errors show.</p>",
+        "<p>End effector: the origin of the last joint frame (the paper's Eq. 6 p); tool point: the "
+        "description's tool, where wrist errors show. The path is followed by the "
+        f"{html.escape(tracking.get('tracked_point', 'tool'))}.</p>",
         _render_section(out, tracking.get("render")),
         *([f"<h2>Robustness: {robustness['samples']} plants, every physical parameter × U(1 ± "
            f"{robustness['spread']:g}), plant: {html.escape(robustness['plant'])}</h2>",

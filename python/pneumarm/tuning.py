@@ -3,8 +3,8 @@
 The arm's joints differ by orders of magnitude (the shoulder's inertia is 0.35 kg m², the
 hand's 9e-5 kg m² against the same 0.3 N m of friction and a stiffer muscle pair), so one set
 of normalised gains cannot serve them all. :func:`tune` searches each joint's gains of one
-controller with optuna's TPE sampler: six studies, one per joint, advance together, each trial
-running the six proposals at once (on the decoupled arm the joints do not interact, so each
+controller with optuna's TPE sampler: one study per joint, all advancing together, each trial
+running every joint's proposal at once (on the decoupled arm the joints do not interact, so each
 study sees only its own joint; on MuJoCo the others' proposals are a small disturbance). A trial's score for a joint is its worst maximum
 absolute tracking error (deg) along the description's tracking path (Table 2's measure; the
 approach from rest only has to stay stable) on every plant of

@@ -20,7 +20,7 @@
 //! | [`observer`] | discrete LESO | Eqs. 13-16 |
 //! | [`lyapunov`] | LESO Lyapunov certificate | Eqs. 17-20 |
 //! | [`joint_controller`] | any of the four behind one type | |
-//! | [`arm`] | six joints under decentralized control | Fig. 10 |
+//! | [`arm`] | 1 to [`MAX_JOINTS`] joints under decentralized control | Fig. 10 |
 //! | [`controller`] | reference, limits and the step contract | |
 //! | [`pid`], [`psmc`], [`npsmc`], [`adrc`] | joint controllers | Eqs. 21-29 (NPSMC) |
 //! | [`dh`] | standard and modified DH rows, conversion | Eq. 4 |

@@ -1,4 +1,4 @@
-//! Geared DC motor joint (joint 1 of the hybrid arm).
+//! Geared DC motor joint (joint 1 of the paper's hybrid arm; any joint of an arm).
 //!
 //! Armature inductance is neglected (electrical time constant << 1 ms), so with gear ratio
 //! `N`, torque constant `k_t` (= back-EMF constant in SI) and resistance `R`:

@@ -118,6 +118,7 @@ def run(desc: Description, controllers: list[str], out: Path, progress: bool = T
         r = plant.simulate(ctrl, sc.reference, sc.external_torque, seed=s.seed)
         runs[kind] = r
         results[kind] = metrics(desc, sc, r)
+    shown = desc.as_dict()
     columns: dict[str, list] = {"controller": []}
     for kind, r in runs.items():
         n = len(r["time"])
@@ -131,8 +132,8 @@ def run(desc: Description, controllers: list[str], out: Path, progress: bool = T
         "joint": joint,
         "controllers": results,
         "units": {"angles": "deg", "time": "s", "velocity": "deg/s"},
-        "parameters": {k: v for k, v in desc.as_dict().items() if k in ("controllers", "control")}
-        | {"setpoint": desc.as_dict()["experiments"]["setpoint"]},
+        "parameters": {"controllers": shown["controllers"], "control": shown["control"],
+                       "setpoint": shown["experiments"]["setpoint"]},
     }
     write_json(out / "setpoint_metrics.json", summary)
     plots.setpoint_figure(runs, out / "fig11_setpoint.png", title=f"Set-point compliance test, {joint} joint")

@@ -56,8 +56,8 @@ def table_markdown(results: dict[str, dict], paper: bool = True) -> str:
     paper's arm only)."""
     lines = ["| quantity | " + ("paper (NPSMC) | " if paper else "") + " | ".join(results) + " |",
              "|---|" + ("---|" if paper else "") + "---|" * len(results)]
-    rows = [("end effector max error (mm)", "end_effector", "max_error_mm", 0),
-            ("end effector MSE (mm²)", "end_effector", "mse_mm2", 1),
+    rows = [("end effector (last joint frame) max error (mm)", "end_effector", "max_error_mm", 0),
+            ("end effector (last joint frame) MSE (mm²)", "end_effector", "mse_mm2", 1),
             ("tool point max error (mm)", "tool", "max_error_mm", 0),
             ("tool point MSE (mm²)", "tool", "mse_mm2", 1)]
     first = next(iter(results.values()))
@@ -101,7 +101,8 @@ def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujo
                     columns.setdefault(f"{name}_{joint}", []).extend(values[:, i].tolist())
     write_table(out / "tracking.parquet", columns)
     summary = {"experiment": "path tracking (Figs. 13-17, Table 2)", "plant": plant,
-               "joints": list(names), "path": desc.as_dict()["experiments"]["tracking"], "controllers": results,
+               "joints": list(names), "tracked_point": desc.experiments.tracking.tracked_point,
+               "path": desc.as_dict()["experiments"]["tracking"], "controllers": results,
                "paper_table2": PAPER_TABLE2 if kinematics.table1_lengths(desc.model) else None,
                "units": {"joint errors": "deg, deg^2", "end effector": "mm, mm^2"}}
     figures = [(n, j) for n, j in ((13, "shoulder"), (14, "elbow"), (15, "wrist")) if j in names]
