@@ -437,7 +437,7 @@ def _read_toml(path: Path, label: str) -> dict:
 
 def _data_file(name: str) -> tuple[dict, str]:
     path = resources.files("pneumarm").joinpath(name)
-    return tomllib.loads(path.read_text()), f"{name.rpartition('/')[2]}"
+    return tomllib.loads(path.read_text()), name.rpartition("/")[2]
 
 
 def _merge(layers: _Layers, extra: dict, label: str, prefix: str = "", depth: int = 0) -> None:
@@ -481,12 +481,9 @@ def _override(layers: _Layers, item: str) -> None:
         value = text.strip()
     except RecursionError:
         raise DescriptionError(f"--set {key}: value nested too deeply") from None
-    *parents, leaf = key.split(".")
     nested: Any = value
-    for p in reversed([leaf]):
-        nested = {p: nested}
-    for p in reversed(parents):
-        nested = {p: nested}
+    for part in reversed(key.split(".")):
+        nested = {part: nested}
     _merge(layers, nested, "--set")
 
 
@@ -1017,7 +1014,9 @@ def physical_parameters(desc: Description) -> list[str]:
 
 def perturbed(desc: Description, factors: dict[str, float]) -> Description:
     """``desc`` with its *plant* scaled: each canonical key (or ``*`` pattern, which must
-    match) multiplied by its factor (finite, > 0). The model, and so every controller, stays."""
+    match) multiplied by its factor (finite, > 0). The model, and so every controller, stays.
+    A perturbation is the last step: its layers stay the unperturbed description's, so apply
+    any overrides first (``apply_overrides`` of the result starts again from those layers)."""
     plant = copy.deepcopy(desc.plant.canonical)
     keys = leaves(plant)
     for pattern, factor in factors.items():

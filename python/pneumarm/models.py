@@ -207,10 +207,14 @@ def joint_limits(arm: PhysicalArm) -> list[tuple[float, float]]:
     return out
 
 
-def _stroke_limits(arm: PhysicalArm, j: PmaJoint) -> tuple[float, float]:
+def _bare_pair(arm: PhysicalArm, j: PmaJoint) -> AntagonisticJoint:
+    """The pair alone (unit inertia, no load): its stroke and pressure range."""
     sides = [PairSide(muscle(s.muscle), s.pulley_radius, s.pre_contraction) for s in (j.left, j.right)]
-    p = arm.pneumatics
-    return tuple(AntagonisticJoint(*sides, p.bias_pressure, p.supply_pressure, inertia=1.0).angle_limits)
+    return AntagonisticJoint(*sides, arm.pneumatics.bias_pressure, arm.pneumatics.supply_pressure, inertia=1.0)
+
+
+def _stroke_limits(arm: PhysicalArm, j: PmaJoint) -> tuple[float, float]:
+    return tuple(_bare_pair(arm, j).angle_limits)
 
 
 def nominal_input_gain(desc: Description, joint_name: str, coupled: bool = False) -> float:
@@ -314,10 +318,7 @@ def check_arm(desc: Description, arm: PhysicalArm, label: str) -> None:
                 raise _error(desc.layers, f"plant.{key}" if plant and f"plant.{key}" in desc.layers.sources else key,
                              side.muscle.max_pressure, f"must exceed the bias pressure P0 = "
                              f"{arm.pneumatics.bias_pressure:g} Pa of the pair of joint {j.name!r} ({label})")
-        _pma_joint(desc, arm, j, _UNIT)
-        caps = AntagonisticJoint(*(PairSide(muscle(s.muscle), s.pulley_radius, s.pre_contraction)
-                                   for s in (j.left, j.right)),
-                                 arm.pneumatics.bias_pressure, arm.pneumatics.supply_pressure, inertia=1.0).pressure_caps
+        caps = _pma_joint(desc, arm, j, _UNIT).pressure_caps
         for side, cap in zip((j.left, j.right), caps):
             with located(desc, f"valves.{side.valve.name}", "valve", plant=plant):
                 valve(side.valve)

@@ -27,7 +27,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from pneumarm._core import Chain
+from pneumarm._core import Chain, pose_from_rpy
 
 MOVABLE = ("revolute", "continuous")
 
@@ -47,13 +47,8 @@ def _origin(joint, where: str) -> np.ndarray:
     """The joint's ``<origin>`` as a 4×4 pose (identity if absent, as URDF specifies)."""
     o = joint.find("origin")
     roll, pitch, yaw = _vector(o, "rpy", "0 0 0", f"{where} <origin>")
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    t = np.eye(4)
-    t[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                 [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                 [-sp, cp * sr, cp * cr]]
-    t[:3, 3] = _vector(o, "xyz", "0 0 0", f"{where} <origin>")
-    return t
+    xyz = _vector(o, "xyz", "0 0 0", f"{where} <origin>")
+    return np.array(pose_from_rpy(xyz.tolist(), roll, pitch, yaw))   # URDF's R = Rz(y) Ry(p) Rx(r)
 
 
 def _align(axis: np.ndarray) -> np.ndarray:
