@@ -77,7 +77,7 @@ def test_a_tool_on_arm_moves_forward_and_inverse_to_the_tool_point():
         assert result["reachable"]
         for s in result["solutions"]:
             np.testing.assert_allclose(np.array(plain.forward(s["angles"])) @ tool, target, atol=1e-9)
-    with pytest.raises(ValueError, match=r"^invalid tool.rotation = 7: valid range is \[0, 0.000000001\]$"):
+    with pytest.raises(ValueError, match=r"^invalid tool.rotation = 7: valid range is \[0, 1e-9\]$"):
         Arm(D2, A2, D4, tool=np.diag([2.0, 2.0, 2.0, 1.0]).tolist())
 
 

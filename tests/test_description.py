@@ -120,12 +120,33 @@ BAD = [
     (["pneumatics.supply_pressure=1.0e5"], None, "[pneumatics] invalid supply_pressure = 100000"),
     (["kinematics.dh=[[0, 0, 0, 0]]"], None, "[kinematics] dh = [[0, 0, 0, 0]]: must be a list of 6 rows"),
     (["joints.elbow.limits=[-2.0, 1.0]"], None, "the muscle stroke only reaches"),
-    (["controllers.npsmc.gains.elbow.kp=-1"], None, "[controllers.npsmc.gains.elbow] invalid kp = -1"),
+    (["controllers.npsmc.gains.elbow.kp=-1"], None, "[controllers.npsmc.gains.elbow] kp = -1: must be finite, in [0, 1e+09]"),
     (["no_such.key=1"], None, "[no_such]: unknown table"),
     (["pneumatics.bias_pressure"], None, "must look like table.key=value"),
     (['joints.elbow.left.pre_contraction="x"'], None, '[joints.elbow.left] pre_contraction = "x": must be a number'),
     (["muscles.mas20_300.max_pressure=2.5e5"], None, "[muscles.mas20_300] max_pressure = 250000.0: must exceed the bias pressure"),
     (['muscles.spare.nominal_length=0.3'], None, "[muscles.spare] sarosi = (missing): a muscle needs a force law"),
+    (["control.period=1" + "0" * 400], None, "[control] period = (an integer of 401 digits): must be finite"),
+    (['joints.elbow.valve=["long"]'], None, "[joints.elbow] valve = ['long']: no such valve type"),
+    (["muscles.mas20_300.sarosi={a=0,b=0,c=0,d=0,e=0,f=0}"], None, "its force law gives no force per pascal"),
+    (["joints.base.gear_ratio=1e308"], None, "[joints.base] invalid gear_ratio = 1e308: valid range is (0, 10000]"),
+    (["joints.base.rotor_inertia=-1"], None, "[joints.base] invalid rotor_inertia = -1"),
+    (["joints.elbow.link.mass=1e-300"], None, "[joints.elbow.link] mass = 1e-300"),
+    (["control.period={x=1}"], None, "[control] period = {'x': 1}: must be a value, not a table"),
+    (["friction.coulomb=-1"], None, "[friction] coulomb = -1"),
+    (["muscles.mas20_300.hysteresis_half_width=-1"], None, "[muscles.mas20_300] hysteresis_half_width = -1"),
+    (["plant.joints.elbow.limits=[-3, 3]"], None, "[plant.joints.elbow] limits = [-3.0, 3.0]: the muscle stroke only reaches"),
+    (["pneumatics.pre_contraction=0"], None, "[pneumatics] pre_contraction = 0.0: joint 'shoulder' has no range"),
+    (['controllers.npsmc.defaults.pma.kp="abc"'], None, '[controllers.npsmc.defaults.pma] kp = "abc"'),
+    (["controllers.pid.gains.elbow.kp=1e308"], None, "[controllers.pid.gains.elbow] kp = 1e+308: must be finite, in [0, 1e+09]"),
+    (["valves.unused.time_constant=-1"], None, "[valves.unused] invalid time_constant = -1"),
+    (["plant.dynamics.operating_angles=[0, 0, 3, 0, 0, 0]"], None, "[plant.dynamics] operating_angles"),
+    (["joints.base.limits=[0, 0]"], None, "[joints.base] limits = [0, 0]: must be [min, max] with min < max"),
+    (["experiments.tracking.laps=1000"], None, "a path lasts at most 3600 s"),
+    (['experiments.tracking.path="waypoints"', 'experiments.tracking.waypoints="/no/such.csv"'], None,
+     "[experiments.tracking] waypoints"),
+    (['experiments.setpoint.joint="el\nbow"'], None, "--set experiments.setpoint.joint: '\"el\\nbow\"' is not a TOML value"),
+    (['experiments.setpoint.joint="el\\nbow"'], None, 'joint = "el\\nbow": must be an antagonistic joint'),
     ([], "[control]\nperiod = \"fast\"\n", '[control] period = "fast": must be a number'),
     ([], "[valve]\nmax_voltage = true\n", "[valve] max_voltage = true: must be a number"),
     ([], "[muscles.mine]\nnominal_length = 0.3\n[joints.elbow]\nmuscle = \"mine\"\n", "needs a force law"),
@@ -157,7 +178,8 @@ def test_every_description_error_is_one_located_line(tmp_path, overrides, text, 
     ["track", "--set", "control.substeps=0", "--out", "/tmp/never"],
     ["robustness", "--seed", "18446744073709551616"], ["robustness", "--workers", "0"],
     ["ik", "1e308", "0", "0"], ["ik", "2.0", "0", "0"], ["fk", "0", "0"],
-    ["setpoint", "--out", "/dev/null"], ["setpoint", "--out", "/proc/no_such/x"],
+    ["setpoint", "--out", "/dev/null"], ["setpoint", "--out", "/proc/no_such/x"], ["workspace", "--out", ""],
+    ["workspace", "--out", "x" * 300], ["describe", "--config", "y" * 300 + ".toml"],
 ])
 def test_the_command_line_gives_one_line_and_exit_2(argv):
     p = subprocess.run([sys.executable, "-m", "pneumarm.cli", *argv, "--quiet"], capture_output=True, text=True)
@@ -238,3 +260,10 @@ def test_ik_refuses_an_orientation_for_a_small_arm():
     p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "ik", "0.3", "0", "-0.2", "0", "0", "0",
                         "--config", "examples/planar_2dof.toml"], capture_output=True, text=True)
     assert p.returncode == 2 and "fewer than an orientation needs" in p.stderr
+
+
+def test_negative_numbers_in_exponent_form_are_numbers(capsys):
+    from pneumarm.cli import main
+    assert main(["fk", "-1e-1", "0", "0", "0", "0", "0"]) == 0
+    assert main(["fk", "0", "0", "200", "0", "0", "0"]) == 0
+    assert "[outside joint limits: elbow]" in capsys.readouterr().out

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -57,7 +58,12 @@ def _number(text: str) -> float:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line (exit code 2); ``--help`` shows the usage."""
+    """argparse, but a usage error is one line (exit code 2); ``--help`` shows the usage; and
+    a negative number in exponent form (``-1e-3``) is a number, not an option."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message}\n")
@@ -215,13 +221,17 @@ def _kinematics(args: argparse.Namespace, desc: description.Description) -> int:
     if args.command == "fk":
         if len(args.angles) != n:
             raise ValueError(f"fk takes one angle per joint ({n}: {', '.join(desc.names)}), got {len(args.angles)}")
-        pose = np.array(tool.forward([math.radians(v) for v in args.angles]))
+        q = [math.radians(v) for v in args.angles]
+        pose = np.array(tool.forward(q))
         print(np.array2string(pose, precision=6, suppress_small=True))
+        outside = [n for n, v, (lo, hi) in zip(desc.names, q, tool.limits) if not lo <= v <= hi]
+        if outside:
+            print(f"[outside joint limits: {', '.join(outside)}]")
         return 0
     if len(args.values) not in (3, 6):
         raise ValueError(f"ik takes X Y Z or X Y Z ROLL PITCH YAW, got {len(args.values)} values")
-    if any(abs(v) > 1e3 for v in args.values):
-        raise ValueError(f"ik target {args.values} is beyond 1 km (and beyond any arm's reach)")
+    if any(abs(v) > 1e3 for v in args.values[:3]):
+        raise ValueError(f"ik target {args.values[:3]} m is beyond 1 km (and beyond any arm's reach)")
     xyz = args.values[:3]
     if len(args.values) == 6 and n < 6:
         raise ValueError(f"ik: this arm has {n} joints, fewer than an orientation needs; give X Y Z only "
@@ -245,10 +255,15 @@ def _kinematics(args: argparse.Namespace, desc: description.Description) -> int:
 
 def _out(path: Path) -> Path:
     """``--out``: a folder that is, or can be made, writable."""
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"--out {str(path)!r} is a file, not a folder")
+    if not str(path) or str(path) == ".":
+        raise ValueError("--out must name a folder (not empty, not the current folder)")
     try:
+        str(path).encode("utf-8")
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"--out {str(path)!r} is a file, not a folder")
         path.mkdir(parents=True, exist_ok=True)
+    except UnicodeEncodeError:
+        raise ValueError(f"--out {str(path)!r}: the name is not valid UTF-8") from None
     except OSError as exc:
         raise ValueError(f"--out {str(path)!r} cannot be created: {exc.strerror}") from None
     if not os.access(path, os.W_OK | os.X_OK):
@@ -321,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
             arm = desc.model if args.arm == "model" else desc.plant
             print(export.urdf(desc, arm) if args.format == "urdf" else export.mjcf(desc, arm))
     except ValueError as exc:
-        print(f"pneumarm: error: {exc}", file=sys.stderr)
+        print("pneumarm: error: " + " ".join(str(exc).split()), file=sys.stderr)
         return 2
     except BrokenPipeError:  # the reader (e.g. `| head`) stopped early: not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

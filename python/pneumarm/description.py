@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import copy
 import fnmatch
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -410,8 +411,24 @@ def _fmt(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        return f'"{value}"'
+        return json.dumps(value)   # quoted, with newlines and control characters escaped
+    if isinstance(value, int) and abs(value) > 10**15:
+        return f"{'-' if value < 0 else ''}(an integer of {len(str(abs(value)))} digits)"
+    if isinstance(value, (dict, list)):
+        text = repr(value)
+        return text if len(text) < 80 else text[:77] + "..."
     return repr(value)
+
+
+def _finite(x: Any) -> float | None:
+    """``x`` as a finite float, or None (booleans, non-numbers, huge integers, NaN, inf)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return None
+    try:
+        v = float(x)
+    except OverflowError:
+        return None
+    return v if math.isfinite(v) else None
 
 
 def _error(layers: _Layers, key: str, value: Any, why: str) -> DescriptionError:
@@ -421,12 +438,22 @@ def _error(layers: _Layers, key: str, value: Any, why: str) -> DescriptionError:
     return DescriptionError(text if len(text) < 400 else text[:397] + "...")
 
 
-def _read_toml(path: Path, label: str) -> dict:
-    if not path.is_file():
-        raise DescriptionError(f"config file {str(path)!r} does not exist or is not a file "
-                               f"(presets: {', '.join(PRESETS)})")
+def _exists(path: Path) -> bool:
+    """Whether ``path`` exists; a name the OS refuses (too long, bad bytes) does not."""
     try:
+        return path.exists()
+    except (OSError, ValueError):
+        return False
+
+
+def _read_toml(path: Path, label: str) -> dict:
+    try:
+        if not path.is_file():
+            raise DescriptionError(f"config file {str(path)!r} does not exist or is not a file "
+                                   f"(presets: {', '.join(PRESETS)})")
         return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise DescriptionError(f"{label}: cannot be read: {exc.strerror}") from None
     except UnicodeDecodeError:
         raise DescriptionError(f"{label}: not a UTF-8 text file") from None
     except tomllib.TOMLDecodeError as exc:
@@ -453,6 +480,7 @@ def _merge(layers: _Layers, extra: dict, label: str, prefix: str = "", depth: in
             if depth >= _MAX_DEPTH:
                 raise DescriptionError(f"{label}: [{where}] is nested too deeply")
             if key in node and not isinstance(node[key], dict):
+                layers.sources[where] = label
                 raise _error(layers, where, value, "must be a value, not a table")
             node.setdefault(key, {})
             layers.sources.setdefault(where, label)
@@ -496,7 +524,7 @@ def layered(configs: list[str | Path] | None = None, overrides: list[str] | None
     files = []
     for config in configs or []:
         path = Path(config)
-        if not path.exists() and str(config) in PRESETS:
+        if str(config) in PRESETS and not _exists(path):
             path = Path(str(resources.files("pneumarm").joinpath(PRESETS[str(config)])))
         files.append((path, _read_toml(path, str(config))))
     if not files or not {"joints", "kinematics"} <= set(files[0][1]):
@@ -544,8 +572,8 @@ class _Table:
             raise _error(self.layers, self._at(name), _MISSING, "required, a number")
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.error(name, "must be a number")
-        v = float(v)
-        ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+        v = _finite(v)
+        ok = v is not None and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
         if not ok:
             rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
             raise self.error(name, f"must be finite, in {rng}")
@@ -581,9 +609,10 @@ class _Table:
             raise self.error(name, f"must be a list of {size}numbers")
         out = []
         for x in v:
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not lo <= x <= hi:
+            f = _finite(x)
+            if f is None or not lo <= f <= hi:
                 raise self.error(name, f"must be a list of {size}finite numbers in [{lo:g}, {hi:g}]")
-            out.append(float(x))
+            out.append(f)
         return tuple(out)
 
     def table(self, name: str, allowed: tuple[str, ...]) -> "_Table":
@@ -633,11 +662,15 @@ def _resolve_muscle(layers: _Layers, name: str, raw: dict) -> dict:
     own_forms = [k for k in ("sarosi", "coefficients") if t.has(k)]
     if len(own_forms) == 2:
         raise t.error("coefficients", "give either sarosi or coefficients, not both")
-    if own_forms:   # the type's own force law replaces the preset's, and so does its source
-        base.pop("sarosi", None)
-        base.pop("coefficients", None)
-        base["source"] = f"user-defined {own_forms[0]}" + (f" (over preset {t.string('preset')!r})" if t.has("preset") else "")
-    merged = {**base, **{k: v for k, v in raw.items() if k != "preset"}}
+    own = {k: v for k, v in raw.items() if k != "preset"}
+    if own_forms:   # the type's own force law replaces the preset's other form, merges into its own
+        form = own_forms[0]
+        other = "coefficients" if form == "sarosi" else "sarosi"
+        base.pop(other, None)
+        if isinstance(base.get(form), dict) and isinstance(own[form], dict):
+            own[form] = {**base[form], **own[form]}
+        base["source"] = f"user-defined {form}" + (f" (over preset {t.string('preset')!r})" if t.has("preset") else "")
+    merged = {**base, **own}
     m = _Table(layers, f"muscles.{name}", merged, _MUSCLE_KEYS)
     out = {"source": m.string("source", "user-defined")}
     if m.has("sarosi"):
@@ -653,8 +686,8 @@ def _resolve_muscle(layers: _Layers, name: str, raw: dict) -> dict:
     out["max_contraction"] = m.number("max_contraction")
     out["max_pressure"] = m.number("max_pressure")
     out["force_scale"] = m.number("force_scale", 1.0, 0.0, 10.0, lo_open=True)
-    out["hysteresis_half_width"] = m.number("hysteresis_half_width", 0.0)
-    out["hysteresis_stroke"] = m.number("hysteresis_stroke", 0.004)
+    out["hysteresis_half_width"] = m.number("hysteresis_half_width", 0.0, lo=0.0, hi=1e6)
+    out["hysteresis_stroke"] = m.number("hysteresis_stroke", 0.004, lo=0.0, hi=1.0, lo_open=True)
     return out
 
 
@@ -704,12 +737,16 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
         t = _Table(layers, key, raw, _MOTOR_KEYS if actuator == "motor" else _PMA_KEYS)
         link = t.table("link", _LINK_KEYS)
         j: dict = {"actuator": actuator,
-                   "coulomb_friction": t.number("coulomb_friction", fr.number("coulomb")),
-                   "viscous_friction": t.number("viscous_friction", fr.number("viscous"))}
+                   "coulomb_friction": (t.number("coulomb_friction", lo=0.0, hi=1e6) if t.has("coulomb_friction")
+                                        else fr.number("coulomb", lo=0.0, hi=1e6)),
+                   "viscous_friction": (t.number("viscous_friction", lo=0.0, hi=1e6) if t.has("viscous_friction")
+                                        else fr.number("viscous", lo=0.0, hi=1e6))}
         if actuator == "motor":
             for k in ("gear_ratio", "torque_constant", "resistance", "rotor_inertia", "voltage_limit"):
                 j[k] = t.number(k)
             j["limits"] = list(t.numbers("limits", 2, [-math.pi, math.pi], lo=-100, hi=100))
+            if j["limits"][0] >= j["limits"][1]:
+                raise t.error("limits", "must be [min, max] with min < max (rad)")
         else:
             for side in ("left", "right"):
                 s = t.table(side, _SIDE_KEYS)
@@ -722,7 +759,7 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
                     defined = ", ".join(muscles_raw) or "none"
                     raise where["muscle"].error("muscle", f"no such muscle type in [muscles] (defined: {defined})")
                 valve_name = where["valve"].raw("valve", DEFAULT_VALVE)
-                if valve_name not in valves:
+                if not isinstance(valve_name, str) or valve_name not in valves:
                     raise where["valve"].error("valve", f"no such valve type (defined: {', '.join(valves)})")
                 pre = (where["pre_contraction"].number("pre_contraction") if where["pre_contraction"].has("pre_contraction")
                        else pn.number("pre_contraction"))
@@ -730,9 +767,9 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
                            "pre_contraction": pre, "valve": valve_name}
             j["limits"] = list(t.numbers("limits", 2, lo=-100, hi=100)) if t.has("limits") else []
         shape = link.string("shape", "segment", LINK_SHAPES)
-        j["link"] = {"shape": shape, "mass": link.number("mass", lo=0.0, hi=1e4, lo_open=True),
-                     "radius": link.number("radius", 0.025, lo=0.0, hi=10.0, lo_open=True),
-                     "length": link.number("length", 0.05, lo=0.0, hi=100.0, lo_open=True)}
+        j["link"] = {"shape": shape, "mass": link.number("mass", lo=1e-6, hi=1e4),
+                     "radius": link.number("radius", 0.025, lo=1e-4, hi=10.0),
+                     "length": link.number("length", 0.05, lo=1e-4, hi=100.0)}
         lim = j["limits"]
         if lim and lim[0] > lim[1]:
             raise t.error("limits", "must be [min, max] with min <= max (rad)")
@@ -762,8 +799,7 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
                                   f"got {len(rows) if isinstance(rows, list) else 'no list'}")
         for i, row in enumerate(rows):
             if (not isinstance(row, list) or len(row) != 4
-                    or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
-                           or abs(x) > 100 for x in row)):
+                    or any(_finite(x) is None or abs(_finite(x)) > 100 for x in row)):
                 order = "[alpha, a, d, offset]" if convention == "modified" else "[d, offset, a, alpha]"
                 raise _error(layers, "kinematics.dh", row, f"row {i + 1} must be {order}: 4 finite numbers (rad, m)")
         out["kinematics"] = {"convention": convention, "dh": [[float(x) for x in r] for r in rows], "urdf": ""}
@@ -834,8 +870,13 @@ def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers
             if missing:
                 raise _error(layers, f"{g.key}.{missing[0]}", _MISSING,
                              f"gains of {kind} for joint {j.name!r} need {', '.join(keys)}")
-            gains[kind][j.name] = cls(**{k: g.number(k) for k in keys})
+            gains[kind][j.name] = cls(**{k: g.number(k, lo=0.0, hi=1e9) for k in keys})
             where[f"{kind}.{j.name}"] = g.key
+        for actuator in ACTUATORS:   # defaults no joint uses are checked too
+            if defaults.has(actuator):
+                g = defaults.table(actuator, keys)
+                for k in keys:
+                    g.number(k, lo=0.0, hi=1e9)
     return Controllers(
         t.boolean("observer_input_model"), t.boolean("spring_compensation"),
         motor.number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
@@ -876,6 +917,11 @@ def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Contr
     waypoints = tr.path("waypoints")
     if path == "waypoints" and waypoints is None:
         raise tr.error("waypoints", "path = \"waypoints\" needs a CSV file of x,y,z rows")
+    total = tr.integer("laps", lo=1, hi=1000) * tr.number("lap_time", lo=10 * control.period, hi=3600.0)
+    if path != "waypoints" and total + tr.number("settle_time", lo=0.0, hi=3600.0) > 3600.0:
+        raise tr.error("laps", f"laps x lap_time + settle_time = {total:g} s: a path lasts at most 3600 s")
+    if path == "waypoints" and (waypoints is None or not _exists(waypoints)):
+        raise tr.error("waypoints", "the CSV file of x,y,z rows does not exist")
     tracking = TrackingExperiment(
         path, tr.string("tracked_point", choices=TRACKED_POINTS), start,
         tr.number("radius", lo=0.0, hi=10.0, lo_open=True), tr.number("tilt", lo=-10, hi=10),
@@ -890,7 +936,7 @@ def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Contr
         setpoint, tracking,
         RobustnessExperiment(rb.integer("samples", lo=1, hi=10**6), rb.number("spread", lo=0.0, hi=1.0, hi_open=True),
                              rb.integer("seed")),
-        WorkspaceExperiment(ws.integer("samples", lo=1, hi=10**8), ws.number("voxel", lo=0.0, hi=10.0, lo_open=True),
+        WorkspaceExperiment(ws.integer("samples", lo=1, hi=10**7), ws.number("voxel", lo=1e-4, hi=10.0),
                             ws.integer("seed")))
 
 

@@ -79,7 +79,11 @@ def joint_loads(desc: Description, arm: PhysicalArm) -> list[JointLoad]:
     from pneumarm.export import mjcf
     key = mjcf(desc, arm)
     if key not in _LOADS:
-        model = mujoco.MjModel.from_xml_string(key)
+        try:
+            model = mujoco.MjModel.from_xml_string(key)
+        except ValueError as exc:   # MuJoCo's compiler: one line, and where it stands in the description
+            first = " ".join(str(exc).split())
+            raise DescriptionError(f"the arm's bodies (joints.*.link, payload): MuJoCo refuses them: {first}") from None
         data = mujoco.MjData(model)
         q_ref = operating_angles(desc, arm)
         n = model.nv
@@ -181,7 +185,8 @@ def pma_plant(desc: Description, name: str, arm: PhysicalArm | None = None) -> P
     for side in (j.left, j.right):
         with located(desc, f"valves.{side.valve.name}", "valve", plant=arm is desc.plant):
             valves.append(valve(side.valve))
-    with located(desc, "encoder", "control", plant=arm is desc.plant):
+    with located(desc, "encoder", "control", "valve", *(f"valves.{s.valve.name}" for s in (j.left, j.right)),
+                 plant=arm is desc.plant):
         return PmaJointPlant(joint, *valves, e.counts_per_revolution, e.noise_std, c.period, c.substeps)
 
 
@@ -309,19 +314,46 @@ def check_arm(desc: Description, arm: PhysicalArm, label: str) -> None:
     checks the joints' given limits against the muscle stroke and that every valve reaches
     the pressures its muscle may see."""
     plant = arm is desc.plant
+
+    def key_of(key: str) -> str:
+        """``key``, or its ``[plant]`` override when this is the plant and it has one."""
+        return f"plant.{key}" if plant and f"plant.{key}" in desc.layers.sources else key
+
+    for name, v in arm.canonical["valves"].items():   # every valve type, used or not
+        with located(desc, f"valves.{name}", "valve", plant=plant):
+            valve(ValveType(name, **v))
+    for j in arm.joints:   # the motors' own ranges before anything computes with them
+        if j.is_motor:
+            e = arm.encoder
+            with located(desc, j.where, "friction", "encoder", "control", plant=plant):
+                MotorJointPlant(1.0, j.gear_ratio, j.torque_constant, j.resistance, j.rotor_inertia, j.voltage_limit,
+                                e.counts_per_revolution, e.noise_std, desc.control.period, desc.control.substeps,
+                                coulomb_friction=j.coulomb_friction, viscous_friction=j.viscous_friction)
     for j in arm.joints:
         if j.is_motor:
             continue
         for side in (j.left, j.right):   # P0 must leave each muscle room to rise
             if side.muscle.max_pressure <= arm.pneumatics.bias_pressure:
                 key = f"muscles.{side.muscle.name}.max_pressure"
-                raise _error(desc.layers, f"plant.{key}" if plant and f"plant.{key}" in desc.layers.sources else key,
+                raise _error(desc.layers, key_of(key),
                              side.muscle.max_pressure, f"must exceed the bias pressure P0 = "
                              f"{arm.pneumatics.bias_pressure:g} Pa of the pair of joint {j.name!r} ({label})")
-        caps = _pma_joint(desc, arm, j, _UNIT).pressure_caps
-        for side, cap in zip((j.left, j.right), caps):
-            with located(desc, f"valves.{side.valve.name}", "valve", plant=plant):
-                valve(side.valve)
+        pair = _pma_joint(desc, arm, j, _UNIT)
+        for side, e0 in zip((j.left, j.right), (s.pre_contraction for s in (j.left, j.right))):
+            if muscle(side.muscle).pressure_gain(e0) <= 0.0:   # pressure must pull, or Eq. 3's b is not > 0
+                form = "sarosi" if side.muscle.sarosi is not None else "coefficients"
+                law = side.muscle.sarosi or side.muscle.coefficients
+                raise _error(desc.layers, key_of(f"muscles.{side.muscle.name}.{form}"), list(law),
+                             f"its force law gives no force per pascal at joint {j.name!r}'s pre-contraction "
+                             f"{e0:g}: check its coefficients ({label})")
+        lo, hi = pair.angle_limits
+        if hi - lo < 1e-6:
+            own = [k for k in (f"{j.where}.left.pre_contraction", f"{j.where}.right.pre_contraction",
+                               f"{j.where}.pre_contraction") if k in desc.layers.sources]
+            raise _error(desc.layers, key_of(own[0] if own else "pneumatics.pre_contraction"), j.left.pre_contraction,
+                         f"joint {j.name!r} has no range: with its pre-contraction and stroke the muscles "
+                         f"reach only [{lo:g}, {hi:g}] rad ({label})")
+        for side, cap in zip((j.left, j.right), pair.pressure_caps):
             if side.valve.full_scale_pressure < cap:
                 tables = ([f"valves.{side.valve.name}"] if side.valve.name != "default" else []) + ["valve"]
                 keys = [f"{p}{t}.full_scale_pressure" for t in tables for p in (("plant.", "") if plant else ("",))]
@@ -340,7 +372,7 @@ def check_arm(desc: Description, arm: PhysicalArm, label: str) -> None:
             continue
         lo, hi = _stroke_limits(arm, j)
         if j.limits[0] < lo - 1e-12 or j.limits[1] > hi + 1e-12:
-            raise _error(desc.layers, f"{j.where}.limits", list(j.limits),
+            raise _error(desc.layers, key_of(f"{j.where}.limits"), list(j.limits),
                          f"the muscle stroke only reaches [{lo:.4f}, {hi:.4f}] rad ({label})")
 
 
@@ -360,8 +392,11 @@ def check(desc: Description) -> None:
         if not lo <= v <= hi:
             raise _error(desc.layers, f"experiments.setpoint.{key}", v,
                          f"outside joint {sp.joint!r}'s limits [{lo:.4f}, {hi:.4f}] rad")
+    plant_ops = "plant.dynamics.operating_angles" if "plant.dynamics.operating_angles" in desc.layers.sources \
+        else "dynamics.operating_angles"
     for key, angles in (("experiments.tracking.start_angles", desc.experiments.tracking.start_angles),
-                        ("dynamics.operating_angles", desc.model.operating_angles)):
+                        ("dynamics.operating_angles", desc.model.operating_angles),
+                        (plant_ops, desc.plant.operating_angles)):
         for (name, (lo, hi)), v in zip(limits.items(), angles):
             if not lo <= v <= hi:
                 raise _error(desc.layers, key, list(angles),

@@ -139,6 +139,7 @@ def robustness_figure(rows: list[dict], controllers: list[str], joints: list[str
         for patch, k in zip(box["boxes"], controllers):
             patch.set_facecolor(STYLE.get(k, ("tab:gray", k))[0])
         ax.set_xticks(range(1, len(controllers) + 1), controllers, rotation=45)
-        ax.set_yscale("log")
+        if any(v > 0 for d in data for v in d):   # a log axis needs data; all-unstable panels stay empty
+            ax.set_yscale("log")
         ax.set_title(label, fontsize=8)
     return _save(fig, path)

@@ -91,25 +91,39 @@ def closed_path(kind: str, start: np.ndarray, size: float, tilt: float, laps: in
                             (f2 * dphi[:, None] ** 2 + f1 * ddphi[:, None]) @ rot.T)
 
 
+#: The most waypoints a CSV may hold, and the longest a path may last (s).
+MAX_WAYPOINTS, MAX_DURATION = 10_000, 3600.0
+
+
+def _number(cell: str) -> float | None:
+    try:
+        return float(cell)
+    except ValueError:
+        return None
+
+
 def read_waypoints(path: str | Path) -> np.ndarray:
-    """Waypoints (M, 3) in m from a CSV of ``x,y,z`` rows (an optional header row is skipped)."""
+    """Waypoints (M, 3) in m from a CSV of ``x,y,z`` rows, at most :data:`MAX_WAYPOINTS`,
+    each within 100 m of the base; a first row with no number in it is a header."""
     p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"waypoint file {str(p)!r} does not exist")
     rows = []
-    with p.open(newline="") as fh:
-        for n, row in enumerate(csv.reader(fh), start=1):
-            if not row or all(not c.strip() for c in row):
-                continue
-            try:
-                values = [float(c) for c in row]
-            except ValueError:
-                if n == 1 and not rows:
+    try:
+        with p.open(newline="", encoding="utf-8-sig") as fh:
+            for n, row in enumerate(csv.reader(fh), start=1):
+                if not row or all(not c.strip() for c in row):
                     continue
-                raise ValueError(f"{p}:{n}: expected three numbers x,y,z, got {row}") from None
-            if len(values) != 3 or not all(math.isfinite(v) for v in values):
-                raise ValueError(f"{p}:{n}: expected three finite numbers x,y,z, got {row}")
-            rows.append(values)
+                values = [_number(c) for c in row]
+                if n == 1 and not rows and all(v is None for v in values):
+                    continue
+                if len(values) != 3 or any(v is None or not math.isfinite(v) or abs(v) > 100.0 for v in values):
+                    raise ValueError(f"{p}:{n}: expected three finite numbers x,y,z (m, within 100 m), got {row}")
+                rows.append(values)
+                if len(rows) > MAX_WAYPOINTS:
+                    raise ValueError(f"{p}: more than {MAX_WAYPOINTS} waypoints")
+    except UnicodeDecodeError:
+        raise ValueError(f"{p}: not a UTF-8 text file") from None
+    except OSError as exc:
+        raise ValueError(f"waypoint file {str(p)!r} cannot be read: {exc.strerror}") from None
     if len(rows) < 2:
         raise ValueError(f"{p}: need at least two waypoints, found {len(rows)}")
     return np.array(rows)
@@ -123,15 +137,22 @@ def segments(points: np.ndarray, speed: float, settle_time: float, period: float
     lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
     durations = np.maximum(1.875 * lengths / speed, period)
     starts = settle_time + np.concatenate([[0.0], np.cumsum(durations)])
+    if starts[-1] > MAX_DURATION:
+        raise ValueError(f"the waypoint path would last {starts[-1]:.4g} s at speed {speed:g} m/s; "
+                         f"a path lasts at most {MAX_DURATION:g} s")
     t = np.arange(int(round(starts[-1] / period)) + 1) * period
     pos, vel, acc = (np.repeat(points[:1], len(t), 0), np.zeros((len(t), 3)), np.zeros((len(t), 3)))
+    # Each segment fills only its own window of samples (linear in the path's length); from
+    # the last segment's end the path rests at the last point.
+    edges = np.searchsorted(t, starts - 1e-9 * period)
     for i, (t0, dur) in enumerate(zip(starts[:-1], durations)):
-        mask = t >= t0
-        s, sd, sdd = quintic((t[mask] - t0) / dur)
+        window = slice(edges[i], edges[i + 1])
+        s, sd, sdd = quintic((t[window] - t0) / dur)
         d = points[i + 1] - points[i]
-        pos[mask] = points[i] + s[:, None] * d
-        vel[mask] = sd[:, None] * d / dur
-        acc[mask] = sdd[:, None] * d / dur**2
+        pos[window] = points[i] + s[:, None] * d
+        vel[window] = sd[:, None] * d / dur
+        acc[window] = sdd[:, None] * d / dur**2
+    pos[edges[-1]:] = points[-1]
     return CartesianSamples(t, pos, vel, acc)
 
 

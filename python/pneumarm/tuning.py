@@ -136,7 +136,7 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
         return (weights * scores).max(axis=0)
 
     names = desc.names
-    studies = {n: optuna.create_study(sampler=optuna.samplers.TPESampler(seed=seed + i))
+    studies = {n: optuna.create_study(sampler=optuna.samplers.TPESampler(seed=(seed + i) % 2**32))
                for i, n in enumerate(names)}
     for n in names:
         studies[n].enqueue_trial(asdict(desc.controllers.gains[kind][n]))

@@ -21,6 +21,21 @@ pub struct ParamError {
     pub max_open: bool,
 }
 
+/// A number as a person reads it: plain, or in exponent form when it is huge or tiny (so
+/// 1e308 is not printed as 309 digits).
+struct Readable(f64);
+
+impl fmt::Display for Readable {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let a = self.0.abs();
+        if a.is_finite() && a != 0.0 && !(1e-5..1e15).contains(&a) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}
+
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let open = if self.min_open { '(' } else { '[' };
@@ -28,7 +43,12 @@ impl fmt::Display for ParamError {
         write!(
             f,
             "invalid {} = {}: valid range is {}{}, {}{}",
-            self.name, self.value, open, self.min, self.max, close
+            self.name,
+            Readable(self.value),
+            open,
+            Readable(self.min),
+            Readable(self.max),
+            close
         )
     }
 }
