@@ -68,3 +68,19 @@ def test_smaller_arms_track_their_paths(name, tmp_path):
     n = table["controllers"]["npsmc"]
     assert n["stable"] and n["tool"]["max_error_mm"] < 30.0
     assert (out / "fig16_path.png").is_file() and (out / "tracking.parquet").is_file()
+
+
+@pytest.mark.parametrize("name", ["planar_2dof", "arm_4dof"])
+def test_joint_reference_rates_are_the_derivatives_of_the_ik_angles(name):
+    """On the smaller arms the rates come from least squares on the position rows; they must
+    still be the time derivatives of the numerically solved angles (central differences)."""
+    from pneumarm import trajectory
+    d = description.load(f"examples/{name}.toml")
+    a = kinematics.tracked(d)
+    ref = trajectory.from_description(d, a)
+    r, dt = ref.reference, d.control.period
+    inner = slice(ref.path_start + 5, -5)
+    np.testing.assert_allclose(np.gradient(r[:, :, 0], dt, axis=0)[inner], r[inner, :, 1], atol=2e-5)
+    np.testing.assert_allclose(np.gradient(r[:, :, 1], dt, axis=0)[inner], r[inner, :, 2], atol=2e-3)
+    tip = a.forward_batch(np.ascontiguousarray(r[ref.path_start:, :, 0]))[:, :3, 3]
+    assert np.abs(tip - ref.path.position).max() < 1e-8

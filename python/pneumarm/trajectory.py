@@ -6,8 +6,10 @@ six or more joints the orientation is held at that of the path's start pose, on 
 one only the position is followed. Joint references come from the IK (closed form for the
 paper's 6R, numerical otherwise; the solution nearest to the previous sample), and their
 rates from the Jacobian, ``q̇ = J⁺ v`` and ``q̈ = J⁺ (a - J̇ q̇)`` with the analytic ``J̇`` of
-the core (``J⁺`` the inverse, or the least-squares solve of the task rows on a redundant or
-smaller arm), so the feed-forward terms of Eq. 29 carry no finite-difference noise.
+the core (``J⁺`` the inverse, or the least-squares solve of the task rows on a smaller arm),
+so the feed-forward terms of Eq. 29 carry no finite-difference noise. A redundant arm (more
+joints than the task's rows) follows the minimum-norm path, whose acceleration adds the
+null-space turn of ``J⁺``, ``(I - J⁺J) J̇ᵀ (J Jᵀ)⁻¹ v``.
 
 Paths (the paper does not give Fig. 12's path numerically, so the default is ours):
 
@@ -192,9 +194,10 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
     ref = np.zeros((n_samples, n, 3))
     q = list(start_angles)
     target = pose.copy()
+    redundant = n > rows.stop   # more joints than the task has rows: follow the minimum-norm path
     for k in range(n_samples):
         target[:3, 3] = path.position[k]
-        best = arm.nearest(target.tolist(), q)
+        best = _min_norm_step(arm, target, q, rows) if redundant else arm.nearest(target.tolist(), q)
         if best is None:
             result = arm.inverse(target.tolist())
             if "residual" in result and not result["reachable"]:   # numerical IK: its best miss
@@ -221,8 +224,30 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
         jd = np.array(arm.jacobian_derivative(q, qd.tolist()))[rows]
         accel = np.concatenate([path.acceleration[k], np.zeros(3)])[rows]
         qdd = np.linalg.lstsq(jac, accel - jd @ qd, rcond=None)[0]
+        if redundant:   # d/dt (J⁺) v also turns the null space: (I - J⁺J) J̇ᵀ (J Jᵀ)⁻¹ v
+            pinv = np.linalg.pinv(jac)
+            qdd += (np.eye(n) - pinv @ jac) @ jd.T @ np.linalg.solve(jac @ jac.T, twist)
         ref[k, :, 0], ref[k, :, 1], ref[k, :, 2] = q, qd, qdd
     return JointReference(path, ref, orientation)
+
+
+def _min_norm_step(arm, target: np.ndarray, seed: list[float], rows: slice) -> list[float] | None:
+    """The solution reached from ``seed`` by Newton steps of minimum norm (``J⁺ e``), or None
+    if it does not converge or leaves the joint limits. Unlike a solve that may drift along
+    the redundant directions, it moves as the minimum-norm rates ``J⁺ v`` do, so the angles'
+    time derivatives are the rates computed from them."""
+    q = np.array(seed, dtype=float)
+    lo, hi = np.array(arm.limits).T
+    for _ in range(8):
+        pose = np.array(arm.forward(q.tolist()))
+        rotation = 0.5 * sum(np.cross(pose[:3, i], target[:3, i]) for i in range(3))
+        error = np.concatenate([target[:3, 3] - pose[:3, 3], rotation])[rows]
+        if np.abs(error).max() < 1e-12:
+            break
+        q = q + np.linalg.lstsq(np.array(arm.jacobian(q.tolist()))[rows], error, rcond=None)[0]
+    else:
+        return None
+    return q.tolist() if ((q >= lo) & (q <= hi)).all() else None
 
 
 def from_description(desc: Description, arm) -> JointReference:
