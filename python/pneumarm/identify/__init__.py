@@ -1,0 +1,1 @@
+"""Identification of a description's parameters from bench measurements: muscles and valves."""
