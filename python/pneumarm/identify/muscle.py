@@ -283,15 +283,15 @@ def _line(text: str, comment: str) -> str:
     return f"{text.ljust(30)}  # {comment}"
 
 
-def run(csv: str | Path, out_dir: str | Path, name: str = "identified", nominal_length: float | None = None,
+def run(csv_path: str | Path, out_dir: str | Path, name: str = "identified", nominal_length: float | None = None,
         max_pressure: float | None = None, max_contraction: float | None = None) -> dict:
-    """Reads ``csv``, fits, and writes ``muscle_fit.json``, ``muscle.toml`` and
+    """Reads ``csv_path``, fits, and writes ``muscle_fit.json``, ``muscle.toml`` and
     ``muscle_residuals.png`` into ``out_dir``; returns the summary."""
-    data = read_muscle_csv(csv, nominal_length)
+    data = read_muscle_csv(csv_path, nominal_length)
     fit = fit_muscle(data, max_pressure, max_contraction)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    text = muscle_toml(fit, name, nominal_length, f"identified from {Path(csv).name}: rms {fit.rms_residual:.3g} N")
+    text = muscle_toml(fit, name, nominal_length, f"identified from {Path(csv_path).name}: rms {fit.rms_residual:.3g} N")
     (out / "muscle.toml").write_text(text)
     _figure(data, fit, out / "muscle_residuals.png")
     summary = {"muscle": name, "nominal_length_m": nominal_length, **fit.as_dict(),
