@@ -214,8 +214,9 @@ def fit_muscle(data: MuscleData, max_pressure: float | None = None,
     theta = tuple(float(v) for v in res.x[:6])
     r = res.fun
     stroke = max_contraction if max_contraction is not None else _stroke(theta, p_max, data)
+    fitted_stroke = "where the fitted force at max_pressure reaches zero (within the data)"
     ranges_from = (f"max_pressure {'given' if max_pressure is not None else 'the largest measured'}, "
-                   f"max_contraction {'given' if max_contraction is not None else 'where the fitted force at max_pressure reaches zero (within the data)'}")
+                   f"max_contraction {'given' if max_contraction is not None else fitted_stroke}")
     return MuscleFit(src, theta, tuple(float(w) for w in interval[:6]), p_max, float(stroke), ranges_from, max(h, 0.0),
                      float(interval[6]) if hysteresis else None, float(np.sqrt(np.mean(r ** 2))),
                      float(np.max(np.abs(r))), condition, int(y.size), int(n), -r)
