@@ -161,6 +161,27 @@ def _parser() -> argparse.ArgumentParser:
     ip.add_argument("values", nargs="+", type=_number, metavar="X Y Z [ROLL PITCH YAW]")
     _common(ip)
 
+    idp = sub.add_parser("identify", help="fit muscles, valves and joints to a lab's measurements",
+                         description="Fits a part of the arm to measurements (CSV) and writes the description "
+                                     "table it belongs in, with uncertainties, a JSON report and a figure.")
+    ids = idp.add_subparsers(dest="part", required=True)
+    im = ids.add_parser("muscle", help="Eq. 1 (Sárosi's form) from force measurements",
+                        description="CSV columns: pressure_pa, force_n, and length_m (with --nominal-length) or "
+                                    "contraction (a fraction); optional sweep = up/down for hysteresis.")
+    im.add_argument("csv", type=Path, help="measurements")
+    im.add_argument("--name", default="identified", help="muscle type name in the written table")
+    im.add_argument("--nominal-length", type=_number, default=None, help="nominal length L0, m")
+    im.add_argument("--max-pressure", type=_number, default=None, help="rated pressure, Pa (default: the largest measured)")
+    im.add_argument("--out", default=Path("out/identify/muscle"), type=Path, help="output folder")
+    _common(im)
+    iv = ids.add_parser("valve", help="first-order lag and transport delay from a pressure log",
+                        description="CSV columns: time_s, command_pa (commanded pressure), pressure_pa (measured).")
+    iv.add_argument("csv", type=Path, help="log")
+    iv.add_argument("--name", default="identified", help="valve type name in the written table")
+    iv.add_argument("--max-delay", type=_number, default=0.1, help="longest delay scanned, s (default: 0.1)")
+    iv.add_argument("--out", default=Path("out/identify/valve"), type=Path, help="output folder")
+    _common(iv)
+
     dp = sub.add_parser("describe", help="print the effective robot description: model, plant and their differences",
                         description="Prints the checked description after --config and --set as JSON: the "
                                     "model (what the controllers believe), the plant (the simulated truth), "
@@ -253,6 +274,20 @@ def _kinematics(args: argparse.Namespace, desc: description.Description) -> int:
     return 0
 
 
+def _identify(args: argparse.Namespace, desc: description.Description) -> None:
+    """``pneumarm identify PART``: fits, writes the table with its uncertainties, says where."""
+    if args.part == "muscle":
+        from pneumarm.identify import muscle
+        r = muscle.run(args.csv, args.out, args.name, args.nominal_length, args.max_pressure)
+        print(f"muscle {args.name}: rms residual {r['rms_residual_n']:.3g} N over {r['points']} points")
+    else:
+        from pneumarm.identify import valve
+        r = valve.run(args.csv, args.out, args.name, args.max_delay)
+        print(f"valve {args.name}: time constant {r['time_constant_s'] * 1e3:.2f} ms, "
+              f"transport delay {r['transport_delay_s'] * 1e3:.1f} ms")
+    print(f"table and report in {args.out}")
+
+
 def _out(path: Path) -> Path:
     """``--out``: a folder that is, or can be made, writable."""
     if not str(path) or str(path) == ".":
@@ -331,6 +366,8 @@ def main(argv: list[str] | None = None) -> int:
             from pneumarm.experiments import workspace
             ws = workspace.run(desc, args.out)
             print(f"reachable volume {ws['volume_m3']:.4f} m^3 from {ws['samples']} samples; results in {args.out}")
+        elif args.command == "identify":
+            _identify(args, desc)
         elif args.command == "export":
             from pneumarm import export
             arm = desc.model if args.arm == "model" else desc.plant
