@@ -142,3 +142,21 @@ def robustness_figure(rows: list[dict], controllers: list[str], joints: list[str
         ax.set_yscale("log")
         ax.set_title(label, fontsize=8)
     return _save(fig, path)
+
+
+def joint_fit_figure(time: np.ndarray, measured: np.ndarray, predicted: np.ndarray, path: Path, title: str) -> Path:
+    """A joint identification: (a) the filtered muscle and external torque against what the
+    fitted load and friction predict, (b) their difference (gaps: samples not used)."""
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax[0].plot(time, measured, color="tab:blue", lw=1, label="muscle + external torque (measured)")
+    ax[0].plot(time, predicted, color="tab:red", lw=0.8, ls="--", label="fitted J θ'' + gravity + friction")
+    ax[1].plot(time, measured - predicted, color="0.3", lw=0.6)
+    ax[0].set_ylabel("torque (N m)")
+    ax[1].set_ylabel("residual (N m)")
+    ax[1].set_xlabel("time (s)")
+    for a, letter in zip(ax, "ab"):
+        a.set_title(f"({letter})", loc="left", fontsize=9)
+        a.grid(True, lw=0.3)
+    ax[0].legend(fontsize=8, loc="upper right")
+    fig.suptitle(title)
+    return _save(fig, path)

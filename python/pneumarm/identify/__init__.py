@@ -1,0 +1,1 @@
+"""Identification: fit a lab's muscles, valves and joints from its own measurements."""
