@@ -66,13 +66,17 @@ TERMS = ("gravity", "coulomb", "viscous")
 
 #: The excitation: a multi-sine joint reference of lines 0.2-2.0 Hz every 0.1 Hz with random
 #: phases, faded in and out (sin² over ``EXCITATION_RAMP``) after and before
-#: ``EXCITATION_REST`` s of rest, tracked by the model's PID, centred in the joint's range.
+#: ``EXCITATION_REST`` s of rest, centred in the joint's range and tracked by the model's
+#: ``EXCITATION_CONTROLLER``: on the reference arm's light, spring-dominated wrist joints
+#: the tuned PID, PSMC and ADRC limit-cycle on so wide a multi-sine; NPSMC stays off the
+#: stops on every pair (it may track the light ones at a smaller amplitude).
 EXCITATION_BAND = np.arange(2, 21) * 0.1
 EXCITATION_REST = 1.0
 EXCITATION_RAMP = 3.0
+EXCITATION_CONTROLLER = "npsmc"
 #: Default and largest peak of the excitation, as a fraction of the joint's half range: the
-#: PID's tracking error (a few degrees) then still keeps the joint 10 % of its range away
-#: from the hard stops.
+#: PID's overshoot (under 0.15 rad on the reference arm) then still keeps the joint 10 % of
+#: its range away from the hard stops.
 EXCITATION_FRACTION = 0.5
 MAX_EXCITATION_FRACTION = 0.6
 
@@ -342,7 +346,7 @@ def excitation(desc: Description, joint_name: str, duration: float = 60.0, ampli
 
 def simulate_log(desc: Description, joint_name: str, reference: np.ndarray, seed: int = 0,
                  external_torque: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """The log a lab would record while the model's PID tracks ``reference`` (N, 3) on
+    """The log a lab would record while the model's :data:`EXCITATION_CONTROLLER` tracks ``reference`` (N, 3) on
     ``joint_name`` of the description's plant (the simulated truth): :data:`COLUMNS` with
     ``external_torque_nm``, all sampled at the start of each period (the encoder's reading
     and the pressures there), and ``true_angle_rad``, the plant's true angle, which no lab has."""
@@ -355,7 +359,7 @@ def simulate_log(desc: Description, joint_name: str, reference: np.ndarray, seed
     if load.shape != (n,):
         raise ValueError(f"simulate_log of joint {joint_name!r}: external_torque must be ({n},); got {load.shape}")
     plant = models.pma_plant(desc, joint_name)
-    run = plant.simulate(models.controller(desc, "pid", joint_name), reference, load, seed, float(reference[0, 0]))
+    run = plant.simulate(models.controller(desc, EXCITATION_CONTROLLER, joint_name), reference, load, seed, float(reference[0, 0]))
     # The plant reports each period's pressures at its end: shift them to its start.
     p0 = desc.plant.pneumatics.bias_pressure
     return {"time_s": run["time"], "angle_rad": run["measured"],
