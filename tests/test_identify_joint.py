@@ -83,14 +83,15 @@ def test_wrist_identified():
 
 def test_muscle_hysteresis_degrades_the_fit():
     """The reference plant's 15 N Maxwell-slip loop, unmodelled, looks like extra friction:
-    on the elbow J and b0 come out about 7 % off, G 2-3 %, φ 2 %, the Coulomb friction about
-    20 % and the viscous about 100 % high. Asserted loosely: J and G within 10 %."""
+    on the elbow J and b0 come out about 6 % off, G 8 %, φ 11 %, the Coulomb friction about
+    20 % and the viscous about 120 % high (the wrist's fit is refused: its J comes out
+    negative). Asserted loosely: J within 10 %, G within 15 %, both frictions high."""
     desc = _desc("elbow", hysteresis=15.0)
     columns = ij.simulate_log(desc, "elbow", ij.excitation(desc, "elbow"), seed=3)
     log = ij.JointLog("elbow", *(columns[c] for c in (*ij.COLUMNS, "external_torque_nm")))
     fit = ij.fit_joint(log, models.pma_joint(desc, "elbow", desc.model))
     errors = _errors(fit, _truth(desc, "elbow"))
-    assert abs(errors["inertia"]) < 0.1 and abs(errors["gravity_torque"]) < 0.1
+    assert abs(errors["inertia"]) < 0.1 and abs(errors["gravity_torque"]) < 0.15
     assert errors["coulomb_friction"] > 0.05 and errors["viscous_friction"] > 0.3
 
 

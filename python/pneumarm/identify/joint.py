@@ -75,8 +75,8 @@ EXCITATION_REST = 1.0
 EXCITATION_RAMP = 3.0
 EXCITATION_CONTROLLER = "npsmc"
 #: Default and largest peak of the excitation, as a fraction of the joint's half range: the
-#: PID's overshoot (under 0.15 rad on the reference arm) then still keeps the joint 10 % of
-#: its range away from the hard stops.
+#: controller's tracking error then still keeps the joint 10 % of its range away from the
+#: hard stops (at the largest, the reference arm's pairs stay at least 18 % away).
 EXCITATION_FRACTION = 0.5
 MAX_EXCITATION_FRACTION = 0.6
 
