@@ -1,1 +1,1 @@
-"""Identification of a description's parameters from bench measurements: muscles and valves."""
+"""Identification: fit a lab's muscles, valves and joints from its own measurements."""
