@@ -181,6 +181,35 @@ def _parser() -> argparse.ArgumentParser:
     iv.add_argument("--max-delay", type=_number, default=0.1, help="longest delay scanned, s (default: 0.1)")
     iv.add_argument("--out", default=Path("out/identify/valve"), type=Path, help="output folder")
     _common(iv)
+    ij = ids.add_parser("joint", help="inertia, friction, gravity and b0 of a pair from a logged run",
+                        description="CSV columns: time_s, angle_rad (encoder), pressure_left_pa, "
+                                    "pressure_right_pa, optional external_torque_nm; the description's model "
+                                    "gives the muscles.")
+    ij.add_argument("csv", type=Path, help="log")
+    ij.add_argument("--joint", required=True, help="the joint's name in the description")
+    ij.add_argument("--out", default=Path("out/identify/joint"), type=Path, help="output folder")
+    _common(ij)
+    ie = ids.add_parser("excite", help="logs to identify from, produced safely on the simulated arm",
+                        description="--joint NAME: the joint's designed excitation (a multi-sine well inside "
+                                    "its limits) on the plant, logged as a lab would (joint and valve CSVs); "
+                                    "--muscle TYPE: a static sweep of the plant's muscle on a virtual bench.")
+    which = ie.add_mutually_exclusive_group(required=True)
+    which.add_argument("--joint", help="a pair's name")
+    which.add_argument("--muscle", help="a muscle type's name")
+    ie.add_argument("--duration", type=_number, default=60.0, help="joint excitation length, s (default: 60)")
+    ie.add_argument("--seed", type=_count(0, 2**32 - 1), default=0, help="noise seed (default: 0)")
+    ie.add_argument("--out", default=Path("out/identify/logs"), type=Path, help="output folder")
+    _common(ie)
+    ia = ids.add_parser("all", help="fit every log given and write the model layer (model.toml)",
+                        description="Fits muscles first, then valves and joints with the fitted muscles, and "
+                                    "writes model.toml: use it after the arm's description "
+                                    "(--config ARM --config model.toml).")
+    ia.add_argument("--muscle", action="append", default=[], metavar="TYPE=CSV", help="a muscle type's sweep")
+    ia.add_argument("--valve", action="append", default=[], metavar="TYPE=CSV",
+                    help="a valve type's log (default is the [valve] table itself)")
+    ia.add_argument("--joint", action="append", default=[], metavar="NAME=CSV", help="a pair's log")
+    ia.add_argument("--out", default=Path("out/identify"), type=Path, help="output folder")
+    _common(ia)
 
     dp = sub.add_parser("describe", help="print the effective robot description: model, plant and their differences",
                         description="Prints the checked description after --config and --set as JSON: the "
@@ -280,11 +309,32 @@ def _identify(args: argparse.Namespace, desc: description.Description) -> None:
         from pneumarm.identify import muscle
         r = muscle.run(args.csv, args.out, args.name, args.nominal_length, args.max_pressure)
         print(f"muscle {args.name}: rms residual {r['rms_residual_n']:.3g} N over {r['points']} points")
-    else:
+    elif args.part == "valve":
         from pneumarm.identify import valve
         r = valve.run(args.csv, args.out, args.name, args.max_delay)
         print(f"valve {args.name}: time constant {r['time_constant_s'] * 1e3:.2f} ms, "
               f"transport delay {r['transport_delay_s'] * 1e3:.1f} ms")
+    elif args.part == "joint":
+        from pneumarm.identify import joint
+        desc.model.joint(args.joint)
+        r = joint.run(args.csv, desc, args.joint, args.out)
+        print(f"joint {args.joint}: " + ", ".join(f"{k} {v['value']:.4g} {v['unit']}" for k, v in r["identified"].items()))
+    elif args.part == "excite":
+        from pneumarm.identify import loop
+        if args.joint is not None:
+            desc.model.joint(args.joint)
+            if not 1.0 <= args.duration <= 3600.0:
+                raise ValueError(f"--duration {args.duration:g}: must be in [1, 3600] s")
+            paths = loop.excite_joint(desc, args.joint, args.out, args.duration, args.seed)
+            print("logs: " + ", ".join(str(p) for p in paths.values()))
+        else:
+            print(f"log: {loop.excite_muscle(desc, args.muscle, args.out, args.seed)}")
+        return
+    else:
+        from pneumarm.identify import loop
+        loop.identify_all(args.config, args.muscle, args.valve, args.joint, args.out)
+        print(f"model layer: {args.out / 'model.toml'} (use after the arm: --config ARM --config model.toml)")
+        return
     print(f"table and report in {args.out}")
 
 

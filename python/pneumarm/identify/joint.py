@@ -349,7 +349,9 @@ def simulate_log(desc: Description, joint_name: str, reference: np.ndarray, seed
     """The log a lab would record while the model's :data:`EXCITATION_CONTROLLER` tracks ``reference`` (N, 3) on
     ``joint_name`` of the description's plant (the simulated truth): :data:`COLUMNS` with
     ``external_torque_nm``, all sampled at the start of each period (the encoder's reading
-    and the pressures there), and ``true_angle_rad``, the plant's true angle, which no lab has."""
+    and the pressures there), the valves' commanded pressures ``command_left_pa`` and
+    ``command_right_pa`` (for identifying the valves from the same run), and
+    ``true_angle_rad``, the plant's true angle, which no lab has."""
     reference = np.asarray(reference, dtype=float)
     if reference.ndim != 2 or reference.shape[1] != 3 or len(reference) < 2:
         raise ValueError(f"simulate_log of joint {joint_name!r}: reference must be (N, 3) (angle, velocity, "
@@ -362,10 +364,13 @@ def simulate_log(desc: Description, joint_name: str, reference: np.ndarray, seed
     run = plant.simulate(models.controller(desc, EXCITATION_CONTROLLER, joint_name), reference, load, seed, float(reference[0, 0]))
     # The plant reports each period's pressures at its end: shift them to its start.
     p0 = desc.plant.pneumatics.bias_pressure
+    j = desc.plant.joint(joint_name)
+    commanded = {f"command_{side}_pa": run[f"voltage_{side}"] / v.max_voltage * v.full_scale_pressure
+                 for side, v in (("left", j.left.valve), ("right", j.right.valve))}
     return {"time_s": run["time"], "angle_rad": run["measured"],
             "pressure_left_pa": np.concatenate([[p0], run["pressure_left"][:-1]]),
             "pressure_right_pa": np.concatenate([[p0], run["pressure_right"][:-1]]),
-            "external_torque_nm": load, "true_angle_rad": run["angle"]}
+            "external_torque_nm": load, **commanded, "true_angle_rad": run["angle"]}
 
 
 def write_csv(columns: dict[str, np.ndarray], path: str | Path) -> Path:

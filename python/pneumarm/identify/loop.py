@@ -1,0 +1,133 @@
+"""The identification loop a lab goes through: excite, measure, fit, write the model.
+
+:func:`excite` produces the logs (on the simulated plant; on a rig the lab records the same
+columns): a joint's designed excitation, with the commanded and measured pressure of each of
+its valves from the same run, or a static sweep of a muscle on a virtual test bench.
+:func:`identify_all` fits every log given, muscles first (the joints' fits need the muscle
+model), and writes ``model.toml``: a description layer whose model is the fitted one, each
+value with its source and 95 % interval as comments, to be given after the arm's own
+description (``--config ARM --config model.toml``).
+"""
+
+from __future__ import annotations
+
+import csv
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from pneumarm import description, models
+from pneumarm.description import Description
+from pneumarm.identify import joint as joint_id
+from pneumarm.identify import muscle as muscle_id
+from pneumarm.identify import valve as valve_id
+from pneumarm.results import write_json
+
+#: The virtual muscle bench: pressures (Pa), contractions (fraction of the stroke) and the
+#: force sensor's noise (N) of a static sweep.
+BENCH_PRESSURES = np.linspace(1e5, 6e5, 6)
+BENCH_STROKE = np.linspace(0.0, 1.0, 26)
+BENCH_NOISE = 3.0
+
+
+def excite_joint(desc: Description, joint_name: str, out: Path, duration: float = 60.0, seed: int = 0) -> dict:
+    """Runs the joint's designed excitation on the plant; writes ``joint_<name>.csv`` and
+    ``valve_<name>_left.csv`` / ``_right.csv``; returns their paths."""
+    run = joint_id.simulate_log(desc, joint_name, joint_id.excitation(desc, joint_name, duration, seed=seed), seed)
+    paths = {"joint": joint_id.write_csv({k: v for k, v in run.items() if k != "true_angle_rad"},
+                                         out / f"joint_{joint_name}.csv")}
+    for side in ("left", "right"):   # row k: period k's command and the pressure at its start
+        log = {"time_s": run["time_s"], "command_pa": run[f"command_{side}_pa"], "pressure_pa": run[f"pressure_{side}_pa"]}
+        paths[f"valve_{side}"] = valve_id.write_valve_csv(out / f"valve_{joint_name}_{side}.csv", log)
+    return paths
+
+
+def excite_muscle(desc: Description, muscle_name: str, out: Path, seed: int = 0) -> Path:
+    """A static sweep of the plant's muscle type on a virtual bench (pressures 1-6 bar over
+    its stroke, force sensor noise :data:`BENCH_NOISE`); writes ``muscle_<name>.csv``."""
+    muscle = next((s.muscle for j in desc.plant.joints if not j.is_motor for s in (j.left, j.right)
+                   if s.muscle.name == muscle_name), None)
+    if muscle is None:
+        raise ValueError(f"no joint of the plant uses a muscle type {muscle_name!r}")
+    rust = models.muscle(muscle)
+    rng = np.random.default_rng(seed)
+    path = out / f"muscle_{muscle_name}.csv"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["contraction", "pressure_pa", "force_n"])
+        for p in BENCH_PRESSURES[BENCH_PRESSURES <= muscle.max_pressure]:
+            for e in BENCH_STROKE * muscle.max_contraction:
+                w.writerow([repr(float(e)), repr(float(p)), repr(rust.force(float(e), float(p)) + rng.normal(0, BENCH_NOISE))])
+    return path
+
+
+def _pairs(items: list[str], what: str) -> dict[str, Path]:
+    """``NAME=FILE`` arguments."""
+    out = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ValueError(f"--{what} {item!r}: must look like NAME=FILE")
+        out[name] = Path(path)
+    return out
+
+
+def identify_all(configs: list, muscles: list[str], valves: list[str], joints: list[str], out: Path) -> dict:
+    """Fits every ``NAME=FILE`` log against the description of ``configs`` (its model names
+    the muscle types, valve types and joints) and writes ``model.toml`` and ``identify.json``
+    into ``out``; returns the summary."""
+    muscle_logs, valve_logs, joint_logs = _pairs(muscles, "muscle"), _pairs(valves, "valve"), _pairs(joints, "joint")
+    if not (muscle_logs or valve_logs or joint_logs):
+        raise ValueError("identify all needs at least one --muscle, --valve or --joint NAME=FILE")
+    desc = description.load(configs)
+    types = {s.muscle.name: s.muscle for j in desc.model.joints if not j.is_motor for s in (j.left, j.right)}
+    valve_types = {s.valve.name for j in desc.model.joints if not j.is_motor for s in (j.left, j.right)}
+    parts, summary = [], {"muscles": {}, "valves": {}, "joints": {}}
+    for name, path in muscle_logs.items():
+        if name not in types:
+            raise ValueError(f"--muscle {name}=...: the description's joints use muscle types {', '.join(types)}")
+        r = muscle_id.run(path, out / "muscles" / name, name, types[name].nominal_length, types[name].max_pressure)
+        parts.append((out / "muscles" / name / "muscle.toml").read_text())
+        summary["muscles"][name] = r
+    for name, path in valve_logs.items():
+        if name not in valve_types:
+            raise ValueError(f"--valve {name}=...: the description's joints use valve types {', '.join(valve_types)}")
+        default = name == description.DEFAULT_VALVE   # the [valve] table itself, not a named type
+        r = valve_id.run(path, out / "valves" / name, "valve" if default else name)
+        text = (out / "valves" / name / "valve.toml").read_text()
+        parts.append(text.replace("[valves.valve]", "[valve]") if default else text)
+        summary["valves"][name] = r
+    if joint_logs:   # the joints' fits use the muscles just identified
+        with tempfile.TemporaryDirectory() as tmp:
+            layer = Path(tmp) / "muscles.toml"
+            layer.write_text("\n".join(parts))
+            fitted = description.load([*configs, layer]) if parts else desc
+            for name, path in joint_logs.items():
+                summary["joints"][name] = joint_id.run(path, fitted, name, out / "joints" / name)
+        parts.append(_joint_tables(summary["joints"]))
+    text = "# Identified by `pneumarm identify all`: the model layer of the description, to be given\n" \
+           "# after the arm's own (--config ARM --config model.toml). Sources and 95 % intervals as comments.\n\n"
+    (out / "model.toml").write_text(text + "\n".join(parts))
+    description.load([*configs, out / "model.toml"])   # what is written loads, and checks
+    write_json(out / "identify.json", summary)
+    return summary
+
+
+def _joint_tables(fits: dict[str, dict]) -> str:
+    lines = []
+    payloads = []
+    for name, r in fits.items():
+        ident = r["identified"]
+        lines += [f"[joints.{name}]                  # from {Path(r['log']).name}, rms torque residual "
+                  f"{r['rms_residual_nm']:.3g} N m",
+                  f"coulomb_friction = {ident['coulomb_friction']['value']!r}   # N m, 95 % ± {ident['coulomb_friction']['ci95']:.3g}",
+                  f"viscous_friction = {ident['viscous_friction']['value']!r}   # N m s/rad, 95 % ± {ident['viscous_friction']['ci95']:.3g}",
+                  ""]
+        if "payload" in r["description"]:
+            payloads.append(r["description"]["payload"]["mass"])
+    if payloads and max(payloads) - min(payloads) <= 0.1 * max(payloads):
+        lines += ["[payload]                        # the mass that reproduces the fitted inertia and gravity",
+                  f"mass = {float(np.mean(payloads))!r}   # kg, from {len(payloads)} joint(s)", ""]
+    return "\n".join(lines)
