@@ -67,3 +67,17 @@ def test_npsmc_from_the_identified_model_does_no_worse_on_the_hidden_plant(ident
     after = setpoint.run(built, ["npsmc"], tmp_path / "identified", progress=False)["controllers"]["npsmc"]
     assert after["overshoot_percent"] <= before["overshoot_percent"]
     assert after["steady_state_error_deg"] <= before["steady_state_error_deg"]
+
+
+@pytest.mark.parametrize("argv", [
+    ["identify", "muscle", "/no/such.csv"], ["identify", "valve", "/no/such.csv"],
+    ["identify", "joint", "/no/such.csv", "--joint", "elbow"], ["identify", "excite", "--joint", "knee"],
+    ["identify", "excite", "--joint", "elbow", "--duration", "0"], ["identify", "excite", "--muscle", "mas40"],
+    ["identify", "all", "--joint", "elbow"], ["identify", "all"],
+])
+def test_identify_bad_input_is_one_line_exit_2(argv, tmp_path):
+    import subprocess
+    import sys
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", *argv, "--out", str(tmp_path / "o"), "--quiet"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
