@@ -166,7 +166,7 @@ def test_nearest_follows_a_path_from_its_seed():
     (lambda: Chain([np.eye(4).tolist(), (np.eye(4) * 1.001).tolist()], [0, 0], [(-1, 1)] * 2), r"^invalid fixed\[1\]: bottom row"),
     (lambda: Chain([np.eye(4).tolist(), np.diag([1.0, 1.001, 1.0, 1.0]).tolist()], [0, 0], [(-1, 1)] * 2), r"^invalid fixed\[1\].rotation = "),
     (lambda: Chain([np.eye(4).tolist()], [0.0, 0.0], [(-1, 1)]), r"^invalid offsets \(length\) = 2: valid range is \[1, 1\]$"),
-    (lambda: Chain.from_modified_dh([(0, 0, 0.1, 0)]).forward([0.0, 1.0]), r"^invalid q: expected 1 joint values, got 2$"),
+    (lambda: Chain.from_modified_dh([(0, 0, 0.1, 0)]).forward([0.0, 1.0]), r"^q: expected 1 values, got 2$"),
     (lambda: Chain.from_modified_dh([(0, 0, 0.1, 0)]).with_ik_options(damping=0.0), r"^invalid damping = 0: valid range is \(0, inf\)$"),
 ])
 def test_bad_input_names_the_parameter(build, message):

@@ -1,6 +1,6 @@
 //! The arm of any joint count: motor joint plant, the decoupled arm plant and the decentralized loop.
 
-use crate::{err, finite, JointController, PmaJointPlant};
+use crate::{err, padded, JointController, PmaJointPlant};
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1};
 use pneumarm_core::arm::{ArmPlant as CoreArmPlant, ArmSample, ArmState, Dynamics, JointPlant};
 use pneumarm_core::MAX_JOINTS;
@@ -178,17 +178,6 @@ fn column(s: &ArmSample, c: usize, i: usize) -> f64 {
     }
 }
 
-/// `n` finite values into the front of a zero-padded array.
-fn padded(name: &str, a: &[f64], n: usize) -> PyResult<[f64; MAX_JOINTS]> {
-    if a.len() != n {
-        return Err(PyValueError::new_err(format!("{name}: expected {n} values, got {}", a.len())));
-    }
-    let mut v = [0.0; MAX_JOINTS];
-    for (i, x) in a.iter().enumerate() {
-        v[i] = finite(&format!("{name}[{i}]"), *x)?;
-    }
-    Ok(v)
-}
 
 /// The simulator's `n` joint states from `qpos`, `qvel` (None if any is not finite), and the
 /// `n`-entry torque output; errors when any of the three is shorter than `n`.

@@ -1,7 +1,7 @@
 //! `Chain`: a general serial chain of revolute joints with numerical IK, with the method names
 //! and return shapes of `Arm` so that either can drive the same Python code.
 
-use crate::{err, finite, map_rows, matrix};
+use crate::{err, finite, map_rows, matrix, padded};
 use core::f64::consts::PI;
 use numpy::{IntoPyArray, PyReadonlyArray2, PyReadonlyArray3};
 use pneumarm_core::chain::{Chain as CoreChain, ChainIk, IkOptions};
@@ -57,15 +57,7 @@ impl Chain {
     }
 
     fn angles(&self, name: &str, q: &[f64]) -> PyResult<[f64; MAX_JOINTS]> {
-        let n = self.n();
-        if q.len() != n {
-            return Err(PyValueError::new_err(format!("invalid {name}: expected {n} joint values, got {}", q.len())));
-        }
-        let mut out = [0.0; MAX_JOINTS];
-        for (i, v) in q.iter().enumerate() {
-            out[i] = finite(&format!("{name}[{i}]"), *v)?;
-        }
-        Ok(out)
+        padded(name, q, self.n())
     }
 
     /// `seed`, or the middle of every joint's range.

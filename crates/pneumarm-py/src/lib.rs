@@ -44,6 +44,18 @@ pub(crate) fn finite(name: &str, v: f64) -> PyResult<f64> {
     }
 }
 
+/// `n` finite values into the front of a zero-padded `MAX_JOINTS` array.
+pub(crate) fn padded(name: &str, a: &[f64], n: usize) -> PyResult<[f64; MAX_JOINTS]> {
+    if a.len() != n {
+        return Err(PyValueError::new_err(format!("{name}: expected {n} values, got {}", a.len())));
+    }
+    let mut v = [0.0; MAX_JOINTS];
+    for (i, x) in a.iter().enumerate() {
+        v[i] = finite(&format!("{name}[{i}]"), *x)?;
+    }
+    Ok(v)
+}
+
 /// A pneumatic artificial muscle, Eq. 1 (SI units: contraction as a fraction, Pa, N), with
 /// its rated `max_pressure` (Pa).
 #[pyclass(frozen, module = "pneumarm._core")]
