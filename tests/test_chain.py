@@ -204,7 +204,7 @@ def random_urdf(rng, movable):
             parts += [f'<link name="l{link + 1}"/>',
                       f'<joint name="{kind[0]}{link}" type="{kind}"><parent link="l{link}"/><child link="l{link + 1}"/>{body}</joint>']
             link += 1
-    parts += [f'<link name="tip"/>', f'<joint name="tool" type="fixed"><parent link="l{link}"/><child link="tip"/>'
+    parts += ['<link name="tip"/>', f'<joint name="tool" type="fixed"><parent link="l{link}"/><child link="tip"/>'
               f'<origin xyz="0.05 -0.02 0.1" rpy="0.3 0.2 -0.1"/></joint>', "</robot>"]
     return "".join(parts), axes
 
