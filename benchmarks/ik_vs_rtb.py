@@ -14,7 +14,6 @@ repeats. Writes ``benchmarks/results/ik_vs_rtb.json``, prints a Markdown table, 
 from __future__ import annotations
 
 import argparse
-import pathlib
 
 import numpy as np
 import roboticstoolbox as rtb
