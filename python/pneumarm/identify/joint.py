@@ -18,8 +18,8 @@ A log is a CSV file sampled at a uniform rate (:data:`COLUMNS`); :func:`excitati
 >>> desc = load()
 >>> reference = excitation(desc, "elbow", duration=20.0)
 >>> log = simulate_log(desc, "elbow", reference)
->>> sorted(log)[:3]
-['angle_rad', 'external_torque_nm', 'pressure_left_pa']
+>>> sorted(set(log) - set(COLUMNS))   # beyond a lab's joint log: valve commands, and the truth
+['command_left_pa', 'command_right_pa', 'external_torque_nm', 'true_angle_rad']
 """
 
 from __future__ import annotations
