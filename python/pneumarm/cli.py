@@ -13,12 +13,15 @@ import argparse
 import math
 import os
 import re
+import signal
+import threading
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from pneumarm import description, models
+from pneumarm import description, models, results
+from pneumarm.results import write_text
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -356,8 +359,15 @@ def _out(path: Path) -> Path:
     return path
 
 
+def _terminate(signum, frame):
+    """SIGTERM ends a run as Ctrl-C does: workers stopped, finished results kept."""
+    raise KeyboardInterrupt("terminated")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         desc = description.load(args.config, args.overrides)
         if args.command == "describe":
@@ -366,68 +376,81 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if getattr(args, "out", None) is not None:
             args.out = _out(args.out)
-        if args.command in ("kinematics", "fk", "ik"):
-            return _kinematics(args, desc)
-        from pneumarm.experiments import setpoint
-        if args.command == "setpoint":
-            summary = setpoint.run(desc, args.controller or ["npsmc", "pid"], args.out, progress=not args.quiet)
-            _print_setpoint(summary)
-            print(f"results in {args.out}")
-        elif args.command == "reproduce":
-            from pneumarm import report
-            from pneumarm.experiments import robustness, tracking, workspace
-            ws = workspace.run(desc, args.out / "workspace")
-            summary = setpoint.run(desc, list(models.CONTROLLERS), args.out / "setpoint", progress=not args.quiet)
-            _print_setpoint(summary)
-            tr = tracking.run(desc, list(models.CONTROLLERS), args.out / "tracking", plant=args.plant,
-                              progress=not args.quiet)
-            print(tracking.table_markdown(tr["controllers"], tr["paper_table2"] is not None))
-            rs = desc.experiments.robustness
-            rb = robustness.run(desc, list(models.CONTROLLERS), rs.samples, rs.spread,
-                                args.out / "robustness", plant=args.plant, seed=rs.seed,
-                                progress=not args.quiet)
-            print(robustness.table_markdown(rb))
-            print(f"report: {report.write(args.out, desc, ws, summary, tr, rb)}")
-        elif args.command == "track":
-            from pneumarm.experiments import tracking
-            kinds = args.controller or list(models.CONTROLLERS)
-            tr = tracking.run(desc, kinds, args.out, plant=args.plant, progress=not args.quiet)
-            print(tracking.table_markdown(tr["controllers"], tr["paper_table2"] is not None))
-            print(f"results in {args.out}")
-        elif args.command == "tune":
-            from pneumarm import tuning
-            tuned = {}
-            for kind in args.controller or list(models.CONTROLLERS):
-                r = tuning.tune(desc, kind, args.trials, args.out / kind, seed=args.seed,
-                                progress=not args.quiet, robust=args.robust)
-                tuned[kind] = {n: j["gains"] for n, j in r["joints"].items()}
-                print(f"{kind}: " + ", ".join(f"{n} {j['score_deg']:.3f}" for n, j in r["joints"].items())
-                      + " (worst max |error| over the spread, deg)")
-            (args.out / "gains.toml").write_text(tuning.gains_toml(tuned))
-            print(f"gains in {args.out / 'gains.toml'} (use with --config)")
-        elif args.command == "robustness":
-            from pneumarm.experiments import robustness
-            summary = robustness.run(desc, args.controller or list(models.CONTROLLERS), args.samples,
-                                     args.spread, args.out, plant=args.plant, seed=args.seed,
-                                     workers=args.workers, progress=not args.quiet)
-            print(robustness.table_markdown(summary))
-            print(f"results in {args.out}")
-        elif args.command == "workspace":
-            from pneumarm.experiments import workspace
-            ws = workspace.run(desc, args.out)
-            print(f"reachable volume {ws['volume_m3']:.4f} m^3 from {ws['samples']} samples; results in {args.out}")
-        elif args.command == "identify":
-            _identify(args, desc)
-        elif args.command == "export":
-            from pneumarm import export
-            arm = desc.model if args.arm == "model" else desc.plant
-            print(export.urdf(desc, arm) if args.format == "urdf" else export.mjcf(desc, arm))
+            results.start_run(args.out, ["pneumarm", *(sys.argv[1:] if argv is None else argv)])
+        _run(args, desc)
+        results.finish_run("complete")
+    except KeyboardInterrupt as exc:
+        results.finish_run("interrupted")
+        why = f": {exc}" if str(exc) else ""
+        print(f"pneumarm: interrupted{why}", file=sys.stderr)
+        return 130
     except ValueError as exc:
+        results.finish_run("failed")
         print("pneumarm: error: " + " ".join(str(exc).split()), file=sys.stderr)
         return 2
     except BrokenPipeError:  # the reader (e.g. `| head`) stopped early: not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
+
+
+def _run(args: argparse.Namespace, desc: description.Description) -> None:
+    """The command of ``args`` on the checked description."""
+    if args.command in ("kinematics", "fk", "ik"):
+        return _kinematics(args, desc)
+    from pneumarm.experiments import setpoint
+    if args.command == "setpoint":
+        summary = setpoint.run(desc, args.controller or ["npsmc", "pid"], args.out, progress=not args.quiet)
+        _print_setpoint(summary)
+        print(f"results in {args.out}")
+    elif args.command == "reproduce":
+        from pneumarm import report
+        from pneumarm.experiments import robustness, tracking, workspace
+        ws = workspace.run(desc, args.out / "workspace")
+        summary = setpoint.run(desc, list(models.CONTROLLERS), args.out / "setpoint", progress=not args.quiet)
+        _print_setpoint(summary)
+        tr = tracking.run(desc, list(models.CONTROLLERS), args.out / "tracking", plant=args.plant,
+                          progress=not args.quiet)
+        print(tracking.table_markdown(tr["controllers"], tr["paper_table2"] is not None))
+        rs = desc.experiments.robustness
+        rb = robustness.run(desc, list(models.CONTROLLERS), rs.samples, rs.spread,
+                            args.out / "robustness", plant=args.plant, seed=rs.seed,
+                            progress=not args.quiet)
+        print(robustness.table_markdown(rb))
+        print(f"report: {report.write(args.out, desc, ws, summary, tr, rb)}")
+    elif args.command == "track":
+        from pneumarm.experiments import tracking
+        kinds = args.controller or list(models.CONTROLLERS)
+        tr = tracking.run(desc, kinds, args.out, plant=args.plant, progress=not args.quiet)
+        print(tracking.table_markdown(tr["controllers"], tr["paper_table2"] is not None))
+        print(f"results in {args.out}")
+    elif args.command == "tune":
+        from pneumarm import tuning
+        tuned = {}
+        for kind in args.controller or list(models.CONTROLLERS):
+            r = tuning.tune(desc, kind, args.trials, args.out / kind, seed=args.seed,
+                            progress=not args.quiet, robust=args.robust)
+            tuned[kind] = {n: j["gains"] for n, j in r["joints"].items()}
+            print(f"{kind}: " + ", ".join(f"{n} {j['score_deg']:.3f}" for n, j in r["joints"].items())
+                  + " (worst max |error| over the spread, deg)")
+        write_text(args.out / "gains.toml", tuning.gains_toml(tuned))
+        print(f"gains in {args.out / 'gains.toml'} (use with --config)")
+    elif args.command == "robustness":
+        from pneumarm.experiments import robustness
+        summary = robustness.run(desc, args.controller or list(models.CONTROLLERS), args.samples,
+                                 args.spread, args.out, plant=args.plant, seed=args.seed,
+                                 workers=args.workers, progress=not args.quiet)
+        print(robustness.table_markdown(summary))
+        print(f"results in {args.out}")
+    elif args.command == "workspace":
+        from pneumarm.experiments import workspace
+        ws = workspace.run(desc, args.out)
+        print(f"reachable volume {ws['volume_m3']:.4f} m^3 from {ws['samples']} samples; results in {args.out}")
+    elif args.command == "identify":
+        _identify(args, desc)
+    elif args.command == "export":
+        from pneumarm import export
+        arm = desc.model if args.arm == "model" else desc.plant
+        print(export.urdf(desc, arm) if args.format == "urdf" else export.mjcf(desc, arm))
 
 
 if __name__ == "__main__":

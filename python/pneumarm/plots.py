@@ -45,11 +45,9 @@ def setpoint_figure(runs: dict[str, dict[str, np.ndarray]], path: Path, title: s
 
 
 def _save(fig, path: Path, dpi: int = 110) -> Path:
+    from pneumarm.results import save_figure
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi)
 
 
 def joint_tracking_figure(runs: dict[str, dict], joint: int, start: int, path: Path, title: str) -> Path:

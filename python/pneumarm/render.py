@@ -61,6 +61,8 @@ def render_run(desc: Description, angles: np.ndarray, path: np.ndarray, tool: np
     strip's frame times (s), or ``{"error": reason}`` when rendering is impossible."""
     from PIL import Image
 
+    from pneumarm.results import atomic
+
     period = desc.control.period
     strip_times = np.linspace(0, len(angles) - 1, count).astype(int).tolist()
     gif_times = list(range(0, len(angles), max(1, round(0.5 / period))))
@@ -72,7 +74,9 @@ def render_run(desc: Description, angles: np.ndarray, path: np.ndarray, tool: np
     by_time = dict(zip(times, images))
     out.mkdir(parents=True, exist_ok=True)
     strip = np.concatenate([by_time[t] for t in strip_times], axis=1)
-    Image.fromarray(strip).save(out / "arm_strip.png")
+    with atomic(out / "arm_strip.png") as tmp:
+        Image.fromarray(strip).save(tmp)
     gif = [Image.fromarray(by_time[t]) for t in gif_times]
-    gif[0].save(out / "arm.gif", save_all=True, append_images=gif[1:], duration=250, loop=0)
+    with atomic(out / "arm.gif") as tmp:
+        gif[0].save(tmp, save_all=True, append_images=gif[1:], duration=250, loop=0)
     return {"strip": out / "arm_strip.png", "gif": out / "arm.gif", "strip_times_s": [t * period for t in strip_times]}

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from pneumarm.description import Description
+from pneumarm.results import write_text
 from pneumarm.experiments.robustness import table_markdown as robustness_table
 from pneumarm.experiments.tracking import table_markdown
 
@@ -76,5 +77,5 @@ def write(out: Path, desc: Description, workspace: dict, setpoint: dict, trackin
         "</body></html>",
     ]
     path = out / "report.html"
-    path.write_text("\n".join(parts))
+    write_text(path, "\n".join(parts))
     return path

@@ -37,7 +37,7 @@ from tqdm import tqdm
 
 from pneumarm import kinematics, plants, trajectory
 from pneumarm.description import GAINS, Description, perturbed, physical_parameters
-from pneumarm.results import write_json
+from pneumarm.results import write_json, write_text
 
 #: Search ranges (all log-uniform) of each controller's per-joint gains.
 SEARCH = {
@@ -198,7 +198,7 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         write_json(out / "tuning.json", result)
-        (out / "gains.toml").write_text(gains_toml({kind: chosen}))
+        write_text(out / "gains.toml", gains_toml({kind: chosen}))
     return result
 
 

@@ -11,9 +11,10 @@ and ``robustness.png``.
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -82,20 +83,47 @@ def run(desc: Description, controllers: list[str], samples: int, spread: float, 
     rows: list[dict] = []
     workers = workers or os.cpu_count() or 1
     # "spawn", not fork: a forked child inherits the parent's rayon pool (batch kinematics) and
-    # GL context only in name, and deadlocks on first use.
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        jobs = [pool.submit(_one, desc, plant, controllers, k, spread, seed) for k in range(samples)]
-        for job in tqdm(as_completed(jobs), total=samples, desc=f"robustness ({plant})", unit="plant",
-                        disable=not progress):
-            rows.extend(job.result())
+    # GL context only in name, and deadlocks on first use. The workers leave Ctrl-C and SIGTERM
+    # to this process, which terminates them and keeps the samples already finished.
+    interrupted = False
+    pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_ignore_interrupts)
+    try:
+        jobs = pool.imap_unordered(_sample, [(desc, plant, controllers, k, spread, seed) for k in range(samples)])
+        for result in tqdm(jobs, total=samples, desc=f"robustness ({plant})", unit="plant", disable=not progress):
+            rows.extend(result)
+        pool.close()
+    except KeyboardInterrupt:
+        interrupted = True
+        pool.terminate()
+    finally:
+        pool.join()
+    if rows:
+        _write(desc, rows, controllers, samples, spread, seed, plant, out, interrupted)
+    if interrupted:
+        raise KeyboardInterrupt(f"robustness sweep: {len(rows) // len(controllers)} of {samples} samples "
+                                f"finished and written")
+    return json.loads((out / "robustness.json").read_text())
+
+
+def _ignore_interrupts() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _sample(job: tuple) -> list[dict]:
+    return _one(*job)
+
+
+def _write(desc: Description, rows: list[dict], controllers: list[str], samples: int, spread: float, seed: int,
+           plant: str, out: Path, interrupted: bool) -> None:
     rows.sort(key=lambda r: (r["sample"], controllers.index(r["controller"])))
     write_table(out / "robustness.parquet", {k: [r[k] for r in rows] for k in rows[0]})
     summary = {"experiment": "robustness sweep (Table 2 over perturbed plants)", "plant": plant,
-               "samples": samples, "spread": spread, "seed": seed, "joints": list(desc.names),
+               "samples": samples, "samples_finished": len(rows) // len(controllers), "interrupted": interrupted,
+               "spread": spread, "seed": seed, "joints": list(desc.names),
                "parameters": physical_parameters(desc), "controllers": summarise(rows, controllers, desc.names)}
     write_json(out / "robustness.json", summary)
     plots.robustness_figure(rows, controllers, list(desc.names), out / "robustness.png")
-    return summary
 
 
 def table_markdown(summary: dict) -> str:

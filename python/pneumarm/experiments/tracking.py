@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from pneumarm import kinematics, plants, plots, trajectory
 from pneumarm.description import Description
-from pneumarm.results import write_json, write_table
+from pneumarm.results import write_json, write_table, write_text
 
 #: The paper's Table 2 (NPSMC on the real arm): max |error| and MSE, deg and deg², mm and mm².
 PAPER_TABLE2 = {"end_effector": (8.6751, 6.8802), "shoulder": (0.3302, 0.0194),
@@ -121,5 +121,5 @@ def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujo
         summary["render"] = {"controller": first, **rendering.render_run(
             desc, runs[first]["angle"], ref.path.position, traces[first], out)}
     write_json(out / "table2.json", summary)
-    (out / "table2.md").write_text(table_markdown(results, summary["paper_table2"] is not None))
+    write_text(out / "table2.md", table_markdown(results, summary["paper_table2"] is not None))
     return summary

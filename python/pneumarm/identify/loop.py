@@ -22,7 +22,7 @@ from pneumarm.description import Description
 from pneumarm.identify import joint as joint_id
 from pneumarm.identify import muscle as muscle_id
 from pneumarm.identify import valve as valve_id
-from pneumarm.results import write_json
+from pneumarm.results import write_json, write_text
 
 #: The virtual muscle bench: pressures (Pa), contractions (fraction of the stroke) and the
 #: force sensor's noise (N) of a static sweep.
@@ -109,7 +109,7 @@ def identify_all(configs: list, muscles: list[str], valves: list[str], joints: l
         parts.append(_joint_tables(summary["joints"]))
     text = "# Identified by `pneumarm identify all`: the model layer of the description, to be given\n" \
            "# after the arm's own (--config ARM --config model.toml). Sources and 95 % intervals as comments.\n\n"
-    (out / "model.toml").write_text(text + "\n".join(parts))
+    write_text(out / "model.toml", text + "\n".join(parts))
     description.load([*configs, out / "model.toml"])   # what is written loads, and checks
     write_json(out / "identify.json", summary)
     return summary

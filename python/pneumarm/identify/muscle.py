@@ -26,7 +26,7 @@ from scipy import stats
 from scipy.optimize import brentq, least_squares
 
 from pneumarm.identify._csv import read_columns
-from pneumarm.results import write_json
+from pneumarm.results import save_figure, write_json, write_text
 
 COEFFICIENTS = ("a", "b", "c", "d", "e", "f")
 #: Bounds of the fit in the bar/percent form: the ranges the Rust muscle accepts (|k| of
@@ -293,7 +293,7 @@ def run(csv_path: str | Path, out_dir: str | Path, name: str = "identified", nom
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     text = muscle_toml(fit, name, nominal_length, f"identified from {Path(csv_path).name}: rms {fit.rms_residual:.3g} N")
-    (out / "muscle.toml").write_text(text)
+    write_text(out / "muscle.toml", text)
     _figure(data, fit, out / "muscle_residuals.png")
     summary = {"muscle": name, "nominal_length_m": nominal_length, **fit.as_dict(),
                "files": ["muscle_fit.json", "muscle.toml", "muscle_residuals.png"]}
@@ -326,5 +326,4 @@ def _figure(data: MuscleData, fit: MuscleFit, path: Path) -> None:
     ax[0].set_title(f"{Path(data.source).name}: rms {fit.rms_residual:.3g} N, max {fit.max_residual:.3g} N",
                     fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)

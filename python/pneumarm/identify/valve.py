@@ -24,7 +24,7 @@ from scipy.signal import lfilter, lfiltic
 
 from pneumarm.description import ValveType
 from pneumarm.identify._csv import read_columns
-from pneumarm.results import write_json
+from pneumarm.results import save_figure, write_json, write_text
 
 #: Fewest samples of a log.
 MIN_SAMPLES = 50
@@ -189,7 +189,7 @@ def run(csv_path: str | Path, out_dir: str | Path, name: str = "identified", max
     fit = fit_valve(log, max_delay)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "valve.toml").write_text(valve_toml(fit, name, f"identified from {Path(csv_path).name}"))
+    write_text(out / "valve.toml", valve_toml(fit, name, f"identified from {Path(csv_path).name}"))
     _figure(log, fit, out / "valve_fit.png")
     summary = {"valve": name, **fit.as_dict(), "files": ["valve_fit.json", "valve.toml", "valve_fit.png"]}
     write_json(out / "valve_fit.json", summary)
@@ -245,5 +245,4 @@ def _figure(log: ValveLog, fit: ValveFit, path: Path) -> None:
         a.grid(True, lw=0.3)
     ax[0].set_title(f"{Path(log.source).name}: rms {fit.rms_residual:.3g} Pa", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
