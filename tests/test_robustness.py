@@ -23,10 +23,18 @@ def test_sweep_writes_every_sample_with_its_factors(desc, tmp_path):
     assert robustness.factors(desc, 0, 0.2, 100) != robustness.factors(desc, 1, 0.2, 100)
     for kind in ("npsmc", "pid"):
         s = summary["controllers"][kind]
-        assert s["runs"] == 3 and 0.0 <= s["stable_fraction"] <= 1.0
+        mine = rows["controller"] == kind
+        stable = rows["stable"][mine].astype(bool)
+        # The summary against the rows it came from (the Parquet file), by numpy: the stable
+        # fraction, and the median, percentiles and worst of the stable runs only.
+        assert s["runs"] == 3 and s["stable_fraction"] == pytest.approx(stable.mean())
         ee = s["metrics"]["end_effector.max_error_mm"]
-        mine = rows["end_effector.max_error_mm"][rows["controller"] == kind]
-        assert ee["worst"] == pytest.approx(np.nanmax(mine)) and ee["p5"] <= ee["median"] <= ee["p95"]
+        values = rows["end_effector.max_error_mm"][mine][stable].astype(float)
+        if len(values):
+            assert ee["worst"] == pytest.approx(values.max()) and ee["median"] == pytest.approx(np.median(values))
+            assert (ee["p5"], ee["p95"]) == pytest.approx((np.percentile(values, 5), np.percentile(values, 95)))
+        else:
+            assert ee is None
     assert json.loads((tmp_path / "robustness.json").read_text())["samples"] == 3
     assert (tmp_path / "robustness.png").is_file()
     assert "stable runs" in robustness.table_markdown(summary)

@@ -3,7 +3,8 @@
 MuJoCo renders headless through EGL (or OSMesa, chosen with ``MUJOCO_GL``; importing
 ``pneumarm`` defaults it to EGL when unset). The desired path is drawn as small red spheres, the tool's actual trace as
 blue ones. Where no GL context can be made, :func:`render_run` returns the reason instead of
-raising, so everything else of a reproduction still runs and the report says so.
+raising, so everything else of a reproduction still runs and the report says so; an error
+after the context exists is a bug and propagates.
 """
 
 from __future__ import annotations
@@ -14,6 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from pneumarm.description import Description
+
+
+class NoOffscreenGL(RuntimeError):
+    """No GL context could be made for offscreen rendering."""
 
 
 def _add_spheres(scene, points: np.ndarray, rgba, radius: float) -> None:
@@ -42,7 +47,11 @@ def frames(desc: Description, angles: np.ndarray, path: np.ndarray, tool: np.nda
     camera.distance, camera.azimuth, camera.elevation = 2.2 * model.stat.extent, 135.0, -15.0
     height, width = size
     out = []
-    with mujoco.Renderer(model, height, width, max_geom=2000) as renderer:
+    try:
+        renderer = mujoco.Renderer(model, height, width, max_geom=2000)
+    except Exception as exc:  # noqa: BLE001 - making the GL context is the one step whose failure means no GL
+        raise NoOffscreenGL(f"{type(exc).__name__}: {exc}") from None
+    with renderer:
         for k in times:
             data.qpos[:] = angles[k]
             mujoco.mj_forward(model, data)
@@ -69,8 +78,8 @@ def render_run(desc: Description, angles: np.ndarray, path: np.ndarray, tool: np
     times = sorted(set(strip_times + gif_times))
     try:
         images = frames(desc, angles, path, tool, times)
-    except Exception as exc:  # noqa: BLE001 - any GL failure means "no renders", never a crash
-        return {"error": f"no offscreen GL ({os.environ.get('MUJOCO_GL')}): {type(exc).__name__}: {exc}"}
+    except NoOffscreenGL as exc:   # only the GL context's failure; a bug while rendering raises
+        return {"error": f"no offscreen GL ({os.environ.get('MUJOCO_GL')}): {exc}"}
     by_time = dict(zip(times, images))
     out.mkdir(parents=True, exist_ok=True)
     strip = np.concatenate([by_time[t] for t in strip_times], axis=1)
