@@ -2,9 +2,14 @@
 //!
 //! A controller's parameters are immutable and validated; its state is a plain struct the
 //! caller owns (the model/data split), so one parameter set can drive many joints or runs.
-//! [`Controller::step`] never returns NaN or infinity and never leaves the output limits:
-//! a non-finite reference or measurement yields the neutral command (0, limited) and leaves
-//! the state untouched.
+//! [`Controller::step`] never returns NaN or infinity and never leaves the output limits.
+//! A *bad sample* yields the neutral command (0, limited) and leaves the state untouched, so
+//! it leaves no trace: the next good sample gets exactly the command it would have got had
+//! the bad one never arrived. A sample is bad when
+//! - a reference value or the measurement is not finite or exceeds [`INPUT_BOUND`] in
+//!   magnitude (a finite but absurd reading, e.g. 1e300, would otherwise fill a filter or
+//!   observer with a value that takes thousands of steps to decay, latching the output), or
+//! - the step's arithmetic overflows: any new state value or the command is not finite.
 
 use crate::error::{finite, ParamError};
 
@@ -34,8 +39,8 @@ impl Reference {
         })
     }
 
-    fn is_finite(&self) -> bool {
-        self.position.is_finite() && self.velocity.is_finite() && self.acceleration.is_finite()
+    fn is_plausible(&self) -> bool {
+        plausible(self.position) && plausible(self.velocity) && plausible(self.acceleration)
     }
 }
 
@@ -120,8 +125,51 @@ pub trait Controller {
     fn limits(&self) -> &OutputLimits;
 }
 
+/// Largest magnitude of a reference value or measurement a controller acts on (rad, rad/s,
+/// rad/s²): 160 000 turns, or a rate no joint reaches. Beyond it the sample is a fault.
+pub const INPUT_BOUND: f64 = 1.0e6;
+
+/// Finite and within [`INPUT_BOUND`]; NaN fails the comparison.
+#[inline]
+fn plausible(x: f64) -> bool {
+    x.abs() <= INPUT_BOUND
+}
+
 /// Whether a step may run; otherwise the caller returns the neutral command.
 #[inline]
 pub(crate) fn inputs_ok(reference: &Reference, measurement: f64) -> bool {
-    reference.is_finite() && measurement.is_finite()
+    reference.is_plausible() && plausible(measurement)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Kills `<=` → `<` in `plausible` and any dropped term of `inputs_ok`: the bound itself
+    /// is accepted, the next float past it, NaN and infinities in any slot are not.
+    #[test]
+    fn inputs_are_plausible_up_to_the_bound() {
+        let ok = Reference::new(INPUT_BOUND, -INPUT_BOUND, 0.0).unwrap();
+        assert!(inputs_ok(&ok, -INPUT_BOUND));
+        let past = INPUT_BOUND * (1.0 + f64::EPSILON);
+        for bad in [past, -past, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300] {
+            assert!(!inputs_ok(&ok, bad));
+            for slot in 0..3 {
+                let mut v = [0.0; 3];
+                v[slot] = bad;
+                let r = Reference { position: v[0], velocity: v[1], acceleration: v[2] };
+                assert!(!inputs_ok(&r, 0.0), "slot {slot} value {bad}");
+            }
+        }
+    }
+
+    /// The neutral command is 0 moved into the range: `[0.5, 2]` gives 0.5, `[-3, -1]` -1.
+    #[test]
+    fn neutral_and_saturate() {
+        let l = OutputLimits::new(0.5, 2.0).unwrap();
+        assert_eq!((l.neutral(), l.saturate(f64::NAN), l.saturate(3.0), l.saturate(1.0)), (0.5, 0.5, 2.0, 1.0));
+        let l = OutputLimits::new(-3.0, -1.0).unwrap();
+        assert_eq!((l.neutral(), l.saturate(f64::NEG_INFINITY)), (-1.0, -3.0));
+        assert!(OutputLimits::new(1.0, 1.0).is_err());
+    }
 }
