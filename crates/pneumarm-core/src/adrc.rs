@@ -85,3 +85,74 @@ impl Controller for AdrcParams {
         &self.limits
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const T: f64 = 1e-4;
+
+    fn adrc(w: f64, b0: f64, spring: f64) -> AdrcParams {
+        let leso = LesoParams::new(200.0, b0, T).unwrap().with_spring_compensation(spring).unwrap();
+        AdrcParams::new(w, leso, OutputLimits::symmetric(1e6).unwrap()).unwrap()
+    }
+
+    /// With estimates the reading confirms (innovation 0: the observer starts at (p0, v0, d)
+    /// and predicts `x̂1 = p0 + T v0 + T² d / 2`, `x̂2 = v0 + T d`), the law is written out:
+    /// `u = (θ̈_d + 2ω_c (θ̇_d - x̂2) + ω_c² (θ_d - x̂1) - x̂3) / b0 + g_s x̂1`. Kills k_d = ω_c,
+    /// k_p mutants and the feed-forward, cancellation and spring terms.
+    #[test]
+    fn law_is_bandwidth_parameterised_pd() {
+        let (w, b0, g) = (12.0, 4.0, 2.5);
+        let c = adrc(w, b0, g);
+        let (p0, v0, d) = (0.1, 0.3, -2.0);
+        let mut s = c.initial_state(p0);
+        s.leso.velocity = v0;
+        s.leso.disturbance = d;
+        s.command = g * p0;
+        let (x1, x2) = (p0 + T * v0 + 0.5 * T * T * d, v0 + T * d);
+        let r = Reference { position: 0.25, velocity: -0.5, acceleration: 3.0 };
+        let u = c.step(&mut s, &r, x1);
+        let law = (3.0 + 2.0 * w * (-0.5 - x2) + w * w * (0.25 - x1) - d) / b0 + g * x1;
+        assert!((u - law).abs() < 1e-12, "{u} vs {law}");
+        assert_eq!((c.terms(&s).disturbance, c.terms(&s).velocity_estimate), (Some(d), Some(x2)));
+    }
+
+    /// On a pure double integrator `θ'' = b0 u` (exact ZOH, which is the observer's own
+    /// model, so the estimates stay exact) the loop is `s² + 2ω_c s + ω_c²`: critically
+    /// damped, a unit step follows `1 - (1 + ω_c t) e^{-ω_c t}` to within the sample-and-hold
+    /// error (a lag of about T/2, so `≈ ω_c T / 2 · max|ẏ| ≈ 2e-4` here) and never overshoots.
+    /// With k_d = ω_c (ζ = 0.5) the overshoot would be 16 %.
+    #[test]
+    fn step_response_is_critically_damped() {
+        let (w, b0) = (10.0, 2.0);
+        let c = adrc(w, b0, 0.0);
+        let mut s = c.initial_state(0.0);
+        let (mut y, mut v) = (0.0, 0.0);
+        let mut worst: f64 = 0.0;
+        for k in 0..20_000 {
+            let u = c.step(&mut s, &Reference::hold(1.0), y);
+            y += T * v + 0.5 * T * T * b0 * u;
+            v += T * b0 * u;
+            let t = (k + 1) as f64 * T;
+            worst = worst.max((y - (1.0 - (1.0 + w * t) * libm::exp(-w * t))).abs());
+            assert!(y <= 1.0 + 1e-9, "overshoot at {t}: {y}");
+        }
+        assert!(worst < 4e-4, "worst {worst}");
+        assert!((y - 1.0).abs() < 1e-6);
+    }
+
+    /// ±1e300 references and readings of 1e300 and 1e308 give the neutral command and leave
+    /// the state untouched.
+    #[test]
+    fn absurd_samples_leave_no_trace() {
+        let c = adrc(10.0, 2.0, 0.0);
+        let mut s = c.initial_state(0.0);
+        c.step(&mut s, &Reference::hold(0.3), 0.01);
+        let before = s;
+        for (r, y) in [(1e300, 0.0), (-1e300, 0.0), (0.3, 1e300), (0.3, 1e308)] {
+            assert_eq!(c.step(&mut s, &Reference::hold(r), y), 0.0);
+            assert_eq!(s, before);
+        }
+    }
+}

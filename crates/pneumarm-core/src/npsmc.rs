@@ -155,3 +155,99 @@ impl Controller for NpsmcParams {
         &self.limits
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const T: f64 = 1e-3;
+    const B0: f64 = 2.0;
+    const KP: f64 = 100.0;
+    const KD: f64 = 20.0;
+    const LAMBDA: f64 = 5.0;
+    const GAMMA: f64 = 10.0;
+
+    fn npsmc(spring: f64) -> NpsmcParams {
+        let leso = LesoParams::new(60.0, B0, T).unwrap().with_spring_compensation(spring).unwrap();
+        NpsmcParams::new(KP, KD, LAMBDA, GAMMA, leso, OutputLimits::symmetric(1e6).unwrap()).unwrap()
+    }
+
+    /// Unsaturated from rest (observer at 0, reading 0), the proxy slides on `s_p = 0`:
+    /// `θ̇_p = λ (θ_d - θ_p)` by backward Euler, `θ_p = (θ_p' + λ T θ_d) / (1 + λ T)`; the
+    /// coupling is `f = K_p (θ_p - x̂1) + K_d (θ̇_p - x̂2)` and `u = (λ (θ̇_d - x̂2) - x̂3 + f) / b0`.
+    /// The second step feeds the reading the observer predicts from the first command
+    /// (`x̂ = (T²/2, T, 0) b0 u1`), so its estimates are known exactly.
+    #[test]
+    fn unsaturated_proxy_slides_at_rate_lambda() {
+        let c = npsmc(0.0);
+        let mut s = c.initial_state(0.0);
+        let target = 0.01;
+        let u1 = c.step(&mut s, &Reference::hold(target), 0.0);
+        let p1 = LAMBDA * T * target / (1.0 + LAMBDA * T);
+        let f1 = KP * p1 + KD * p1 / T;
+        assert!(f1 < GAMMA);
+        assert!((s.proxy - p1).abs() < 1e-15 && (s.coupling - f1).abs() < 1e-12 && (u1 - f1 / B0).abs() < 1e-12);
+        assert!(s.sliding_proxy.abs() < 1e-12);
+        let (x1, x2) = (0.5 * T * T * B0 * u1, T * B0 * u1);
+        let u2 = c.step(&mut s, &Reference::hold(target), x1);
+        let p2 = (p1 + LAMBDA * T * target) / (1.0 + LAMBDA * T);
+        let f2 = KP * (p2 - x1) + KD * ((p2 - p1) / T - x2);
+        assert!((s.leso.velocity - x2).abs() < 1e-15);
+        assert!((s.proxy - p2).abs() < 1e-15 && (u2 - (f2 - LAMBDA * x2) / B0).abs() < 1e-11, "{u2}");
+    }
+
+    /// With the proxy on θ_d and an observer whose prediction the reading confirms
+    /// (innovation 0), NPSMC is the PD law it reduces to plus feed-forward and cancellation:
+    /// `u = (θ̈_d + K_p (θ_d - x̂1) - (K_d + λ) x̂2 - x̂3) / b0 + g_s x̂1`, i.e. PD gains
+    /// `K_p / b0` and `(K_d + λ) / b0`. The observer starts at (p0, v0, d) with the last
+    /// command `g_s p0` (the spring part, which it removes), so it predicts
+    /// `x̂1 = p0 + T v0 + T² d / 2`, `x̂2 = v0 + T d`, `x̂3 = d`.
+    #[test]
+    fn on_the_reference_it_is_the_pd_law() {
+        let g = 3.0;
+        let c = npsmc(g);
+        let (p0, v0, d, target, accel) = (0.2, -0.4, 1.5, 0.21, 0.7);
+        let mut s = c.initial_state(p0);
+        s.leso.velocity = v0;
+        s.leso.disturbance = d;
+        s.command = g * p0;
+        s.proxy = target;
+        let (x1, x2) = (p0 + T * v0 + 0.5 * T * T * d, v0 + T * d);
+        let u = c.step(&mut s, &Reference { position: target, velocity: 0.0, acceleration: accel }, x1);
+        let pd = (accel + KP * (target - x1) - (KD + LAMBDA) * x2 - d) / B0 + g * x1;
+        assert!((u - pd).abs() < 1e-12, "{u} vs {pd}");
+        assert!((s.proxy - target).abs() < 1e-15 && s.proxy_velocity.abs() < 1e-12);
+        assert!((s.sliding_joint - (-x2 + LAMBDA * (target - x1))).abs() < 1e-12);
+    }
+
+    /// A large jump saturates the coupling at exactly ±γ_N; the massless proxy then moves
+    /// as the coupling lets it, `K_p θ_p + K_d θ̇_p = γ_N` with `θ_p = T θ̇_p`:
+    /// `θ̇_p = γ_N / (K_p T + K_d)`; the command is `γ_N / b0`.
+    #[test]
+    fn saturated_coupling_is_the_limit() {
+        let c = npsmc(0.0);
+        for sign in [1.0, -1.0] {
+            let mut s = c.initial_state(0.0);
+            let u = c.step(&mut s, &Reference::hold(0.5 * sign), 0.0);
+            let v = sign * GAMMA / (KP * T + KD);
+            assert_eq!(s.coupling, sign * GAMMA);
+            assert!((s.proxy_velocity - v).abs() < 1e-12 && (s.proxy - T * v).abs() < 1e-15);
+            assert!((u - sign * GAMMA / B0).abs() < 1e-12);
+            assert!(sign * s.sliding_proxy > 0.0);
+        }
+    }
+
+    /// ±1e300 references, a reading of 1e300 (finite estimates of ~1e302 that the observer
+    /// would need ~10⁴ steps to forget) and 1e308 give the neutral command, state untouched.
+    #[test]
+    fn absurd_samples_leave_no_trace() {
+        let c = npsmc(0.0);
+        let mut s = c.initial_state(0.0);
+        c.step(&mut s, &Reference::hold(0.3), 0.01);
+        let before = s;
+        for (r, y) in [(1e300, 0.0), (-1e300, 0.0), (0.3, 1e300), (0.3, 1e308)] {
+            assert_eq!(c.step(&mut s, &Reference::hold(r), y), 0.0);
+            assert_eq!(s, before);
+        }
+    }
+}

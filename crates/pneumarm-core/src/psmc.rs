@@ -103,13 +103,15 @@ impl Controller for PsmcParams {
         let f = (t * self.alpha / (h + t) * sigma_free).clamp(-self.force_limit, self.force_limit);
         let deflection = (f + memory) / self.alpha;
         let proxy = measurement + deflection;
-        if !(proxy.is_finite() && f.is_finite()) {
+        let integral = s.integral + t * deflection;
+        // Finite only if the deflection, and so the proxy, is.
+        if !integral.is_finite() {
             return self.limits.neutral();
         }
         s.sliding = reference.position - proxy + h * (reference.velocity - (proxy - s.proxy) / t);
         s.proxy = proxy;
         s.deflection = deflection;
-        s.integral += t * deflection;
+        s.integral = integral;
         s.coupling = f;
         s.command = self.limits.saturate(f);
         s.command
@@ -126,5 +128,81 @@ impl Controller for PsmcParams {
 
     fn limits(&self) -> &OutputLimits {
         &self.limits
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const T: f64 = 1e-3;
+
+    fn psmc(kp: f64, ki: f64, kd: f64, h: f64, force: f64) -> PsmcParams {
+        PsmcParams::new(kp, ki, kd, h, force, T, OutputLimits::symmetric(1e6).unwrap()).unwrap()
+    }
+
+    /// Unsaturated, the proxy stays on `σ = (p_d - q) - H q̇ = 0` (hold reference), backward
+    /// Euler: `q_k = (H q_{k-1} + T p_d) / (H + T)`, and the command is the PID coupling on
+    /// the deflection `a = q - p`: `f_k = K a_k + B (a_k - a_{k-1}) / T + L T Σ a`. Two steps
+    /// written out, the joint moving in the second. Kills mutants of α, σ*, the memory term
+    /// and the integral.
+    #[test]
+    fn unsaturated_proxy_slides_and_coupling_is_pid() {
+        let (k, l, b, h) = (50.0, 10.0, 2.0, 0.1);
+        let c = psmc(k, l, b, h, 1e6);
+        let mut s = c.initial_state(0.0);
+        let pd = 0.01;
+        let u1 = c.step(&mut s, &Reference::hold(pd), 0.0);
+        let q1 = T * pd / (h + T);
+        let a1 = q1;
+        let f1 = k * a1 + b * a1 / T + l * T * a1;
+        assert!((s.proxy - q1).abs() < 1e-16 && (u1 - f1).abs() < 1e-12 * f1, "{} {u1} vs {q1} {f1}", s.proxy);
+        assert!(s.sliding.abs() < 1e-15);
+        let y = 1e-5;
+        let u2 = c.step(&mut s, &Reference::hold(pd), y);
+        let q2 = (h * q1 + T * pd) / (h + T);
+        let a2 = q2 - y;
+        let f2 = k * a2 + b * (a2 - a1) / T + l * T * (a1 + a2);
+        assert!((s.proxy - q2).abs() < 1e-16 && (u2 - f2).abs() < 1e-12 * f2.abs(), "{} {u2} vs {q2} {f2}", s.proxy);
+        assert_eq!(c.terms(&s).coupling, Some(u2));
+    }
+
+    /// Saturated, the coupling is exactly F and the massless proxy moves as the coupling's
+    /// impedance lets it: the joint held at 0 and L = 0, `K a_k + B (a_k - a_{k-1}) / T = F`,
+    /// so `a_k = (F / K) (1 - r^k)`, `r = B / (T α)`, `α = K + B/T`.
+    #[test]
+    fn saturated_coupling_is_the_limit_and_the_proxy_follows_the_coupling() {
+        let (k, b, force) = (50.0, 2.0, 10.0);
+        let c = psmc(k, 0.0, b, 0.1, force);
+        let mut s = c.initial_state(0.0);
+        let r = b / (T * (k + b / T));
+        for n in 1..=200 {
+            assert_eq!(c.step(&mut s, &Reference::hold(1.0), 0.0), force);
+            let a = force / k * (1.0 - libm::pow(r, n as f64));
+            assert!((s.proxy - a).abs() < 1e-12, "step {n}: {} vs {a}", s.proxy);
+            assert!(s.sliding > 0.0);
+        }
+        // Mirrored target: -F.
+        let mut s = c.initial_state(0.0);
+        assert_eq!(c.step(&mut s, &Reference::hold(-1.0), 0.0), -force);
+    }
+
+    /// ±1e300 references, a 1e308 reading and an integral past f64 (T = 1e303 and a 1e6 rad
+    /// step: deflection ≈ 1e6, `T · 1e6 = 1e309`) give the neutral command and leave the
+    /// state untouched. Kills dropping the finiteness check.
+    #[test]
+    fn absurd_samples_leave_no_trace() {
+        let c = psmc(50.0, 10.0, 2.0, 0.1, 1.0);
+        let mut s = c.initial_state(0.0);
+        c.step(&mut s, &Reference::hold(0.3), 0.01);
+        let before = s;
+        for (r, y) in [(1e300, 0.0), (-1e300, 0.0), (0.3, 1e308)] {
+            assert_eq!(c.step(&mut s, &Reference::hold(r), y), 0.0);
+            assert_eq!(s, before);
+        }
+        let huge = PsmcParams::new(1.0, 0.0, 1.0, 0.1, 1e10, 1e303, OutputLimits::symmetric(1.0).unwrap()).unwrap();
+        let mut s = huge.initial_state(0.0);
+        assert_eq!(huge.step(&mut s, &Reference::hold(1e6), 0.0), 0.0);
+        assert_eq!(s, huge.initial_state(0.0));
     }
 }
