@@ -65,6 +65,40 @@ impl EncoderParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand_core::SeedableRng;
+
+    /// Noiseless readings are `round(θ / q) q`, q = 2π / counts: 0.6 q reads q, 0.4 q reads
+    /// 0, and negative angles mirror them (so floor, ceil or truncation all fail somewhere).
+    #[test]
+    fn readings_round_to_the_nearest_count() {
+        let e = EncoderParams::new(1000, 0.0).unwrap();
+        let q = TAU / 1000.0;
+        assert_eq!(e.resolution(), q);
+        let mut rng = SensorRng::seed_from_u64(7);
+        for (angle, counts) in [(0.6, 1.0), (0.4, 0.0), (-0.6, -1.0), (-0.4, 0.0), (2.5001, 3.0), (-7.2, -7.0)] {
+            assert_eq!(e.read(angle * q, &mut rng), counts * q, "{angle} counts");
+        }
+    }
+
+    /// Noise is added after quantising with the given standard deviation: on a grid point
+    /// the readings' mean is the point and their spread σ (10⁵ samples: both within 1 %).
+    #[test]
+    fn noise_has_the_given_spread() {
+        let sigma = 1e-3;
+        let e = EncoderParams::new(1000, sigma).unwrap();
+        let mut rng = SensorRng::seed_from_u64(3);
+        let angle = 5.0 * e.resolution();
+        let n = 100_000;
+        let (mut sum, mut sq) = (0.0, 0.0);
+        for _ in 0..n {
+            let d = e.read(angle + 0.1 * e.resolution(), &mut rng) - angle;
+            sum += d;
+            sq += d * d;
+        }
+        let mean = sum / n as f64;
+        let sd = libm::sqrt(sq / n as f64 - mean * mean);
+        assert!(mean.abs() < 0.01 * sigma && (sd / sigma - 1.0).abs() < 0.01, "{mean} {sd}");
+    }
 
     #[test]
     fn refuses_zero_counts_and_absurd_scales() {

@@ -443,6 +443,45 @@ mod tests {
         assert!((b / j.input_gain(0.1) - 1.0).abs() < 1e-9);
     }
 
+    /// Gravity is `-G sin(θ + φ)`, written out: at φ = 0 it pulls a raised load back down
+    /// (negative at θ = +0.1), at φ = π/2 it is `-G cos θ`. Kills a flipped sign and
+    /// `θ + φ` → `θ - φ`.
+    #[test]
+    fn gravity_restores_towards_hanging() {
+        let g = 2.0;
+        let hanging = JointLoad::new(0.05, g, 0.0, 0.0, 0.0).unwrap();
+        assert!((hanging.gravity(0.1) + g * libm::sin(0.1)).abs() < 1e-15);
+        assert!(hanging.gravity(0.1) < 0.0 && hanging.gravity(-0.1) > 0.0);
+        let level = JointLoad::new(0.05, g, core::f64::consts::FRAC_PI_2, 0.0, 0.0).unwrap();
+        for angle in [0.0, 0.3, -1.0] {
+            assert!((level.gravity(angle) + g * libm::cos(angle)).abs() < 1e-15);
+        }
+    }
+
+    /// A damped pendulum hanging at φ = 0 (G = 2 N m, J = 0.05 kg m², b = 0.05 N m s/rad,
+    /// ω_n = sqrt(G/J) ≈ 6.3 rad/s, decay time 2J/b = 2 s) released from 0.2 rad swings
+    /// back through 0 after about a quarter period, π / (2 ω_n) ≈ 0.25 s, and after 20 s
+    /// (10 decay times) is within 0.2 e^{-10} ≈ 1e-5 rad of rest. With gravity's sign
+    /// flipped θ = 0 is the unstable top and it falls away.
+    #[test]
+    fn pendulum_settles_hanging() {
+        let load = JointLoad::new(0.05, 2.0, 0.0, 0.0, 0.05).unwrap();
+        let mut s = JointState { angle: 0.2, velocity: 0.0 };
+        let dt = 1e-4;
+        let mut crossing = None;
+        for k in 1..=200_000 {
+            let torque = load.gravity(s.angle);
+            load.integrate(&mut s, torque, 0.0, dt);
+            if crossing.is_none() && s.angle < 0.0 {
+                crossing = Some(k as f64 * dt);
+            }
+        }
+        let quarter = core::f64::consts::FRAC_PI_2 / libm::sqrt(2.0 / 0.05);
+        let t = crossing.unwrap();
+        assert!((t - quarter).abs() < 0.01, "first crossing at {t}, quarter period {quarter}");
+        assert!(s.angle.abs() < 2e-5 && s.velocity.abs() < 2e-4, "{s:?}");
+    }
+
     #[test]
     fn friction_holds_below_coulomb_level() {
         let load = JointLoad::new(0.1, 0.0, 0.0, 0.3, 0.05).unwrap();
