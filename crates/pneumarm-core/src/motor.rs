@@ -118,6 +118,48 @@ impl MotorJointParams {
 mod tests {
     use super::*;
 
+    /// N = 50, k_t = 0.03, R = 2 Ω, J_m = 1e-6 on a 0.05 kg m² link with τ_c = 0.05 N m and
+    /// b = 0.01 N m s/rad: reflected inertia `N² J_m = 0.0025`, back-EMF damping
+    /// `N² k_t² / R = 1.125`, stall torque `N k_t V / R = 9 N m` at 12 V (18 at the 24 V limit).
+    fn motor() -> MotorJointParams {
+        let load = JointLoad::new(0.05, 0.0, 0.0, 0.05, 0.01).unwrap();
+        MotorJointParams::new(load, 50.0, 0.03, 2.0, 1e-6, 24.0).unwrap()
+    }
+
+    #[test]
+    fn torque_gain_and_inertia_written_out() {
+        let m = motor();
+        assert!((m.reflected_inertia() - 0.0025).abs() < 1e-15 && (m.load().inertia() - 0.0525).abs() < 1e-15);
+        assert!((m.torque(12.0, 0.0) - 9.0).abs() < 1e-12);
+        assert!((m.torque(12.0, 2.0) - (9.0 - 1.125 * 2.0)).abs() < 1e-12);
+        assert!((m.torque(100.0, 0.0) - 18.0).abs() < 1e-12 && (m.torque(-100.0, 0.0) + 18.0).abs() < 1e-12);
+        assert_eq!((m.saturate(f64::NAN), m.voltage_limit()), (0.0, 24.0));
+        assert!((m.input_gain() - 1.5 / (2.0 * 0.0525)).abs() < 1e-12);
+    }
+
+    /// The first backward-Euler step from rest, `v = dt (N k_t V / R - τ_c) / (J + dt (b + N² k_t² / R))`
+    /// with the reflected inertia in J, then the steady speed where drive balances friction
+    /// and back-EMF: `ω = (N k_t V / R - τ_c) / (N² k_t k_e / R + b)` (k_e = k_t), reached
+    /// after 2 s = 43 mechanical time constants `J / 1.135`.
+    #[test]
+    fn first_step_and_steady_speed_under_constant_voltage() {
+        let m = motor();
+        let mut s = JointState::default();
+        let dt = 1e-3;
+        m.step(&mut s, 12.0, 0.0, dt);
+        let v1 = dt * (9.0 - 0.05) / (0.0525 + dt * (0.01 + 1.125));
+        assert!((s.velocity - v1).abs() < 1e-12 && (s.angle - dt * v1).abs() < 1e-15);
+        for _ in 1..2000 {
+            m.step(&mut s, 12.0, 0.0, dt);
+        }
+        let omega = (50.0 * 0.03 * 12.0 / 2.0 - 0.05) / (50.0 * 50.0 * 0.03 * 0.03 / 2.0 + 0.01);
+        assert!((s.velocity - omega).abs() < 1e-9, "{} vs {omega}", s.velocity);
+        // An opposing external torque equal to the stall torque holds it at rest.
+        let mut s = JointState::default();
+        m.step(&mut s, 12.0, -9.0, dt);
+        assert_eq!(s, JointState::default());
+    }
+
     #[test]
     fn refuses_absurd_scales() {
         let load = JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.0).unwrap();
