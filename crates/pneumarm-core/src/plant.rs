@@ -393,4 +393,94 @@ mod tests {
         let tau = plant.actuator_substep(&mut s);
         assert_eq!(tau, j.muscle_torque(0.0, 4e5, 6e5));
     }
+
+    /// ΔP maps to `V = (P0 ± ΔP) / P_fs · V_max` on each valve: 3 ± 1 bar of 6 bar at 10 V is
+    /// 20/3 and 10/3 V; ΔP past the range saturates to its end, ±3 bar (10 V and 0 V).
+    #[test]
+    fn pressure_difference_to_valve_voltages() {
+        let v = ValveParams::new(6e5, 10.0, 0.03, 0.0).unwrap();
+        let plant = PmaJointPlant::new(joint(6e5), v, EncoderParams::new(10_000, 0.0).unwrap(), 1e-3, 1).unwrap();
+        let [l, r] = plant.voltages(1e5);
+        assert!((l - 20.0 / 3.0).abs() < 1e-12 && (r - 10.0 / 3.0).abs() < 1e-12);
+        assert_eq!(plant.voltages(1e9), [10.0, 0.0]);
+        assert_eq!(plant.voltages(-1e9), [0.0, 10.0]);
+        assert_eq!(plant.voltages(f64::NAN), [5.0, 5.0]);
+    }
+
+    /// The motor plant saturates the command to ±V_limit and integrates `substeps` backward
+    /// Euler sub-steps of `J v' = N k_t V / R - (N² k_t² / R) v` per period (no friction):
+    /// `v ← (v + h τ_s / J) / (1 + h k_b / J)`, written out with τ_s = 18 N m (24 V),
+    /// k_b = 1.125, J = 0.0525.
+    #[test]
+    fn motor_plant_saturates_and_substeps() {
+        let load = JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.0).unwrap();
+        let m = MotorJointParams::new(load, 50.0, 0.03, 2.0, 1e-6, 24.0).unwrap();
+        let plant = MotorJointPlant::new(m, EncoderParams::new(10_000, 0.0).unwrap(), 1e-3, 4).unwrap();
+        assert_eq!(plant.command_limits(), OutputLimits::symmetric(24.0).unwrap());
+        let mut s = plant.initial_state(0.0, 1);
+        let a = plant.actuate(&mut s, 100.0, 0.0);
+        assert_eq!(a, Actuation { voltages: [24.0, 0.0], pressures: [0.0, 0.0] });
+        let (h, j) = (0.25e-3, 0.0525);
+        let (mut v, mut q) = (0.0, 0.0);
+        for _ in 0..4 {
+            v = (v + h * 18.0 / j) / (1.0 + h * 1.125 / j);
+            q += h * v;
+        }
+        assert!((s.joint.velocity - v).abs() < 1e-12 && (s.joint.angle - q).abs() < 1e-15);
+        // External dynamics: the latched voltage drives `torque(V, v)`.
+        assert_eq!(plant.command_actuator(&mut s, -30.0).voltages, [-24.0, 0.0]);
+        assert!((plant.actuator_substep(&mut s) - (-18.0 - 1.125 * v)).abs() < 1e-12);
+    }
+
+    /// A plant whose angle doubles every period: from 1 rad it reaches 2^1023 after 1023
+    /// periods and overflows to infinity in the 1024th, so the loop runs and logs exactly
+    /// 1024 periods (k = 0..1023, time k T) and returns 1024; a 10-step run returns 10.
+    #[test]
+    fn closed_loop_counts_until_the_state_is_not_finite() {
+        struct Doubling;
+        impl Plant for Doubling {
+            type State = JointState;
+            fn period(&self) -> f64 {
+                0.5
+            }
+            fn command_limits(&self) -> OutputLimits {
+                OutputLimits::symmetric(1.0).unwrap()
+            }
+            fn measure(&self, s: &mut JointState) -> f64 {
+                s.angle
+            }
+            fn actuate(&self, s: &mut JointState, command: f64, _: f64) -> Actuation {
+                s.angle *= 2.0;
+                Actuation { voltages: [command, 0.0], pressures: [0.0; 2] }
+            }
+            fn joint<'a>(&self, s: &'a JointState) -> &'a JointState {
+                s
+            }
+            fn joint_mut<'a>(&self, s: &'a mut JointState) -> &'a mut JointState {
+                s
+            }
+            fn command_actuator(&self, _: &mut JointState, command: f64) -> Actuation {
+                Actuation { voltages: [command, 0.0], pressures: [0.0; 2] }
+            }
+            fn actuator_substep(&self, _: &mut JointState) -> f64 {
+                0.0
+            }
+        }
+        let pid = crate::pid::PidParams::new(1.0, 0.0, 0.0, 0.0, 0.5, OutputLimits::symmetric(1.0).unwrap()).unwrap();
+        let run = |steps| {
+            let mut state = JointState { angle: 1.0, velocity: 0.0 };
+            let mut cs = pid.initial_state(1.0);
+            let mut logged = 0usize;
+            let ran = run_closed_loop(&Doubling, &mut state, &pid, &mut cs, steps, |_| Reference::hold(1.5), |_| 0.0, |sample| {
+                assert_eq!(sample.time, 0.5 * logged as f64);
+                assert_eq!(sample.measured, libm::pow(2.0, logged as f64));
+                assert_eq!(sample.joint.angle, sample.measured);
+                assert_eq!(sample.actuation.voltages[0], sample.command);
+                logged += 1;
+            });
+            (ran, logged)
+        };
+        assert_eq!(run(2000), (1024, 1024));
+        assert_eq!(run(10), (10, 10));
+    }
 }
