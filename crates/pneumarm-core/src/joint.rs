@@ -459,10 +459,11 @@ mod tests {
     }
 
     /// A damped pendulum hanging at φ = 0 (G = 2 N m, J = 0.05 kg m², b = 0.05 N m s/rad,
-    /// ω_n = sqrt(G/J) ≈ 6.3 rad/s, decay time 2J/b = 2 s) released from 0.2 rad swings
-    /// back through 0 after about a quarter period, π / (2 ω_n) ≈ 0.25 s, and after 20 s
-    /// (10 decay times) is within 0.2 e^{-10} ≈ 1e-5 rad of rest. With gravity's sign
-    /// flipped θ = 0 is the unstable top and it falls away.
+    /// ω_n² = G/J = 40 s⁻², decay rate α = b/2J = 0.5 s⁻¹) released from 0.2 rad: the
+    /// linear solution `θ0 e^{-αt} (cos ω_d t + (α/ω_d) sin ω_d t)`, ω_d² = ω_n² - α², first
+    /// crosses 0 at `(π/2 + atan(α/ω_d)) / ω_d ≈ 0.2617 s` (the 0.2 rad amplitude lengthens
+    /// it by θ0²/16 ≈ 0.25 %), and after 20 s (10 decay times) it is within 0.2 e^{-10} ≈ 1e-5
+    /// rad of rest. With gravity's sign flipped θ = 0 is the unstable top and it falls away.
     #[test]
     fn pendulum_settles_hanging() {
         let load = JointLoad::new(0.05, 2.0, 0.0, 0.0, 0.05).unwrap();
@@ -476,9 +477,10 @@ mod tests {
                 crossing = Some(k as f64 * dt);
             }
         }
-        let quarter = core::f64::consts::FRAC_PI_2 / libm::sqrt(2.0 / 0.05);
+        let (alpha, wd) = (0.5, libm::sqrt(40.0 - 0.25));
+        let zero = (core::f64::consts::FRAC_PI_2 + libm::atan(alpha / wd)) / wd;
         let t = crossing.unwrap();
-        assert!((t - quarter).abs() < 0.01, "first crossing at {t}, quarter period {quarter}");
+        assert!((t - zero).abs() < 1.5e-3, "first crossing at {t}, linear theory {zero}");
         assert!(s.angle.abs() < 2e-5 && s.velocity.abs() < 2e-4, "{s:?}");
     }
 

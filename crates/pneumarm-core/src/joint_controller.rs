@@ -99,3 +99,47 @@ impl Controller for JointController {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observer::LesoParams;
+
+    fn all() -> [JointController; 4] {
+        let l = OutputLimits::symmetric(10.0).unwrap();
+        let leso = LesoParams::new(60.0, 2.0, 1e-3).unwrap();
+        [
+            JointController::Pid(PidParams::new(50.0, 20.0, 2.0, 2e-3, 1e-3, l).unwrap()),
+            JointController::Psmc(PsmcParams::new(50.0, 10.0, 2.0, 0.1, 5.0, 1e-3, l).unwrap()),
+            JointController::Npsmc(NpsmcParams::new(100.0, 20.0, 5.0, 10.0, leso, l).unwrap()),
+            JointController::Adrc(AdrcParams::new(10.0, leso, l).unwrap()),
+        ]
+    }
+
+    /// Through the enum, a 1e308 reading and ±1e300 references are rejected (neutral, state
+    /// untouched) and the commands go on exactly as a fresh controller's; a state of another
+    /// variant gives the neutral command and default terms. Kills a dispatch to the wrong arm.
+    #[test]
+    fn delegates_and_leaves_no_trace() {
+        let controllers = all();
+        for c in controllers {
+            let (mut s, mut fresh) = (c.initial_state(0.0), c.initial_state(0.0));
+            for k in 0..20 {
+                let (r, y) = (Reference::hold(0.2), 0.01 * k as f64);
+                let before = s;
+                for (bad_r, bad_y) in [(1e300, y), (-1e300, y), (0.2, 1e308)] {
+                    assert_eq!(c.step(&mut s, &Reference::hold(bad_r), bad_y), 0.0);
+                }
+                assert_eq!(s, before);
+                assert_eq!(c.step(&mut s, &r, y), c.step(&mut fresh, &r, y), "{} step {k}", c.name());
+            }
+            assert_eq!(c.limits(), &OutputLimits::symmetric(10.0).unwrap());
+            assert!(c.terms(&s) != Terms::default());
+        }
+        let mut wrong = controllers[1].initial_state(0.0);
+        assert_eq!(controllers[0].step(&mut wrong, &Reference::hold(1.0), 0.0), 0.0);
+        assert_eq!(controllers[0].terms(&wrong), Terms::default());
+        let names = controllers.map(|c| c.name());
+        assert_eq!(names, ["pid", "psmc", "npsmc", "adrc"]);
+    }
+}

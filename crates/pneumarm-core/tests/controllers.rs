@@ -3,7 +3,8 @@
 //! controller ever leaves its output range or returns a non-finite command.
 
 use pneumarm_core::adrc::AdrcParams;
-use pneumarm_core::controller::{Controller, OutputLimits, Reference};
+use pneumarm_core::controller::{Controller, OutputLimits, Reference, INPUT_BOUND};
+use pneumarm_core::joint_controller::JointController;
 use pneumarm_core::npsmc::NpsmcParams;
 use pneumarm_core::observer::LesoParams;
 use pneumarm_core::pid::PidParams;
@@ -151,6 +152,7 @@ fn check_range<C: Controller>(c: &C, inputs: &[(f64, f64, f64, f64)]) -> Result<
 fn any_input() -> impl Strategy<Value = f64> {
     prop_oneof![
         -1e3..1e3f64,
+        -INPUT_BOUND..INPUT_BOUND,
         prop::num::f64::NORMAL,
         Just(f64::NAN),
         Just(f64::INFINITY),
@@ -169,5 +171,85 @@ proptest! {
         check_range(&psmc, &inputs)?;
         check_range(&npsmc, &inputs)?;
         check_range(&adrc, &inputs)?;
+    }
+}
+
+/// A sample no controller may act on: non-finite, or finite past [`INPUT_BOUND`].
+fn bad_input() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(f64::MAX),
+        Just(-1e300),
+        Just(1e308),
+        (1.0f64..1e300).prop_map(|x| INPUT_BOUND * (1.0 + x)),
+        (1.0f64..1e300).prop_map(|x| -INPUT_BOUND * (1.0 + x)),
+    ]
+}
+
+/// An ordinary sample `(position, velocity, acceleration, measurement)` and the bad ones
+/// before it, each a copy with one slot replaced: `(slot, value)`.
+type WithBad = ((f64, f64, f64, f64), Vec<(usize, f64)>);
+
+/// Ordinary samples, each possibly preceded by a burst of bad ones.
+fn interleaved() -> impl Strategy<Value = Vec<WithBad>> {
+    let ordinary = (-1.0..1.0f64, -2.0..2.0f64, -10.0..10.0f64, -1.0..1.0f64);
+    prop::collection::vec((ordinary, prop::collection::vec((0usize..4, bad_input()), 0..4)), 1..40)
+}
+
+/// Bad samples leave no trace: each gives the neutral command, and every ordinary sample
+/// gets exactly the command a controller fed only the ordinary samples gives.
+fn check_no_trace<C: Controller>(c: &C, inputs: &[WithBad]) -> Result<(), TestCaseError> {
+    let (mut s, mut clean) = (c.initial_state(0.0), c.initial_state(0.0));
+    for &((p, v, a, y), ref bursts) in inputs {
+        for &(slot, bad) in bursts {
+            let mut x = [p, v, a, y];
+            x[slot] = bad;
+            let u = c.step(&mut s, &Reference { position: x[0], velocity: x[1], acceleration: x[2] }, x[3]);
+            prop_assert_eq!(u, c.limits().neutral());
+        }
+        let r = Reference { position: p, velocity: v, acceleration: a };
+        prop_assert_eq!(c.step(&mut s, &r, y), c.step(&mut clean, &r, y));
+    }
+    Ok(())
+}
+
+proptest! {
+    #[test]
+    fn bad_samples_leave_no_trace(inputs in interleaved()) {
+        let (pid, psmc, npsmc, adrc) = all_controllers(3e5);
+        check_no_trace(&pid, &inputs)?;
+        check_no_trace(&psmc, &inputs)?;
+        check_no_trace(&npsmc, &inputs)?;
+        check_no_trace(&adrc, &inputs)?;
+        check_no_trace(&JointController::Npsmc(npsmc), &inputs)?;
+    }
+
+    /// After any burst of readings within the bound (a faulty sensor: jumps of up to 1e6
+    /// rad, and any references) the loop returns to normal: on the plant above (gain 1/500,
+    /// the controllers' b0), every controller brings the joint back to the set-point. The
+    /// burst's commands do reach the plant. The slowest is PID: its integral pole is near
+    /// `-ki/kp = -1 s⁻¹` and the clamp bounds its offset by `3e5 / kp = 3 rad`, so
+    /// `3 e^{-t} < 1e-4` needs t > 10.3 s; 12 s are run.
+    #[test]
+    fn the_loop_recovers_from_in_bound_bursts(
+        burst in prop::collection::vec((any_input(), any_input(), any_input(), -INPUT_BOUND..INPUT_BOUND), 1..20)
+    ) {
+        let (pid, psmc, npsmc, adrc) = all_controllers(3e5);
+        let controllers = [JointController::Pid(pid), JointController::Psmc(psmc), JointController::Npsmc(npsmc), JointController::Adrc(adrc)];
+        for c in controllers {
+            let (mut s, mut x) = (c.initial_state(0.0), [0.0, 0.0]);
+            for &(p, v, a, y) in &burst {
+                let u = c.step(&mut s, &Reference { position: p, velocity: v, acceleration: a }, y);
+                prop_assert!(u.is_finite());
+                plant_step(&mut x, u, 500.0);
+            }
+            for _ in 0..12_000 {
+                let u = c.step(&mut s, &Reference::hold(0.1), x[0]);
+                plant_step(&mut x, u, 500.0);
+            }
+            prop_assert!((x[0] - 0.1).abs() < 1e-4 && x[1].abs() < 1e-3, "{}: {:?}", c.name(), x);
+        }
     }
 }
