@@ -154,5 +154,10 @@ mod tests {
             assert_eq!(c.step(&mut s, &Reference::hold(r), y), 0.0);
             assert_eq!(s, before);
         }
+        // An overflowing law with finite estimates (ω_c² = 1e320 = inf) is rejected too.
+        let c = AdrcParams::new(1e160, LesoParams::new(200.0, 2.0, T).unwrap(), *c.limits()).unwrap();
+        let mut s = c.initial_state(0.0);
+        assert_eq!(c.step(&mut s, &Reference::hold(0.5), 0.0), 0.0);
+        assert_eq!(s, c.initial_state(0.0));
     }
 }

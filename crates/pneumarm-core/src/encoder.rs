@@ -95,9 +95,15 @@ mod tests {
             sum += d;
             sq += d * d;
         }
+        assert_eq!(e.noise_std(), sigma);
         let mean = sum / n as f64;
         let sd = libm::sqrt(sq / n as f64 - mean * mean);
         assert!(mean.abs() < 0.01 * sigma && (sd / sigma - 1.0).abs() < 0.01, "{mean} {sd}");
+        // Exactly: the quantised angle plus σ times the generator's next standard normal
+        // (drawn here from an identically seeded generator), not minus it.
+        let (mut a, mut b) = (SensorRng::seed_from_u64(11), SensorRng::seed_from_u64(11));
+        let n: f64 = StandardNormal.sample(&mut b);
+        assert_eq!(e.read(angle, &mut a), angle + sigma * n);
     }
 
     #[test]

@@ -450,6 +450,7 @@ mod tests {
     fn gravity_restores_towards_hanging() {
         let g = 2.0;
         let hanging = JointLoad::new(0.05, g, 0.0, 0.0, 0.0).unwrap();
+        assert_eq!(hanging.gravity_torque(), g);
         assert!((hanging.gravity(0.1) + g * libm::sin(0.1)).abs() < 1e-15);
         assert!(hanging.gravity(0.1) < 0.0 && hanging.gravity(-0.1) > 0.0);
         let level = JointLoad::new(0.05, g, core::f64::consts::FRAC_PI_2, 0.0, 0.0).unwrap();
