@@ -20,12 +20,15 @@ def test_every_marked_number_in_the_docs_is_the_committed_results():
 
 
 def test_the_committed_table2_is_what_the_code_computes(desc, tmp_path):
-    committed = json.loads((REFERENCE / "table2.json").read_text())["controllers"]["npsmc"]
-    now = tracking.run(desc, ["npsmc"], tmp_path, plant="mujoco", progress=False, render=False)["controllers"]["npsmc"]
-    for point in ("end_effector", "tool"):
-        assert now[point]["max_error_mm"] == pytest.approx(committed[point]["max_error_mm"], rel=1e-9)
-    for joint in desc.names:
-        assert now[joint]["max_abs_error_deg"] == pytest.approx(committed[joint]["max_abs_error_deg"], rel=1e-9)
+    kinds = ["npsmc", "pid", "psmc", "adrc"]
+    committed = json.loads((REFERENCE / "table2.json").read_text())["controllers"]
+    now = tracking.run(desc, kinds, tmp_path, plant="mujoco", progress=False, render=False)["controllers"]
+    for kind in kinds:
+        for point in ("end_effector", "tool"):
+            assert now[kind][point]["max_error_mm"] == pytest.approx(committed[kind][point]["max_error_mm"], rel=1e-9)
+        for joint in desc.names:
+            assert now[kind][joint]["max_abs_error_deg"] == pytest.approx(committed[kind][joint]["max_abs_error_deg"],
+                                                                          rel=1e-9)
 
 
 def test_the_committed_setpoint_metrics_are_what_the_code_computes(desc, tmp_path):
