@@ -154,6 +154,14 @@ mod tests {
         }
         let omega = (50.0 * 0.03 * 12.0 / 2.0 - 0.05) / (50.0 * 50.0 * 0.03 * 0.03 / 2.0 + 0.01);
         assert!((s.velocity - omega).abs() < 1e-9, "{} vs {omega}", s.velocity);
+        // Gravity pulls a hanging motor joint back (G = 2 N m, φ = 0): from 0.1 rad with 0 V
+        // the first step's velocity is `dt (-G sin 0.1) / (J + dt 1.125)` (Coulomb 0.05 N m
+        // subtracted from its magnitude).
+        let hanging = MotorJointParams::new(JointLoad::new(0.05, 2.0, 0.0, 0.05, 0.01).unwrap(), 50.0, 0.03, 2.0, 1e-6, 24.0).unwrap();
+        let mut s = JointState { angle: 0.1, velocity: 0.0 };
+        hanging.step(&mut s, 0.0, 0.0, dt);
+        let v = -dt * (2.0 * libm::sin(0.1) - 0.05) / (0.0525 + dt * (0.01 + 1.125));
+        assert!((s.velocity - v).abs() < 1e-12, "{} vs {v}", s.velocity);
         // An opposing external torque equal to the stall torque holds it at rest.
         let mut s = JointState::default();
         m.step(&mut s, 12.0, -9.0, dt);

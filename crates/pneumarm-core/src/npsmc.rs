@@ -237,6 +237,26 @@ mod tests {
         }
     }
 
+    /// Switched on at 0.3 rad, observer and proxy start there: holding 0.3 commands nothing.
+    #[test]
+    fn starts_at_the_measurement() {
+        let c = npsmc(0.0);
+        let mut s = c.initial_state(0.3);
+        assert_eq!((s.proxy, s.leso.position), (0.3, 0.3));
+        assert_eq!(c.step(&mut s, &Reference::hold(0.3), 0.3), 0.0);
+    }
+
+    /// An overflowing command with finite estimates and proxy (b0 = 1e-320, so `f / b0` is
+    /// infinite) is rejected, state untouched. Kills weakening the finiteness check.
+    #[test]
+    fn overflowing_command_is_rejected() {
+        let leso = LesoParams::new(60.0, 1e-320, T).unwrap();
+        let c = NpsmcParams::new(KP, KD, LAMBDA, GAMMA, leso, OutputLimits::symmetric(1.0).unwrap()).unwrap();
+        let mut s = c.initial_state(0.0);
+        assert_eq!(c.step(&mut s, &Reference::hold(0.5), 0.0), 0.0);
+        assert_eq!(s, c.initial_state(0.0));
+    }
+
     /// ±1e300 references, a reading of 1e300 (finite estimates of ~1e302 that the observer
     /// would need ~10⁴ steps to forget) and 1e308 give the neutral command, state untouched.
     #[test]

@@ -199,6 +199,18 @@ mod tests {
         }
     }
 
+    /// Reaching the limit exactly is not winding: ki T = 0.5, e = 1, limit 1 gives I = 0.5,
+    /// then 1.0 (u = max, integrated), where `>=` would hold I at 0.5 and command 0.5.
+    /// Mirrored for the lower limit. Kills `>` → `>=` and `<` → `<=` on `u`.
+    #[test]
+    fn reaching_the_limit_exactly_still_integrates() {
+        let c = pid(0.0, 500.0, 0.0, 0.0, 1e-3, 1.0);
+        for sign in [1.0, -1.0] {
+            let u = run(&c, &mut c.initial_state(0.0), [(sign, 0.0), (sign, 0.0)]);
+            assert_eq!(u, [0.5 * sign, sign]);
+        }
+    }
+
     /// Saturated against the error (a derivative kick, e < 0 but u > max) the integral does
     /// integrate, and the clamp keeps it within the output range: kp = 0, ki T = 1, kd/T = 2,
     /// e = -20 then -10 (kick +20, u = -10 + 20 > 1) leaves I = -1, not -10; mirrored, +1.

@@ -432,6 +432,20 @@ mod tests {
         assert!((plant.actuator_substep(&mut s) - (-18.0 - 1.125 * v)).abs() < 1e-12);
     }
 
+    /// Period and sub-step count are validated by both plants (the motor plant has no valve
+    /// to check them).
+    #[test]
+    fn timing_is_validated() {
+        let load = JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.0).unwrap();
+        let m = MotorJointParams::new(load, 50.0, 0.03, 2.0, 1e-6, 24.0).unwrap();
+        let enc = EncoderParams::new(10_000, 0.0).unwrap();
+        assert_eq!(MotorJointPlant::new(m, enc, 0.0, 1).unwrap_err().name, "period");
+        assert_eq!(MotorJointPlant::new(m, enc, 1e-3, 0).unwrap_err().name, "substeps");
+        assert_eq!(MotorJointPlant::new(m, enc, 1e-3, 20_000).unwrap_err().name, "substeps");
+        let v = ValveParams::new(6e5, 10.0, 0.03, 0.0).unwrap();
+        assert_eq!(PmaJointPlant::new(joint(6e5), v, enc, 1e-3, 20_000).unwrap_err().name, "substeps");
+    }
+
     /// A plant whose angle doubles every period: from 1 rad it reaches 2^1023 after 1023
     /// periods and overflows to infinity in the 1024th, so the loop runs and logs exactly
     /// 1024 periods (k = 0..1023, time k T) and returns 1024; a 10-step run returns 10.

@@ -167,6 +167,18 @@ mod tests {
         assert_eq!(c.terms(&s).coupling, Some(u2));
     }
 
+    /// Switched on at 0.3 rad, the proxy starts there, so holding 0.3 commands nothing (a
+    /// proxy at 0 would pull the joint towards 0); the logged terms are the state's.
+    #[test]
+    fn starts_at_the_measurement() {
+        let c = psmc(50.0, 10.0, 2.0, 0.1, 1e6);
+        let mut s = c.initial_state(0.3);
+        assert_eq!(s.proxy, 0.3);
+        assert!(c.step(&mut s, &Reference::hold(0.3), 0.3).abs() < 1e-9);
+        let t = c.terms(&s);
+        assert_eq!((t.proxy, t.sliding, t.coupling), (Some(s.proxy), Some(s.sliding), Some(s.coupling)));
+    }
+
     /// Saturated, the coupling is exactly F and the massless proxy moves as the coupling's
     /// impedance lets it: the joint held at 0 and L = 0, `K a_k + B (a_k - a_{k-1}) / T = F`,
     /// so `a_k = (F / K) (1 - r^k)`, `r = B / (T α)`, `α = K + B/T`.
