@@ -459,6 +459,19 @@ mod tests {
         }
     }
 
+    /// The pair's step adds gravity with its sign: frictionless, from rest at 0.1 rad with
+    /// both muscles at P0, the first velocity is `dt (τ_pair(0.1) - G sin 0.1) / J`.
+    #[test]
+    fn pair_step_includes_gravity() {
+        let load = JointLoad::new(0.05, 2.0, 0.0, 0.0, 0.0).unwrap();
+        let j = AntagonisticJointParams::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125, 3e5, 6e5, load).unwrap();
+        let mut s = JointState { angle: 0.1, velocity: 0.0 };
+        let mut h = j.initial_hysteresis(0.1);
+        j.step(&mut s, &mut h, 3e5, 3e5, 0.0, 1e-3);
+        let v = 1e-3 * (j.muscle_torque(0.1, 3e5, 3e5) - 2.0 * libm::sin(0.1)) / 0.05;
+        assert!((s.velocity - v).abs() < 1e-12, "{} vs {v}", s.velocity);
+    }
+
     /// A damped pendulum hanging at φ = 0 (G = 2 N m, J = 0.05 kg m², b = 0.05 N m s/rad,
     /// ω_n² = G/J = 40 s⁻², decay rate α = b/2J = 0.5 s⁻¹) released from 0.2 rad: the
     /// linear solution `θ0 e^{-αt} (cos ω_d t + (α/ω_d) sin ω_d t)`, ω_d² = ω_n² - α², first
