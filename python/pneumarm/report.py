@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 from pneumarm.description import Description
-from pneumarm.results import write_text
+from pneumarm.results import run_id, write_text
 from pneumarm.experiments.robustness import table_markdown as robustness_table
 from pneumarm.experiments.tracking import table_markdown
 
@@ -55,6 +55,7 @@ def write(out: Path, desc: Description, workspace: dict, setpoint: dict, trackin
         "<style>body{font-family:sans-serif;max-width:1000px;margin:auto}table{border-collapse:collapse}"
         "td,th{border:1px solid #aaa;padding:3px 8px}img{max-width:100%}</style></head><body>",
         "<h1>pneumarm: the paper's experiments (Lee et al.) on the described arm</h1>",
+        f"<p>Run {html.escape(str(run_id()))} (see manifest.json): every figure and table below is from it.</p>",
         f"<h2>Workspace (Fig. 7)</h2><p>{workspace['samples']} samples, reachable volume "
         f"{workspace['volume_m3']:.4f} m³, reach {workspace['reach_min_m']:.3f}–{workspace['reach_max_m']:.3f} m.</p>",
         f"<h2>Set-point compliance (Eq. 38, Fig. 11), {html.escape(setpoint['joint'])} joint</h2>",
