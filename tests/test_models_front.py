@@ -57,6 +57,28 @@ def test_each_joints_gravity_is_mujocos_at_any_angle(desc):
                 -data.qfrc_bias[i], abs=1e-9 * max(1.0, load.gravity_torque))
 
 
+def test_loads_follow_the_description_they_are_asked_for_after_others_are_cached(desc):
+    """Loads are cached per arm object; a perturbed plant asked after the nominal one (and the
+    nominal one again) gets its own arm's gravity, which MuJoCo gives for that arm's MJCF."""
+    import mujoco
+
+    from pneumarm.description import perturbed
+    from pneumarm.export import mjcf
+    heavy = perturbed(desc, {"payload.mass": 3.0})
+    for d, arm in ((desc, desc.plant), (heavy, heavy.plant), (desc, desc.plant), (heavy, heavy.model)):
+        model = mujoco.MjModel.from_xml_string(mjcf(d, arm))
+        data = mujoco.MjData(model)
+        loads = models.joint_loads(d, arm)
+        i = len(loads) - 1
+        data.qpos[:] = models.operating_angles(d, arm)
+        for angle in (0.0, math.pi / 2):
+            data.qpos[i] = angle
+            mujoco.mj_forward(model, data)
+            assert -loads[i].gravity_torque * math.sin(angle + loads[i].gravity_angle) == pytest.approx(
+                -data.qfrc_bias[i], abs=1e-12)
+    assert models.joint_loads(heavy, heavy.plant)[-1].gravity_torque > 2 * models.joint_loads(desc, desc.plant)[-1].gravity_torque
+
+
 def test_the_coupled_gain_uses_the_apparent_inertia(desc):
     for name, load in zip(desc.names, models.joint_loads(desc, desc.model)):
         assert 0 < load.apparent_inertia <= load.inertia * (1 + 1e-12)   # 1/(M⁻¹)_ii ≤ M_ii for an SPD M

@@ -77,6 +77,9 @@ def joint_loads(desc: Description, arm: PhysicalArm) -> list[JointLoad]:
     import mujoco
 
     from pneumarm.export import mjcf
+    seen = _LOADS_SEEN.get(id(arm))
+    if seen is not None and seen[0] is arm and seen[1] is desc:
+        return seen[2]
     key = mjcf(desc, arm)
     if key not in _LOADS:
         try:
@@ -103,10 +106,19 @@ def joint_loads(desc: Description, arm: PhysicalArm) -> list[JointLoad]:
             out.append(JointLoad(full[i, i] - model.dof_armature[i], math.hypot(*gravity),
                                  math.atan2(-gravity[0], -gravity[1]), apparent))
         _LOADS[key] = out
+    if len(_LOADS_SEEN) >= 64:
+        _LOADS_SEEN.pop(next(iter(_LOADS_SEEN)))
+    _LOADS_SEEN[id(arm)] = (arm, desc, _LOADS[key])
     return _LOADS[key]
 
 
+#: Loads by the arm's MJCF text (the arm's whole physical content).
 _LOADS: dict[str, list[JointLoad]] = {}
+#: The same by the identity of the (immutable) arm and description objects, so that building a
+#: controller or plant of an already seen description does not rebuild its MJCF (about 15 ms,
+#: half of a 15 s single-joint trial); the entries hold both objects, so an id is never reused
+#: while it is cached.
+_LOADS_SEEN: dict[int, tuple[PhysicalArm, Description, list[JointLoad]]] = {}
 
 
 def muscle(m: MuscleType) -> Muscle:

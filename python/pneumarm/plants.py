@@ -115,15 +115,17 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
 
 
 def simulate_joint(desc: Description, joint: str, controller: str, reference: np.ndarray,
-                   external_torque: np.ndarray, seed: int = 0, initial_angle: float = 0.0) -> dict:
+                   external_torque: np.ndarray, seed: int = 0, initial_angle: float = 0.0,
+                   gains=None) -> dict:
     """Runs ``controller`` on the single joint ``joint`` of the plant (its own Eq. 2, no
     arm), behind its supervisor, along ``reference`` (N, 3) with ``external_torque`` (N,)
-    (N m) acting on it, from rest at ``initial_angle`` (rad). The same loop as
+    (N m) acting on it, from rest at ``initial_angle`` (rad), with ``gains`` (a gains object
+    of the kind; default the description's). The same loop as
     :func:`simulate` with one joint: the columns are (K,) arrays, ``external_torque`` the
     torque applied, ``time``, ``completed`` (periods run), ``safety``
     (:func:`safety_outcome`) and ``stopped`` (why the run was cut short or the supervisor
     stepped in, or None)."""
-    ctrl = models.controller(desc, controller, joint)
+    ctrl = models.controller(desc, controller, joint, joint_gains=gains)
     loop = ArmLoop(ArmPlant([models.joint_plant(desc, joint)]), [ctrl], [models.supervisor(desc, joint)],
                    np.ascontiguousarray(reference[:, None, :]), [initial_angle], seed, names=[joint])
     loop.run_decoupled(np.ascontiguousarray(external_torque[:, None], dtype=float))
