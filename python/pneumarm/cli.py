@@ -100,6 +100,16 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def _sweep_arguments(p: argparse.ArgumentParser, items: str) -> None:
+    """The options every sweep (``evaluate``, ``robustness``) shares: which controllers, and
+    where its ``items`` run (local processes or a Dask scheduler's workers)."""
+    p.add_argument("--controller", action="append", choices=models.CONTROLLERS,
+                   help="controller (repeatable; default: all)")
+    p.add_argument("--workers", type=_count(1, 1024), default=None, help="processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", type=_scheduler, default=None,
+                   help=f"run the {items} on this Dask distributed scheduler's workers instead of local processes")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pneumarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -174,12 +184,8 @@ def _parser() -> argparse.ArgumentParser:
     rb.add_argument("--samples", type=_count(1, 10**6), default=20, help="number of perturbed plants (default: 20)")
     rb.add_argument("--spread", type=_number, default=0.2, help="relative spread of every factor (default: 0.2)")
     rb.add_argument("--seed", type=_count(0, 2**32 - 1), default=100, help="seed of the first plant's factors (default: 100)")
-    rb.add_argument("--controller", action="append", choices=models.CONTROLLERS,
-                    help="controller (repeatable; default: all)")
+    _sweep_arguments(rb, "samples")
     rb.add_argument("--plant", default="mujoco", choices=["mujoco", "decoupled"], help="arm plant (default: mujoco)")
-    rb.add_argument("--workers", type=_count(1, 1024), default=None, help="processes (default: one per core)")
-    rb.add_argument("--scheduler", metavar="tcp://HOST:PORT", type=_scheduler, default=None,
-                    help="run the samples on this Dask distributed scheduler's workers instead of local processes")
     rb.add_argument("--out", default="out/robustness", type=Path, help="output folder")
     _common(rb)
 
@@ -192,15 +198,11 @@ def _parser() -> argparse.ArgumentParser:
                                     "controllers designed from the model; writes evaluate.json, .parquet, "
                                     ".md, .png and report.html. The default path on the nominal plant is "
                                     "in-sample (the shipped gains were tuned on it).")
-    ev.add_argument("--controller", action="append", choices=models.CONTROLLERS,
-                    help="controller (repeatable; default: all)")
+    _sweep_arguments(ev, "cases")
     ev.add_argument("--cases", action="append", default=[], metavar="PATH/PLANT",
                     help="only these cases (repeatable; * matches any; a bare name is a path or a plant), "
                          "e.g. --cases 'default/*' --cases nominal")
     ev.add_argument("--quick", action="store_true", help="a four-case battery (for tests and a first look)")
-    ev.add_argument("--workers", type=_count(1, 1024), default=None, help="processes (default: one per core)")
-    ev.add_argument("--scheduler", metavar="tcp://HOST:PORT", type=_scheduler, default=None,
-                    help="run the cases on this Dask distributed scheduler's workers instead of local processes")
     ev.add_argument("--out", default="out/evaluate", type=Path, help="output folder")
     _common(ev)
     from pneumarm.experiments.safety import SCENARIOS
