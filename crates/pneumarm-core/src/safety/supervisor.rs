@@ -1038,4 +1038,68 @@ mod tests {
             }
         }
     }
+
+    /// The encoder's range is closed: with a range of ±0.5 rad (inside the ±0.98 rad stop
+    /// band; jump and speed limits out of the way) readings of exactly -0.5 and 0.5 rad run
+    /// on, and a nanoradian beyond either end is out of range (held).
+    #[test]
+    fn the_encoder_range_is_closed_at_both_ends() {
+        let p = sup(&SafetyConfig { encoder_range: (-0.5, 0.5), jump_limit: 6.0, velocity_limit: 1e4, ..config() });
+        let (mut s, mut cs) = running(&p);
+        let c = probe(0.0, 3e5);
+        let cases = [(-0.5, Mode::Running), (-0.5 - 1e-9, Mode::Holding), (0.5, Mode::Running), (0.5 + 1e-9, Mode::Holding), (0.0, Mode::Running)];
+        for (k, (y, mode)) in cases.into_iter().enumerate() {
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), y, (k + 1) as f64 * T, false);
+            assert_eq!(s.mode, mode, "reading {y}");
+            if mode == Mode::Holding {
+                assert_eq!(last(&s).2, Reason::OutOfRange);
+            }
+        }
+    }
+
+    /// A jump is implausible only beyond `jump_limit` per period since the last good
+    /// reading: with 0.25 rad (speed limit out of the way) a step of exactly 0.25 rad runs on,
+    /// 0.25 rad and a nanoradian is held, and after that one bad period exactly 0.5 rad from
+    /// the last good reading recovers.
+    #[test]
+    fn a_jump_of_exactly_the_limit_is_plausible() {
+        let p = sup(&SafetyConfig { jump_limit: 0.25, velocity_limit: 1e4, ..config() });
+        let (mut s, mut cs) = running(&p);
+        let c = probe(0.0, 3e5);
+        let cases = [(0.25, Mode::Running), (0.5 + 1e-9, Mode::Holding), (0.75, Mode::Running)];
+        for (k, (y, mode)) in cases.into_iter().enumerate() {
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), y, (k + 1) as f64 * T, false);
+            assert_eq!(s.mode, mode, "reading {y}");
+        }
+        assert_eq!(last(&s), (Mode::Holding, Mode::Running, Reason::Recovered));
+        assert_eq!(s.transitions, 3);
+    }
+
+    /// The accessors give back what the supervisor was made from.
+    #[test]
+    fn accessors_return_the_settings() {
+        let cfg = SafetyConfig { velocity_limit: 7.5, hold_periods: 3, ..config() };
+        let p = SupervisorParams::pma(&cfg, &pair(), (-0.8, 0.9), T).unwrap();
+        assert_eq!((p.config(), p.angle_limits(), p.is_pma()), (&cfg, (-0.8, 0.9), true));
+        let m = SupervisorParams::motor(&cfg, &motor(), (-2.5, 3.0), T).unwrap();
+        assert_eq!((m.angle_limits(), m.is_pma()), ((-2.5, 3.0), false));
+    }
+
+    /// While starting and stopped the command field is the pair's ΔP, (left - right) / 2: from
+    /// (4, 2) bar it is 1 bar; the soft start moves both 150 Pa per period towards P0 (ΔP
+    /// 99 850 Pa), the vent takes 100 Pa off the higher side only (ΔP 99 950 Pa).
+    #[test]
+    fn the_command_is_half_the_pressure_difference_while_starting_and_stopped() {
+        let p = sup(&config());
+        let c = probe(0.0, 3e5);
+        let mut cs = c.initial_state(0.0);
+        let mut s = p.initial_state([4e5, 2e5]);
+        assert_eq!(s.command, 1e5);
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.0, false);
+        assert_eq!((s.mode, s.output, s.command), (Mode::Starting, [399_850.0, 200_150.0], 99_850.0));
+        let mut s = p.initial_state([4e5, 2e5]);
+        s.mode = Mode::SafeStop;
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.0, false);
+        assert_eq!((s.output, s.command), ([399_900.0, 2e5], 99_950.0));
+    }
 }
