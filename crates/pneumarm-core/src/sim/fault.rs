@@ -508,4 +508,67 @@ mod tests {
         assert!(f.acts_on_actuator() && f.active(1.0) && !f.active(0.999) && f.active(1e9));
         assert!(!Fault::new(FaultKind::EncoderDropped, 0, 0.0, 1.0).unwrap().acts_on_actuator());
     }
+
+    /// A lost right muscle leaves only the left one's pull, `F_L(ε_L, P_L) r` (Eq. 1), the
+    /// mirror of the case above.
+    #[test]
+    fn a_lost_right_muscle_leaves_only_the_left_ones_torque() {
+        let q = -0.02;
+        let (_, p, t) = run(Fault::new(FaultKind::MuscleLost(Side::Right), 0, 0.0, f64::INFINITY).unwrap(), 20, q);
+        let m = MuscleParams::festo_mas20(0.3).unwrap();
+        let el = 0.125 + 0.03 * q / 0.3;
+        for (i, (tau, (pl, _))) in t.iter().zip(&p).enumerate() {
+            let left = m.force(el, *pl) * 0.03;
+            assert!((tau[0] - left).abs() < 1e-9, "sub-step {i}: {} vs {left}", tau[0]);
+        }
+    }
+
+    /// The torque of one side includes its muscle's hysteresis: with every Maxwell-slip
+    /// element at its break deflection the loop adds its half-width scaled by the pressure
+    /// over the reference 6 bar, +20 N · 6/6 on the left (elements at +x_i), -20 N · 3/6 on
+    /// the right (at -x_i), so the sides give `(F_L + 20 N) r` and `-(F_R - 10 N) r`.
+    #[test]
+    fn a_sides_torque_includes_its_hysteresis() {
+        use crate::actuation::hysteresis::MaxwellSlipParams;
+        let load = JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.05).unwrap();
+        let m = MuscleParams::festo_mas20(0.3).unwrap();
+        let pj = AntagonisticJointParams::new(m, 0.03, 0.125, 3e5, 6e5, load).unwrap().with_hysteresis(MaxwellSlipParams::new(20.0, 0.004, 6e5).unwrap());
+        let enc = EncoderParams::new(1 << 20, 0.0).unwrap();
+        let plant = PmaJointPlant::new(pj, ValveParams::new(6e5, 10.0, TAU, 0.0).unwrap(), enc, 1e-3, 4).unwrap();
+        let q = 0.04;
+        let mut s = plant.initial_state(q, 1);
+        (s.left.pressure, s.right.pressure) = (6e5, 3e5);
+        s.hysteresis.left.deflection = [1.0; 4];
+        s.hysteresis.right.deflection = [-1.0; 4];
+        let (el, er) = (0.125 + 0.03 * q / 0.3, 0.125 - 0.03 * q / 0.3);
+        let left = (m.force(el, 6e5) + 20.0) * 0.03;
+        let right = -(m.force(er, 3e5) - 10.0) * 0.03;
+        assert!((side_torque(&plant, &s, Side::Left) - left).abs() < 1e-9);
+        assert!((side_torque(&plant, &s, Side::Right) - right).abs() < 1e-9);
+        // The copy moved, not the state: the elements stay where they were.
+        assert_eq!(s.hysteresis.left.deflection, [1.0; 4]);
+    }
+
+    /// Half the supply caps both set-points at 3 bar: the side the controller raises stays
+    /// at the cap (its valve's set-point 3 bar, not far below).
+    #[test]
+    fn half_the_supply_holds_the_raised_side_at_half_the_supply() {
+        let (_, p, _) = run(Fault::new(FaultKind::Supply { fraction: 0.5 }, 1, 0.0, f64::INFINITY).unwrap(), 100, -0.05);
+        assert!(p.iter().all(|&(l, _)| (l - 3e5).abs() < 1e-6), "{:?}", p.iter().map(|x| x.0).fold(f64::INFINITY, f64::min));
+    }
+
+    /// A fault is active from its start (included) to its end (excluded), and gives back what
+    /// it was made from; the loop without faults (`()`) changes no reading and no torque.
+    #[test]
+    fn the_window_is_half_open_and_the_accessors_return_the_fault() {
+        let kind = FaultKind::EncoderDrift { rate: 0.5 };
+        let f = Fault::new(kind, 3, 0.5, 2.0).unwrap();
+        assert_eq!((f.kind(), f.joint(), f.start(), f.end()), (kind, 3, 0.5, 2.0));
+        assert!(!f.active(0.499) && f.active(0.5) && f.active(1.999) && !f.active(2.0));
+        assert_eq!(FaultInjector::new(f).fault(), &f);
+        let (arm, _) = arm();
+        let s = arm.initial_state(&[0.0; MAX_JOINTS], 1);
+        assert_eq!(().reading(1, 0.3), 0.3);
+        assert_eq!(().torque(0, arm.joint(0), &s.joints[0], -2.5), -2.5);
+    }
 }
