@@ -1102,4 +1102,63 @@ mod tests {
         p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.0, false);
         assert_eq!((s.output, s.command), ([399_900.0, 2e5], 99_950.0));
     }
+
+    /// The stop band is open: with the speed and jump limits out of the way, a reading of
+    /// exactly `lo + margin` or `hi - margin` (±0.98 rad) runs on; a nanoradian further stops.
+    #[test]
+    fn the_stop_band_ends_just_past_the_margin() {
+        let p = sup(&SafetyConfig { jump_limit: 6.0, velocity_limit: 1e4, ..config() });
+        let c = probe(0.0, 3e5);
+        for edge in [-1.0 + 0.02, 1.0 - 0.02] {
+            let (mut s, mut cs) = running(&p);
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), edge, T, false);
+            assert_eq!(s.mode, Mode::Running, "{edge}");
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), edge + edge.signum() * 1e-9, 2.0 * T, false);
+            assert_eq!(last(&s), (Mode::Running, Mode::SafeStop, Reason::AngleLimit), "{edge}");
+        }
+    }
+
+    /// The speed limit is reached, not passed, by a change of exactly `velocity_limit · T`
+    /// per period since the last good reading. At T = 2⁻¹⁰ s and 8 rad/s that is 2⁻⁷ rad
+    /// (exact in binary): one step of 2⁻⁷ runs on, after one bad period 2 · 2⁻⁷ recovers, and
+    /// 2⁻⁷ and a nanoradian in one period stops.
+    #[test]
+    fn a_change_of_exactly_the_speed_limit_runs_on() {
+        let t = 1.0 / 1024.0;
+        let p = SupervisorParams::pma(&SafetyConfig { velocity_limit: 8.0, ..config() }, &pair(), (-1.0, 1.0), t).unwrap();
+        let (mut s, mut cs) = running(&p);
+        let c = probe(0.0, 3e5);
+        let r = Reference::hold(0.0);
+        let d = 1.0 / 128.0;
+        p.step(&mut s, &c, &mut cs, &r, d, t, false);
+        assert_eq!(s.mode, Mode::Running);
+        p.step(&mut s, &c, &mut cs, &r, f64::NAN, 2.0 * t, false);
+        p.step(&mut s, &c, &mut cs, &r, 3.0 * d, 3.0 * t, false);
+        assert_eq!(last(&s), (Mode::Holding, Mode::Running, Reason::Recovered));
+        p.step(&mut s, &c, &mut cs, &r, 4.0 * d + 1e-9, 4.0 * t, false);
+        assert_eq!(last(&s), (Mode::Running, Mode::SafeStop, Reason::VelocityLimit));
+    }
+
+    /// The frozen count needs every reading unchanged: 199 unchanged readings while the
+    /// reference moves, then one that changed, runs on (the count starts again); and it is
+    /// judged only while running: the 200th unchanged reading after a NaN (held) recovers,
+    /// the 201st stops.
+    #[test]
+    fn a_frozen_encoder_is_judged_on_unchanged_readings_while_running() {
+        let p = sup(&config());
+        let c = probe(0.0, 3e5);
+        let moving = Reference { position: 0.0, velocity: 0.05, acceleration: 0.0 };
+        let (mut s, mut cs) = running(&p);
+        run(&p, &mut s, &c, &mut cs, &moving, 199, T, |_| 0.0);
+        p.step(&mut s, &c, &mut cs, &moving, 0.001, 200.0 * T, false);
+        run(&p, &mut s, &c, &mut cs, &moving, 150, 201.0 * T, |_| 0.001);
+        assert_eq!(s.mode, Mode::Running);
+        let (mut s, mut cs) = running(&p);
+        run(&p, &mut s, &c, &mut cs, &moving, 199, T, |_| 0.0);
+        p.step(&mut s, &c, &mut cs, &moving, f64::NAN, 200.0 * T, false);
+        p.step(&mut s, &c, &mut cs, &moving, 0.0, 201.0 * T, false);
+        assert_eq!(last(&s), (Mode::Holding, Mode::Running, Reason::Recovered));
+        p.step(&mut s, &c, &mut cs, &moving, 0.0, 202.0 * T, false);
+        assert_eq!(last(&s), (Mode::Running, Mode::SafeStop, Reason::Frozen));
+    }
 }
