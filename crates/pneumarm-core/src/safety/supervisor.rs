@@ -1161,4 +1161,29 @@ mod tests {
         p.step(&mut s, &c, &mut cs, &moving, 0.0, 202.0 * T, false);
         assert_eq!(last(&s), (Mode::Running, Mode::SafeStop, Reason::Frozen));
     }
+
+    /// Only unchanged readings count towards a frozen encoder: 300 readings that move with
+    /// the reference (0.05 rad/s, 50 µrad per period) and then one unchanged run on.
+    #[test]
+    fn moving_readings_do_not_count_as_frozen() {
+        let p = sup(&config());
+        let c = probe(0.0, 3e5);
+        let moving = Reference { position: 0.0, velocity: 0.05, acceleration: 0.0 };
+        let (mut s, mut cs) = running(&p);
+        run(&p, &mut s, &c, &mut cs, &moving, 300, T, |k| 5e-5 * (k + 1) as f64);
+        p.step(&mut s, &c, &mut cs, &moving, 5e-5 * 300.0, 301.0 * T, false);
+        assert_eq!((s.mode, s.transitions), (Mode::Running, 1));
+    }
+
+    /// Already at P0 the controller takes over in the first period with the state it was
+    /// given: it is restarted only after a soft start that took periods.
+    #[test]
+    fn a_soft_start_of_no_period_keeps_the_controller_state() {
+        let p = sup(&config());
+        let c = probe(1e5, 3e5);
+        let mut cs = c.initial_state(0.25);
+        let mut s = p.initial_state([3e5, 3e5]);
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.0, false);
+        assert_eq!((s.mode, cs), (Mode::Running, ProbeState { steps: 1, start: 0.25 }));
+    }
 }
