@@ -1038,4 +1038,152 @@ mod tests {
             }
         }
     }
+
+    /// The encoder's range is closed: with a range of ±0.5 rad (inside the ±0.98 rad stop
+    /// band; jump and speed limits out of the way) readings of exactly -0.5 and 0.5 rad run
+    /// on, and a nanoradian beyond either end is out of range (held).
+    #[test]
+    fn the_encoder_range_is_closed_at_both_ends() {
+        let p = sup(&SafetyConfig { encoder_range: (-0.5, 0.5), jump_limit: 6.0, velocity_limit: 1e4, ..config() });
+        let (mut s, mut cs) = running(&p);
+        let c = probe(0.0, 3e5);
+        let cases = [(-0.5, Mode::Running), (-0.5 - 1e-9, Mode::Holding), (0.5, Mode::Running), (0.5 + 1e-9, Mode::Holding), (0.0, Mode::Running)];
+        for (k, (y, mode)) in cases.into_iter().enumerate() {
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), y, (k + 1) as f64 * T, false);
+            assert_eq!(s.mode, mode, "reading {y}");
+            if mode == Mode::Holding {
+                assert_eq!(last(&s).2, Reason::OutOfRange);
+            }
+        }
+    }
+
+    /// A jump is implausible only beyond `jump_limit` per period since the last good
+    /// reading: with 0.25 rad (speed limit out of the way) a step of exactly 0.25 rad runs on,
+    /// 0.25 rad and a nanoradian is held, and after that one bad period exactly 0.5 rad from
+    /// the last good reading recovers.
+    #[test]
+    fn a_jump_of_exactly_the_limit_is_plausible() {
+        let p = sup(&SafetyConfig { jump_limit: 0.25, velocity_limit: 1e4, ..config() });
+        let (mut s, mut cs) = running(&p);
+        let c = probe(0.0, 3e5);
+        let cases = [(0.25, Mode::Running), (0.5 + 1e-9, Mode::Holding), (0.75, Mode::Running)];
+        for (k, (y, mode)) in cases.into_iter().enumerate() {
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), y, (k + 1) as f64 * T, false);
+            assert_eq!(s.mode, mode, "reading {y}");
+        }
+        assert_eq!(last(&s), (Mode::Holding, Mode::Running, Reason::Recovered));
+        assert_eq!(s.transitions, 3);
+    }
+
+    /// The accessors give back what the supervisor was made from.
+    #[test]
+    fn accessors_return_the_settings() {
+        let cfg = SafetyConfig { velocity_limit: 7.5, hold_periods: 3, ..config() };
+        let p = SupervisorParams::pma(&cfg, &pair(), (-0.8, 0.9), T).unwrap();
+        assert_eq!((p.config(), p.angle_limits(), p.is_pma()), (&cfg, (-0.8, 0.9), true));
+        let m = SupervisorParams::motor(&cfg, &motor(), (-2.5, 3.0), T).unwrap();
+        assert_eq!((m.angle_limits(), m.is_pma()), ((-2.5, 3.0), false));
+    }
+
+    /// While starting and stopped the command field is the pair's ΔP, (left - right) / 2: from
+    /// (4, 2) bar it is 1 bar; the soft start moves both 150 Pa per period towards P0 (ΔP
+    /// 99 850 Pa), the vent takes 100 Pa off the higher side only (ΔP 99 950 Pa).
+    #[test]
+    fn the_command_is_half_the_pressure_difference_while_starting_and_stopped() {
+        let p = sup(&config());
+        let c = probe(0.0, 3e5);
+        let mut cs = c.initial_state(0.0);
+        let mut s = p.initial_state([4e5, 2e5]);
+        assert_eq!(s.command, 1e5);
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.0, false);
+        assert_eq!((s.mode, s.output, s.command), (Mode::Starting, [399_850.0, 200_150.0], 99_850.0));
+        let mut s = p.initial_state([4e5, 2e5]);
+        s.mode = Mode::SafeStop;
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.0, false);
+        assert_eq!((s.output, s.command), ([399_900.0, 2e5], 99_950.0));
+    }
+
+    /// The stop band is open: with the speed and jump limits out of the way, a reading of
+    /// exactly `lo + margin` or `hi - margin` (±0.98 rad) runs on; a nanoradian further stops.
+    #[test]
+    fn the_stop_band_ends_just_past_the_margin() {
+        let p = sup(&SafetyConfig { jump_limit: 6.0, velocity_limit: 1e4, ..config() });
+        let c = probe(0.0, 3e5);
+        for edge in [-1.0 + 0.02, 1.0 - 0.02] {
+            let (mut s, mut cs) = running(&p);
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), edge, T, false);
+            assert_eq!(s.mode, Mode::Running, "{edge}");
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), edge + edge.signum() * 1e-9, 2.0 * T, false);
+            assert_eq!(last(&s), (Mode::Running, Mode::SafeStop, Reason::AngleLimit), "{edge}");
+        }
+    }
+
+    /// The speed limit is reached, not passed, by a change of exactly `velocity_limit · T`
+    /// per period since the last good reading. At T = 2⁻¹⁰ s and 8 rad/s that is 2⁻⁷ rad
+    /// (exact in binary): one step of 2⁻⁷ runs on, after one bad period 2 · 2⁻⁷ recovers, and
+    /// 2⁻⁷ and a nanoradian in one period stops.
+    #[test]
+    fn a_change_of_exactly_the_speed_limit_runs_on() {
+        let t = 1.0 / 1024.0;
+        let p = SupervisorParams::pma(&SafetyConfig { velocity_limit: 8.0, ..config() }, &pair(), (-1.0, 1.0), t).unwrap();
+        let (mut s, mut cs) = running(&p);
+        let c = probe(0.0, 3e5);
+        let r = Reference::hold(0.0);
+        let d = 1.0 / 128.0;
+        p.step(&mut s, &c, &mut cs, &r, d, t, false);
+        assert_eq!(s.mode, Mode::Running);
+        p.step(&mut s, &c, &mut cs, &r, f64::NAN, 2.0 * t, false);
+        p.step(&mut s, &c, &mut cs, &r, 3.0 * d, 3.0 * t, false);
+        assert_eq!(last(&s), (Mode::Holding, Mode::Running, Reason::Recovered));
+        p.step(&mut s, &c, &mut cs, &r, 4.0 * d + 1e-9, 4.0 * t, false);
+        assert_eq!(last(&s), (Mode::Running, Mode::SafeStop, Reason::VelocityLimit));
+    }
+
+    /// The frozen count needs every reading unchanged: 199 unchanged readings while the
+    /// reference moves, then one that changed, runs on (the count starts again); and it is
+    /// judged only while running: the 200th unchanged reading after a NaN (held) recovers,
+    /// the 201st stops.
+    #[test]
+    fn a_frozen_encoder_is_judged_on_unchanged_readings_while_running() {
+        let p = sup(&config());
+        let c = probe(0.0, 3e5);
+        let moving = Reference { position: 0.0, velocity: 0.05, acceleration: 0.0 };
+        let (mut s, mut cs) = running(&p);
+        run(&p, &mut s, &c, &mut cs, &moving, 199, T, |_| 0.0);
+        p.step(&mut s, &c, &mut cs, &moving, 0.001, 200.0 * T, false);
+        run(&p, &mut s, &c, &mut cs, &moving, 150, 201.0 * T, |_| 0.001);
+        assert_eq!(s.mode, Mode::Running);
+        let (mut s, mut cs) = running(&p);
+        run(&p, &mut s, &c, &mut cs, &moving, 199, T, |_| 0.0);
+        p.step(&mut s, &c, &mut cs, &moving, f64::NAN, 200.0 * T, false);
+        p.step(&mut s, &c, &mut cs, &moving, 0.0, 201.0 * T, false);
+        assert_eq!(last(&s), (Mode::Holding, Mode::Running, Reason::Recovered));
+        p.step(&mut s, &c, &mut cs, &moving, 0.0, 202.0 * T, false);
+        assert_eq!(last(&s), (Mode::Running, Mode::SafeStop, Reason::Frozen));
+    }
+
+    /// Only unchanged readings count towards a frozen encoder: 300 readings that move with
+    /// the reference (0.05 rad/s, 50 µrad per period) and then one unchanged run on.
+    #[test]
+    fn moving_readings_do_not_count_as_frozen() {
+        let p = sup(&config());
+        let c = probe(0.0, 3e5);
+        let moving = Reference { position: 0.0, velocity: 0.05, acceleration: 0.0 };
+        let (mut s, mut cs) = running(&p);
+        run(&p, &mut s, &c, &mut cs, &moving, 300, T, |k| 5e-5 * (k + 1) as f64);
+        p.step(&mut s, &c, &mut cs, &moving, 5e-5 * 300.0, 301.0 * T, false);
+        assert_eq!((s.mode, s.transitions), (Mode::Running, 1));
+    }
+
+    /// Already at P0 the controller takes over in the first period with the state it was
+    /// given: it is restarted only after a soft start that took periods.
+    #[test]
+    fn a_soft_start_of_no_period_keeps_the_controller_state() {
+        let p = sup(&config());
+        let c = probe(1e5, 3e5);
+        let mut cs = c.initial_state(0.25);
+        let mut s = p.initial_state([3e5, 3e5]);
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.0, false);
+        assert_eq!((s.mode, cs), (Mode::Running, ProbeState { steps: 1, start: 0.25 }));
+    }
 }
