@@ -58,7 +58,7 @@ impl Controller for AdrcParams {
             return self.limits.neutral();
         }
         let mut leso = s.leso;
-        self.leso.update(&mut leso, measurement, s.command);
+        self.leso.update_limited(&mut leso, measurement, s.command, &self.limits);
         let w = self.closed_loop_bandwidth;
         let u = (r.acceleration + 2.0 * w * (r.velocity - leso.velocity)
             + w * w * (r.position - leso.position)
@@ -71,6 +71,14 @@ impl Controller for AdrcParams {
         s.leso = leso;
         s.command = self.limits.saturate(u);
         s.command
+    }
+
+    /// The applied command is the LESO's next input (so `F̂` sees what the plant got).
+    #[inline]
+    fn applied(&self, s: &mut AdrcState, command: f64) {
+        if command.is_finite() {
+            s.command = command;
+        }
     }
 
     fn terms(&self, s: &AdrcState) -> Terms {

@@ -121,6 +121,16 @@ pub trait Controller {
     /// The internal terms of the last step.
     fn terms(&self, state: &Self::State) -> Terms;
 
+    /// Tells the controller the command that reached the actuator after its last
+    /// [`step`](Self::step), once a supervisor's slew limit and each muscle's cap have had
+    /// their say (anti-windup, `docs/safety.md`): the LESO-based controllers feed the applied
+    /// command, not their wish, to the observer next step; PID and PSMC take back the last
+    /// step's integration when the applied command fell short of the wish in the direction the
+    /// error asked for (conditional integration). A non-finite `command` is ignored. The
+    /// default does nothing, for a controller without such state.
+    #[inline]
+    fn applied(&self, _state: &mut Self::State, _command: f64) {}
+
     /// The output limits.
     fn limits(&self) -> &OutputLimits;
 }

@@ -80,6 +80,17 @@ impl Controller for JointController {
         }
     }
 
+    #[inline]
+    fn applied(&self, state: &mut JointControllerState, command: f64) {
+        match (self, state) {
+            (JointController::Pid(c), JointControllerState::Pid(s)) => c.applied(s, command),
+            (JointController::Psmc(c), JointControllerState::Psmc(s)) => c.applied(s, command),
+            (JointController::Npsmc(c), JointControllerState::Npsmc(s)) => c.applied(s, command),
+            (JointController::Adrc(c), JointControllerState::Adrc(s)) => c.applied(s, command),
+            _ => {}
+        }
+    }
+
     fn terms(&self, state: &JointControllerState) -> Terms {
         match (self, state) {
             (JointController::Pid(c), JointControllerState::Pid(s)) => c.terms(s),

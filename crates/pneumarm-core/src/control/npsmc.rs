@@ -117,7 +117,7 @@ impl Controller for NpsmcParams {
             return self.limits.neutral();
         }
         let mut leso = s.leso;
-        self.leso.update(&mut leso, measurement, s.command);
+        self.leso.update_limited(&mut leso, measurement, s.command, &self.limits);
         let t = self.leso.period();
         let (x1, x2, x3) = (leso.position, leso.velocity, leso.disturbance);
         let free_coupling = self.kp * (s.proxy - x1) - self.kd * x2;
@@ -139,6 +139,14 @@ impl Controller for NpsmcParams {
         s.coupling = f;
         s.command = self.limits.saturate(u);
         s.command
+    }
+
+    /// The applied command is the LESO's next input (so `F̂` sees what the plant got).
+    #[inline]
+    fn applied(&self, s: &mut NpsmcState, command: f64) {
+        if command.is_finite() {
+            s.command = command;
+        }
     }
 
     fn terms(&self, s: &NpsmcState) -> Terms {

@@ -23,6 +23,17 @@
 //! takes it back out of the input it models, so it sees a joint that is again close to the
 //! double integrator of Eq. 13 and `F̂` holds only the residual.
 //!
+//! Third extension: *anti-windup* ([`LesoParams::with_anti_windup`], off by default: the
+//! paper's observer). The observer is always fed the command that reached the actuator (after
+//! saturation and the supervisor), so `F̂` holds what the plant really did. But a joint held
+//! back by a force the saturated actuator cannot overcome (a hand, an obstacle) makes that true
+//! disturbance as large as the whole actuator, and once the force goes the estimate needs
+//! several `1/ω_o` to come back while the saturated command throws the joint. With anti-windup
+//! on, [`LesoParams::update_limited`] is a conditional integration of `F̂`: while the applied
+//! command sits at a limit, the correction of `F̂` that would ask for more of the same
+//! saturation is skipped (`x̂1`, `x̂2` are still corrected), so `F̂` keeps the value it had when
+//! the command saturated.
+//!
 //! ```
 //! use pneumarm_core::control::observer::{LesoParams, LesoState};
 //! let leso = LesoParams::new(60.0, 2.0, 1e-3).unwrap();
@@ -37,6 +48,7 @@
 //! assert!((s.disturbance - 5.0).abs() < 1e-6);
 //! ```
 
+use crate::control::controller::OutputLimits;
 use crate::error::{check, non_negative, positive, ParamError};
 use libm::{exp, round};
 
@@ -53,6 +65,7 @@ pub struct LesoParams {
     input_lag_factor: f64,
     input_delay: usize,
     spring_compensation: f64,
+    anti_windup: bool,
 }
 
 /// Estimates `(θ̂, θ̂', f̂)` = `(x̂1, x̂2, x̂3)` of Eq. 14.
@@ -90,7 +103,7 @@ impl LesoParams {
             1.5 / t * (1.0 - z) * (1.0 - z) * (1.0 + z),
             (1.0 - z) * (1.0 - z) * (1.0 - z) / (t * t),
         ];
-        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0, spring_compensation: 0.0 })
+        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0, spring_compensation: 0.0, anti_windup: false })
     }
 
     /// The same observer with an input model: first-order `lag` (s, >= 0; 0 = none) after a
@@ -110,6 +123,17 @@ impl LesoParams {
     /// the observer removes from the input it models.
     pub fn with_spring_compensation(self, spring_compensation: f64) -> Result<Self, ParamError> {
         Ok(LesoParams { spring_compensation: non_negative("spring_compensation", spring_compensation)?, ..self })
+    }
+
+    /// The same observer with (`true`) or without (`false`, the paper's) the conditional
+    /// integration of `F̂` in [`update_limited`](Self::update_limited).
+    pub fn with_anti_windup(self, anti_windup: bool) -> Self {
+        LesoParams { anti_windup, ..self }
+    }
+
+    /// Whether [`update_limited`](Self::update_limited) integrates `F̂` conditionally.
+    pub fn anti_windup(&self) -> bool {
+        self.anti_windup
     }
 
     /// The command that holds the estimated angle against the compensated spring, `g_s x̂1`;
@@ -174,6 +198,22 @@ impl LesoParams {
         state.position = x1 + self.gains[0] * innovation;
         state.velocity = x2 + self.gains[1] * innovation;
         state.disturbance = x3 + self.gains[2] * innovation;
+    }
+
+    /// [`update`](Self::update) for a controller whose law is `u = (… - F̂) / b0` and whose
+    /// last applied command `previous_input` could not leave `limits`: with anti-windup on and
+    /// the command at its upper limit, `F̂` does not fall (a lower `F̂` would ask for a larger
+    /// `u`), at the lower limit it does not rise; otherwise exactly [`update`](Self::update).
+    #[inline]
+    pub fn update_limited(&self, state: &mut LesoState, measurement: f64, previous_input: f64, limits: &OutputLimits) {
+        let before = state.disturbance;
+        self.update(state, measurement, previous_input);
+        if self.anti_windup
+            && ((previous_input >= limits.max() && state.disturbance < before)
+                || (previous_input <= limits.min() && state.disturbance > before))
+        {
+            state.disturbance = before;
+        }
     }
 }
 
@@ -259,5 +299,61 @@ mod tests {
         assert!((tr - 3.0 * z).abs() < 1e-12);
         assert!((minors - 3.0 * z * z).abs() < 1e-12);
         assert!((det - z * z * z).abs() < 1e-12);
+    }
+
+    /// A joint blocked at 0 (y = 0 every period: `θ'' = 0 = F + b0 u`) driven by a constant
+    /// applied command u has the true disturbance `F = -b0 u`; the observer's steady state is
+    /// `x̂ = (0, 0, -b0 u)` (innovation 0 there). Fed the command the actuator got (a supervisor
+    /// let 0.25 through of a saturated wish of 1), `F̂` settles at `-b0 · 0.25`; fed the wish,
+    /// at `-b0`, four times the disturbance there is.
+    #[test]
+    fn fed_the_applied_command_the_estimate_is_the_true_disturbance() {
+        let b0 = 3.0;
+        let p = LesoParams::new(100.0, b0, 1e-3).unwrap();
+        for (fed, expected) in [(0.25, -0.75), (1.0, -3.0)] {
+            let mut s = LesoState::at(0.0);
+            for _ in 0..5000 {
+                p.update(&mut s, 0.0, fed);
+            }
+            assert!((s.disturbance - expected).abs() < 1e-9 && s.velocity.abs() < 1e-9, "{fed}: {s:?}");
+        }
+    }
+
+    /// Anti-windup on, the same blocked joint at a saturated command of 1 (the limit): the
+    /// first update (input 0, nothing predicted, innovation 0) leaves `F̂ = 0`; every later one
+    /// predicts `b0 T² / 2` of motion that does not come, which would lower `F̂` (ask for more
+    /// u): held at exactly 0, while x̂1 and x̂2 are corrected as by `update`. At the lower limit
+    /// the mirror image. Off, `update_limited` is `update` bit for bit, and `F̂` winds to `-b0`.
+    #[test]
+    fn anti_windup_holds_the_estimate_at_a_limit() {
+        let limits = OutputLimits::symmetric(1.0).unwrap();
+        let plain = LesoParams::new(100.0, 3.0, 1e-3).unwrap();
+        let aw = plain.with_anti_windup(true);
+        assert!(aw.anti_windup() && !plain.anti_windup());
+        for u in [1.0, -1.0] {
+            let (mut a, mut b, mut c) = (LesoState::at(0.0), LesoState::at(0.0), LesoState::at(0.0));
+            let mut input = 0.0;
+            for _ in 0..5000 {
+                let mut d = a;
+                aw.update_limited(&mut a, 0.0, input, &limits);
+                plain.update(&mut d, 0.0, input);
+                assert_eq!((a.position, a.velocity, a.disturbance), (d.position, d.velocity, 0.0));
+                plain.update_limited(&mut b, 0.0, input, &limits);
+                plain.update(&mut c, 0.0, input);
+                assert_eq!(b, c);
+                input = u;
+            }
+            assert!((b.disturbance + 3.0 * u).abs() < 1e-9);
+        }
+        // Below the limit, or with F̂ moving the other way, the correction is kept.
+        let mut a = LesoState::at(0.0);
+        aw.update_limited(&mut a, 1e-3, 0.5, &limits);
+        let mut c = LesoState::at(0.0);
+        plain.update(&mut c, 1e-3, 0.5);
+        assert_eq!(a, c);
+        let (mut a, mut c) = (LesoState::at(0.0), LesoState::at(0.0));
+        aw.update_limited(&mut a, 1e-3, 1.0, &limits);
+        plain.update(&mut c, 1e-3, 1.0);
+        assert!(c.disturbance > 0.0 && a == c, "a reading ahead of the prediction raises F̂ even at the upper limit");
     }
 }

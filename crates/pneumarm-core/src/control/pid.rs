@@ -4,7 +4,9 @@
 //! derivative a backward difference through a first-order filter of time constant
 //! `derivative_filter` (0 = unfiltered). Anti-windup by conditional integration: the
 //! integral does not grow while the output is saturated in the direction of the error; it is
-//! also clamped to the output range (widened to include 0).
+//! also clamped to the output range (widened to include 0). The same holds for a command a
+//! supervisor cut short after the step ([`Controller::applied`]): that step's increment is
+//! taken back.
 //!
 //! ```
 //! use pneumarm_core::control::controller::{Controller, OutputLimits, Reference};
@@ -42,8 +44,11 @@ pub struct PidState {
     pub primed: bool,
     /// Last unsaturated sum.
     pub unsaturated: f64,
-    /// Last command.
+    /// Last command (after [`Controller::applied`]: the applied one).
     pub command: f64,
+    /// What the last step added to the integral, taken back by [`Controller::applied`] when
+    /// the actuator got less than the wish in the error's direction.
+    pub integrated: f64,
 }
 
 impl PidParams {
@@ -101,10 +106,26 @@ impl Controller for PidParams {
         s.derivative = derivative;
         s.previous_error = e;
         s.primed = true;
+        s.integrated = integral - s.integral;
         s.integral = integral;
         s.unsaturated = unsaturated;
         s.command = self.limits.saturate(unsaturated);
         s.command
+    }
+
+    /// Conditional integration on the applied command: a command cut short (below the wish
+    /// with a positive error, above it with a negative one) takes back the last increment.
+    #[inline]
+    fn applied(&self, s: &mut PidState, command: f64) {
+        if !command.is_finite() {
+            return;
+        }
+        let e = s.previous_error;
+        if (command < s.command && e > 0.0) || (command > s.command && e < 0.0) {
+            s.integral -= s.integrated;
+            s.integrated = 0.0;
+        }
+        s.command = command;
     }
 
     fn terms(&self, s: &PidState) -> Terms {
@@ -286,5 +307,34 @@ mod tests {
             assert_eq!(c.step(&mut s, &Reference::hold(1e6), -1e5), 0.0, "{c:?}");
             assert_eq!(s, before);
         }
+    }
+
+    /// Conditional integration on the applied command: ki T = 0.1, e = 1 integrates 0.1 per
+    /// step. A supervisor that lets 0.05 through (short of the wish, the error positive) takes
+    /// the step's 0.1 back; one that let more through (0.3), or exactly the wish, does not;
+    /// with a negative error, a command above the wish takes it back. NaN is ignored.
+    #[test]
+    fn a_command_cut_short_takes_the_increment_back() {
+        let c = pid(0.0, 100.0, 0.0, 0.0, 1e-3, 10.0);
+        let mut s = c.initial_state(0.0);
+        assert!((c.step(&mut s, &Reference::hold(1.0), 0.0) - 0.1).abs() < 1e-15);
+        c.applied(&mut s, 0.05);
+        assert_eq!((s.integral, s.command), (0.0, 0.05));
+        c.applied(&mut s, 0.0);
+        assert_eq!(s.integral, 0.0, "a second cut takes nothing more back");
+        let u = c.step(&mut s, &Reference::hold(1.0), 0.0);
+        assert!((u - 0.1).abs() < 1e-15);
+        c.applied(&mut s, 0.3);
+        c.applied(&mut s, f64::NAN);
+        assert!((s.integral - 0.1).abs() < 1e-15 && s.command == 0.3);
+        let u = c.step(&mut s, &Reference::hold(1.0), 0.0);
+        c.applied(&mut s, u);
+        assert!((s.integral - 0.2).abs() < 1e-15);
+        let mut s = c.initial_state(0.0);
+        c.step(&mut s, &Reference::hold(-1.0), 0.0);
+        c.applied(&mut s, -0.2);
+        assert!((s.integral + 0.1).abs() < 1e-15);
+        c.applied(&mut s, 0.0);
+        assert_eq!(s.integral, 0.0);
     }
 }

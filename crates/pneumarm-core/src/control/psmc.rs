@@ -52,8 +52,11 @@ pub struct PsmcState {
     pub sliding: f64,
     /// Coupling force f before output limits.
     pub coupling: f64,
-    /// Last command.
+    /// Last command (after [`Controller::applied`]: the applied one).
     pub command: f64,
+    /// What the last step added to the integral, taken back by [`Controller::applied`] when
+    /// the actuator got less than the wish in the deflection's direction.
+    pub integrated: f64,
 }
 
 impl PsmcParams {
@@ -111,10 +114,29 @@ impl Controller for PsmcParams {
         s.sliding = reference.position - proxy + h * (reference.velocity - (proxy - s.proxy) / t);
         s.proxy = proxy;
         s.deflection = deflection;
+        s.integrated = integral - s.integral;
         s.integral = integral;
         s.coupling = f;
         s.command = self.limits.saturate(f);
         s.command
+    }
+
+    /// Conditional integration on the applied command: a command a supervisor cut short
+    /// (below the wish with the proxy ahead of the joint, above it with the proxy behind) takes
+    /// back the last step's `T (q - p)` from `∫(q - p)`. The coupling's own saturation at F
+    /// needs no such rule: with `f` at F the proxy slides so that the integral stays within
+    /// `F / L` (Kikuuwe).
+    #[inline]
+    fn applied(&self, s: &mut PsmcState, command: f64) {
+        if !command.is_finite() {
+            return;
+        }
+        let d = s.deflection;
+        if (command < s.command && d > 0.0) || (command > s.command && d < 0.0) {
+            s.integral -= s.integrated;
+            s.integrated = 0.0;
+        }
+        s.command = command;
     }
 
     fn terms(&self, s: &PsmcState) -> Terms {
@@ -216,5 +238,25 @@ mod tests {
         let mut s = huge.initial_state(0.0);
         assert_eq!(huge.step(&mut s, &Reference::hold(1e6), 0.0), 0.0);
         assert_eq!(s, huge.initial_state(0.0));
+    }
+
+    /// Conditional integration on the applied command. A step of e = ±0.01 rad from rest, f
+    /// unsaturated: the proxy moves towards the reference, so the deflection `q - p` has e's
+    /// sign and `∫ = T (q - p)` after one step. A supervisor letting more than the wish through
+    /// keeps it; less (0, the wish cut short in the deflection's direction) takes it back.
+    #[test]
+    fn a_command_cut_short_takes_the_increment_back() {
+        let c = psmc(50.0, 10.0, 2.0, 0.1, 1e3);
+        for e in [0.01, -0.01] {
+            let mut s = c.initial_state(0.0);
+            let u = c.step(&mut s, &Reference::hold(e), 0.0);
+            let d = s.deflection;
+            assert!(d * e > 0.0 && s.integral == T * d, "{s:?}");
+            c.applied(&mut s, u + e);
+            assert_eq!(s.integral, T * d);
+            c.applied(&mut s, 0.0);
+            assert_eq!(s.integral, 0.0);
+            assert_eq!(s.command, 0.0);
+        }
     }
 }

@@ -9,7 +9,8 @@
 //!   has nothing to ramp. The ramp done, the controller takes over (Running); if the ramp
 //!   took any period, the controller starts afresh at the measured angle.
 //! - **Running**: the controller's command (ΔP around P0, or the armature voltage),
-//!   saturated to the actuator's range and slew-rate limited, reaches the actuator.
+//!   saturated to the actuator's range and slew-rate limited, reaches the actuator, and the
+//!   controller is told what did ([`Controller::applied`]: anti-windup).
 //! - **Holding**: an implausible measurement (not finite, outside the encoder's range, or
 //!   a jump no joint makes in one period) is not given to the controller; the actuator keeps
 //!   its last command. A plausible measurement within `hold_periods` returns to Running
@@ -583,6 +584,10 @@ impl SupervisorParams {
                     Output::Pma { .. } => [(bias + u).clamp(0.0, caps[0]), (bias - u).clamp(0.0, caps[1])],
                     Output::Motor { .. } => [u, 0.0],
                 };
+                // Anti-windup: the controller learns what its actuator got (a muscle's cap
+                // may have cut one side of the pair).
+                let capped = matches!(self.output, Output::Pma { .. }) && s.output != [bias + u, bias - u];
+                controller.applied(controller_state, if capped { self.command_of(&s.output) } else { u });
             }
             Mode::Holding => {}
             Mode::Starting => {
