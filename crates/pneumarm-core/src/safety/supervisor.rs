@@ -739,6 +739,40 @@ mod tests {
         assert_eq!(s.command, 1e5 * (0.2 - 0.1));
     }
 
+    /// Anti-windup through the supervisor: with the slew limit at 1e4 Pa per period, a PID
+    /// (kp = 0, ki T e = 1e8 · 1e-3 · 0.5 = 5e4 Pa of integral per period) wishes 5e4 Pa; the
+    /// supervisor lets 1e4, 2e4, ... through, each short of the wish, so each increment is taken
+    /// back and the integral stays 0 until period 5, when the command reaches the wish and the
+    /// integral keeps its 5e4; from then the wish is 1e5 and the command, cut short again,
+    /// leaves it at 5e4. Without the rule it would be 5e4 (k + 1), 3e5 (clamped) by period 8.
+    /// An NPSMC's LESO is fed exactly what the supervisor sent.
+    #[test]
+    fn the_controller_learns_the_applied_command() {
+        use crate::control::npsmc::NpsmcParams;
+        use crate::control::observer::LesoParams;
+        use crate::control::pid::PidParams;
+        let cfg = SafetyConfig { pressure_slew_rate: 1e7, ..config() };
+        let p = sup(&cfg);
+        let (mut s, _) = running(&p);
+        let pid = PidParams::new(0.0, 1e8, 0.0, 0.0, T, OutputLimits::symmetric(3e5).unwrap()).unwrap();
+        let mut ps = Controller::initial_state(&pid, 0.0);
+        for k in 0..8 {
+            p.step(&mut s, &pid, &mut ps, &Reference::hold(0.5), 0.0, (k + 1) as f64 * T, false);
+            assert!((s.command - 1e4 * (k + 1) as f64).abs() < 1e-6, "period {k}: {}", s.command);
+            assert_eq!(ps.command, s.command);
+            let integral = if k < 4 { 0.0 } else { 5e4 };
+            assert!((ps.integral - integral).abs() < 1e-6, "period {k}: {}", ps.integral);
+        }
+        let leso = LesoParams::new(100.0, 50.0, T).unwrap();
+        let npsmc = NpsmcParams::new(100.0, 20.0, 5.0, 1e3, leso, OutputLimits::symmetric(3e5).unwrap()).unwrap();
+        let (mut s, _) = running(&p);
+        let mut ns = Controller::initial_state(&npsmc, 0.0);
+        for k in 0..20 {
+            p.step(&mut s, &npsmc, &mut ns, &Reference::hold(0.5), 0.0, (k + 1) as f64 * T, false);
+            assert_eq!(ns.command, s.command, "period {k}");
+        }
+    }
+
     /// The slew limit, by hand: 1e7 Pa/s at T = 1 ms is 1e4 Pa per period, so a step demand
     /// of 2.5e4 Pa arrives as 1e4, 2e4, 2.5e4; a motor's 1e4 V/s is 10 V per period, so
     /// 24 V arrives as 10, 20, 24.
