@@ -435,6 +435,11 @@ impl SupervisorParams {
         }
     }
 
+    /// What the actuator was sent last (the command a stalled loop leaves latched).
+    pub fn last_command(&self, s: &SupervisorState) -> ActuatorCommand {
+        self.actuator(s)
+    }
+
     fn actuator(&self, s: &SupervisorState) -> ActuatorCommand {
         match self.output {
             Output::Pma { .. } => ActuatorCommand::Pressures(s.output),

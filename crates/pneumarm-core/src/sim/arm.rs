@@ -256,7 +256,8 @@ impl ArmPlant {
     /// [`FaultInjector`](crate::sim::fault::FaultInjector)) changing what each supervisor and
     /// controller read and, under [`Dynamics::External`], the latched valve set-points and
     /// the torque (the decoupled plant latches and integrates in one call: only the reading
-    /// changes there).
+    /// changes there), and the clock each supervisor judges (a stalled period, whose clock
+    /// reads nothing, steps no supervisor and leaves every actuator its last command).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn period_step_with<H: LoopHooks>(
@@ -273,6 +274,8 @@ impl ArmPlant {
     ) -> ArmSample {
         let mut out = ArmSample { reference: *reference, ..ArmSample::default() };
         let arm_stop = supervisor_states[..self.n].iter().any(|x| x.mode == Mode::SafeStop);
+        // A stalled period (no clock reading) steps no supervisor: the last commands stay.
+        let clock = hooks.clock(time);
         for i in 0..self.n {
             let (c, cs, sup, ss) = (&controllers[i], &mut controller_states[i], &supervisors[i], &mut supervisor_states[i]);
             let before = ss.transitions;
@@ -283,7 +286,10 @@ impl ArmPlant {
                     }
                     let joint = st.joint;
                     let y = hooks.reading(i, p.measure(st));
-                    let v = match sup.step(ss, c, cs, &reference[i], y, time, arm_stop) {
+                    let v = match match clock {
+                        Some(t) => sup.step(ss, c, cs, &reference[i], y, t, arm_stop),
+                        None => sup.last_command(ss),
+                    } {
                         ActuatorCommand::Voltage(v) => v,
                         ActuatorCommand::Pressures(_) => 0.0,
                     };
@@ -300,7 +306,10 @@ impl ArmPlant {
                     let joint = st.joint;
                     let y = hooks.reading(i, p.measure(st));
                     let bias = p.joint_params().bias_pressure();
-                    let pressures = match sup.step(ss, c, cs, &reference[i], y, time, arm_stop) {
+                    let pressures = match match clock {
+                        Some(t) => sup.step(ss, c, cs, &reference[i], y, t, arm_stop),
+                        None => sup.last_command(ss),
+                    } {
                         ActuatorCommand::Pressures(v) => v,
                         ActuatorCommand::Voltage(_) => [bias; 2],
                     };

@@ -69,6 +69,22 @@ pub enum FaultKind {
     ValveStuckOpen(Side),
     /// One valve sticks closed: its muscle neither fills nor vents, its pressure is constant.
     ValveStuckClosed(Side),
+    /// The control computer stalls (a task overran, a bus hung): from the start to the end
+    /// no control period runs, so no supervisor or controller steps and every actuator keeps
+    /// the command it was sent last; the first period after the stall reads its true time,
+    /// `end - start` plus T after the last one, which a supervisor's watchdog sees. It acts on
+    /// the whole loop; the fault's joint only names where it was reported. Infinite `end`: the
+    /// loop never comes back (what only a hardware watchdog can catch).
+    Stall,
+    /// The control period jitters: each period's clock reads its nominal time plus an offset
+    /// in `[-amplitude, amplitude]` (s), pseudo-random but the same in every run (a hash of the
+    /// period's count), so two periods may lie up to `T + 2 amplitude` apart. The plant still
+    /// advances T per period (the simulation has no late sample instant); only the time the
+    /// supervisors judge moves. The whole loop, as `Stall`.
+    Jitter {
+        /// Largest offset of a period's clock, s.
+        amplitude: f64,
+    },
     /// A spring-damper (a hand, a fixture) holds the joint at `angle`: an external torque
     /// `-stiffness (θ - angle) - damping θ̇`, evaluated every sub-step.
     Hold {
@@ -97,7 +113,8 @@ impl Fault {
     /// `kind` on joint `joint` (an index below [`MAX_JOINTS`]; the arm checks its own count)
     /// from `start` (s, in `[0, TIME_LIMIT]`) until `end` (s, in `(start, TIME_LIMIT]` or
     /// infinite). A spike's `amplitude` and a hold's `angle` are within ±1e3 rad, `every` in
-    /// `[1, 1e9]`; a drift's `rate` within ±1e3 rad/s; `fraction` in `[0, 1]`; a hold's
+    /// `[1, 1e9]`; a drift's `rate` within ±1e3 rad/s; `fraction` in `[0, 1]`; a jitter's
+    /// `amplitude` in `[0, 1]` s; a hold's
     /// `stiffness` and `damping` in `[0, 1e9]`.
     pub fn new(kind: FaultKind, joint: usize, start: f64, end: f64) -> Result<Self, ParamError> {
         check("joint", joint as f64, 0.0, MAX_JOINTS as f64, false, true)?;
@@ -115,6 +132,9 @@ impl Fault {
             }
             FaultKind::Supply { fraction } => {
                 check("fraction", fraction, 0.0, 1.0, false, false)?;
+            }
+            FaultKind::Jitter { amplitude } => {
+                check("amplitude", amplitude, 0.0, 1.0, false, false)?;
             }
             FaultKind::Hold { angle, stiffness, damping } => {
                 check("angle", angle, -1.0e3, 1.0e3, false, false)?;
@@ -151,7 +171,12 @@ impl Fault {
     pub fn acts_on_actuator(&self) -> bool {
         !matches!(
             self.kind,
-            FaultKind::EncoderFrozen | FaultKind::EncoderDropped | FaultKind::EncoderSpike { .. } | FaultKind::EncoderDrift { .. }
+            FaultKind::EncoderFrozen
+                | FaultKind::EncoderDropped
+                | FaultKind::EncoderSpike { .. }
+                | FaultKind::EncoderDrift { .. }
+                | FaultKind::Stall
+                | FaultKind::Jitter { .. }
         )
     }
 
@@ -164,6 +189,13 @@ impl Fault {
 /// What a period of the arm's loop lets an injector change, joint by joint. Every method's
 /// default changes nothing; `()` is the loop without faults.
 pub trait LoopHooks {
+    /// The time (s) the control computer's clock reads in the period that starts at the
+    /// loop's `time`, or `None` if no control period runs then (a stall: every actuator keeps
+    /// its last command). Called once per period, before any joint.
+    #[inline]
+    fn clock(&mut self, time: f64) -> Option<f64> {
+        Some(time)
+    }
     /// The encoder reading joint `joint`'s controller gets, given the true reading `y`.
     #[inline]
     fn reading(&mut self, _joint: usize, y: f64) -> f64 {
@@ -192,12 +224,14 @@ pub struct FaultInjector {
     frozen: Option<f64>,
     /// Readings the fault has changed or passed so far (its active periods).
     periods: u64,
+    /// Clock readings a jitter has offset so far.
+    ticks: u64,
 }
 
 impl FaultInjector {
     /// `fault`, not yet started.
     pub fn new(fault: Fault) -> Self {
-        FaultInjector { fault, time: 0.0, frozen: None, periods: 0 }
+        FaultInjector { fault, time: 0.0, frozen: None, periods: 0, ticks: 0 }
     }
 
     /// The fault.
@@ -245,7 +279,30 @@ fn side_torque(p: &crate::sim::plant::PmaJointPlant, s: &PmaJointPlantState, sid
     }
 }
 
+/// A number in `[-1, 1]` from `k` (SplitMix64's finaliser): the same `k` gives the same value.
+fn unit_noise(k: u64) -> f64 {
+    let mut z = k.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
 impl LoopHooks for FaultInjector {
+    fn clock(&mut self, time: f64) -> Option<f64> {
+        if !self.fault.active(self.time) {
+            return Some(time);
+        }
+        match self.fault.kind {
+            FaultKind::Stall => None,
+            FaultKind::Jitter { amplitude } => {
+                self.ticks += 1;
+                Some(time + amplitude * unit_noise(self.ticks))
+            }
+            _ => Some(time),
+        }
+    }
+
     fn reading(&mut self, joint: usize, y: f64) -> f64 {
         if !self.on(joint) {
             return y;
@@ -314,7 +371,7 @@ mod tests {
     use crate::control::controller::{Controller, OutputLimits, Reference};
     use crate::control::joint_controller::{JointController, JointControllerState};
     use crate::control::pid::PidParams;
-    use crate::safety::supervisor::{SafetyConfig, SupervisorParams};
+    use crate::safety::supervisor::{Mode, Reason, SafetyConfig, SupervisorParams, SupervisorState};
     use crate::sim::arm::{ArmPlant, ArmSample, Dynamics};
     use crate::sim::plant::PmaJointPlant;
 
@@ -414,6 +471,107 @@ mod tests {
 
     /// A valve stuck closed keeps its muscle's pressure exactly constant while its partner
     /// still follows the controller; once it frees, the pressure moves again.
+    /// A stall over periods 10-12 (t = 10, 11, 12 ms in [9.5, 12.5) ms): those periods step
+    /// no supervisor or controller (modes, commands and controller terms stay as period 9 left
+    /// them, the valves keep their set-points), and period 13 reads its true time, 4 ms after
+    /// the last step at 9 ms, past the 1.5 ms watchdog: both joints go Running → SafeStop
+    /// (watchdog) at 13 ms, and the vent starts (the command never jumps: it falls by at most
+    /// the vent step, 100 Pa a period). Without the fault no joint ever stops.
+    #[test]
+    fn a_stall_fires_the_watchdog_when_the_loop_comes_back() {
+        let (samples, _, _) = run(Fault::new(FaultKind::Stall, 0, 0.0095, 0.0125).unwrap(), 30, 0.05);
+        for k in 10..13 {
+            assert_eq!(samples[k].command, samples[9].command, "period {k}");
+            assert_eq!(samples[k].terms, samples[9].terms);
+            assert_eq!(samples[k].mode[..2], [Mode::Running; 2]);
+            assert!(samples[k].transition.iter().all(|t| t.is_none()));
+        }
+        for j in 0..2 {
+            let t = samples[13].transition[j].unwrap();
+            assert_eq!((t.from, t.to, t.reason, t.time), (Mode::Running, Mode::SafeStop, Reason::Watchdog, 13.0 * 1e-3));
+            for k in 14..30 {
+                assert_eq!(samples[k].mode[j], Mode::SafeStop);
+                assert!(samples[k].transition[j].is_none());
+                assert!((samples[k].command[j] - samples[k - 1].command[j]).abs() <= 100.0 + 1e-9);
+            }
+        }
+        let (healthy, _, _) = run(Fault::new(FaultKind::Stall, 0, 1.0, 2.0).unwrap(), 30, 0.05);
+        assert!(healthy.iter().all(|s| s.mode[..2] == [Mode::Running; 2]));
+    }
+
+    /// A stall during the soft start (both pairs from 0 Pa: 2000 periods of ramp) stops them
+    /// from Starting: Starting → SafeStop (watchdog), and a deliberate reset goes back to
+    /// Starting (reset) and the ramp, which the next periods continue from where it stood.
+    #[test]
+    fn a_stall_in_the_soft_start_stops_it_and_a_reset_restarts_it() {
+        let (arm, ctrls) = arm();
+        let mut s = arm.initial_state(&[0.0; MAX_JOINTS], 1);
+        for st in s.joints.iter_mut() {
+            if let JointPlantState::Pma(p) = st {
+                (p.left.pressure, p.right.pressure) = (0.0, 0.0);
+            }
+        }
+        let mut cs: [JointControllerState; MAX_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.0));
+        let sups = supervisors(&arm);
+        let mut ss = arm.supervisor_states(&s, &sups);
+        let mut inj = FaultInjector::new(Fault::new(FaultKind::Stall, 1, 0.0045, 0.0065).unwrap());
+        let q = [JointState::default(); MAX_JOINTS];
+        let mut step = |k: usize, s: &mut crate::sim::arm::ArmState, ss: &mut [SupervisorState; MAX_JOINTS], cs: &mut [JointControllerState; MAX_JOINTS]| {
+            inj.at(k as f64 * 1e-3);
+            arm.period_step_with(s, &ctrls, cs, &sups, ss, &[Reference::hold(0.0); MAX_JOINTS], &Dynamics::External(q), k as f64 * 1e-3, &mut inj)
+        };
+        for k in 0..7 {
+            let out = step(k, &mut s, &mut ss, &mut cs);
+            assert_eq!(out.mode[..2], [Mode::Starting; 2], "period {k}");
+        }
+        let out = step(7, &mut s, &mut ss, &mut cs);
+        let t = out.transition[0].unwrap();
+        assert_eq!((t.from, t.to, t.reason), (Mode::Starting, Mode::SafeStop, Reason::Watchdog));
+        let ramped = ss[0].output;
+        assert!(ramped[0] > 0.0 && ramped[0] < 3e5);
+        for j in 0..2 {
+            sups[j].reset(&mut ss[j], 0.008);
+            let t = ss[j].last_transition.unwrap();
+            assert_eq!((t.from, t.to, t.reason), (Mode::SafeStop, Mode::Starting, Reason::Reset));
+        }
+        let out = step(8, &mut s, &mut ss, &mut cs);
+        assert_eq!(out.mode[..2], [Mode::Starting; 2]);
+        assert!(ss[0].output[0] > ramped[0], "the ramp goes on from where it stood");
+    }
+
+    /// Jitter: two clock readings lie `T + a (n_k - n_{k-1})` apart, at most `T + 2a`. With
+    /// a = 0.2 ms that is at most 1.4 ms, inside the 1.5 ms watchdog: 2000 periods run. With
+    /// a = 0.45 ms (up to 1.9 ms) the joints stop on the watchdog in the first period whose
+    /// gap from the one before exceeds 1.5 ms (or is not positive), found from the clock
+    /// readings a fresh injector gives.
+    #[test]
+    fn jitter_fires_the_watchdog_only_past_its_timeout() {
+        let calm = run(Fault::new(FaultKind::Jitter { amplitude: 2e-4 }, 0, 0.0, f64::INFINITY).unwrap(), 2000, 0.05).0;
+        assert!(calm.iter().all(|s| s.mode[..2] == [Mode::Running; 2]));
+        let fault = Fault::new(FaultKind::Jitter { amplitude: 4.5e-4 }, 0, 0.0, f64::INFINITY).unwrap();
+        let mut clock = FaultInjector::new(fault);
+        let mut last = f64::NAN;
+        let mut first = None;
+        for k in 0..2000 {
+            clock.at(k as f64 * 1e-3);
+            let t = clock.clock(k as f64 * 1e-3).unwrap();
+            assert!((t - k as f64 * 1e-3).abs() <= 4.5e-4);
+            if k > 0 && first.is_none() && !(t > last && t - last <= 1.5e-3) {
+                first = Some(k);
+            }
+            last = t;
+        }
+        let first = first.expect("a 0.45 ms jitter exceeds the timeout within 2 s");
+        let shaky = run(fault, first + 2, 0.05).0;
+        assert!(shaky[..first].iter().all(|s| s.mode[..2] == [Mode::Running; 2]));
+        for j in 0..2 {
+            assert_eq!(shaky[first].transition[j].unwrap().reason, Reason::Watchdog, "joint {j}");
+        }
+        assert!(Fault::new(FaultKind::Jitter { amplitude: -1e-3 }, 0, 0.0, 1.0).is_err());
+        assert!(Fault::new(FaultKind::Jitter { amplitude: 2.0 }, 0, 0.0, 1.0).is_err());
+        assert!(!fault.acts_on_actuator() && !Fault::new(FaultKind::Stall, 0, 0.0, 1.0).unwrap().acts_on_actuator());
+    }
+
     #[test]
     fn stuck_closed_valve_holds_its_pressure() {
         let (_, p, _) = run(Fault::new(FaultKind::ValveStuckClosed(Side::Left), 0, 0.0195, 0.0595).unwrap(), 80, 0.0);
