@@ -108,6 +108,12 @@
 // Reason: the control period ran late (or the time did not advance).
 #define PA_REASON_WATCHDOG 11
 
+// [`PaSupervisorStatus::actuator`]: a muscle pair's supervisor.
+#define PA_ACTUATOR_PAIR 0
+
+// [`PaSupervisorStatus::actuator`]: a motor's supervisor.
+#define PA_ACTUATOR_MOTOR 1
+
 // Size of [`PaValve`] in 64-bit words. Part of the ABI.
 #define PA_VALVE_WORDS 8
 
@@ -345,11 +351,11 @@ typedef struct PaSupervisor {
 typedef struct PaSupervisorStatus {
   // `PA_MODE_*`.
   uint32_t mode;
-  // Pressure last sent to the left muscle (contracts with positive θ), Pa.
+  // Pressure last sent to the left muscle (contracts with positive θ), Pa (0: a motor).
   double pressure_left;
   // Pressure last sent to the right muscle, Pa.
   double pressure_right;
-  // The command as ΔP, Pa.
+  // The command as ΔP, Pa (a motor: the voltage, V).
   double command;
   // Transitions so far (wraps at 2³²).
   uint32_t transitions;
@@ -363,6 +369,9 @@ typedef struct PaSupervisorStatus {
   uint32_t last_reason;
   // The time of the step or reset that made it, s.
   double last_time;
+  // `PA_ACTUATOR_PAIR` or `PA_ACTUATOR_MOTOR`. For a motor, `command` is the armature
+  // voltage last sent (V) and both pressures are 0.
+  uint32_t actuator;
 } PaSupervisorStatus;
 
 // Storage for one valve's conversion, owned by the caller; contents private, filled by
@@ -669,6 +678,24 @@ PaStatus pa_supervisor_init_pma(struct PaSupervisor *supervisor,
                                 char *msg,
                                 size_t msg_len);
 
+// Fills `supervisor` for a motor joint whose driver accepts `±voltage_limit` (V, > 0), with
+// the settings `config` (`safe_pressure` and `soft_start_time` do not apply), the joint's
+// angle limits `[angle_min, angle_max]` (rad) and the control `period` (s, in (0, 1]). It
+// starts in Starting at 0 V and runs its controller from the first step (a motor has
+// nothing to ramp). The controller it drives must command volts. On an error `supervisor`
+// is left as it was.
+//
+// # Safety
+// Pointers are NULL or valid for their type; `msg` for `msg_len` bytes.
+PaStatus pa_supervisor_init_motor(struct PaSupervisor *supervisor,
+                                  const struct PaSafetyConfig *config,
+                                  double voltage_limit,
+                                  double angle_min,
+                                  double angle_max,
+                                  double period,
+                                  char *msg,
+                                  size_t msg_len);
+
 // One control period at `time` (s): the supervisor checks `measurement` (rad) and the
 // timing, steps `controller` toward the reference `position` (rad), `velocity` (rad/s),
 // `acceleration` (rad/s²) if its mode lets it, and writes the muscle pressures to send,
@@ -695,6 +722,25 @@ PaStatus pa_supervisor_step(struct PaSupervisor *supervisor,
                             double *pressure_right,
                             char *msg,
                             size_t msg_len);
+
+// [`pa_supervisor_step`] for a motor's supervisor ([`pa_supervisor_init_motor`]): writes the
+// armature voltage to send, `*voltage` (V): always finite, within `±voltage_limit` and never
+// changing faster than `voltage_slew_rate`. A bad reference is `PA_ERR_INVALID_INPUT`, and
+// `*voltage` receives the voltage last sent.
+//
+// # Safety
+// Pointers are NULL or valid for their type; `msg` for `msg_len` bytes.
+PaStatus pa_supervisor_step_motor(struct PaSupervisor *supervisor,
+                                  struct PaController *controller,
+                                  double position,
+                                  double velocity,
+                                  double acceleration,
+                                  double measurement,
+                                  double time,
+                                  int arm_stop,
+                                  double *voltage,
+                                  char *msg,
+                                  size_t msg_len);
 
 // Asks for a stop: the next [`pa_supervisor_step`] enters SafeStop (reason commanded).
 //

@@ -7,7 +7,12 @@
 //! Unlike a bare controller step, a NaN, infinite or implausible *measurement* is not an
 //! error here: judging it is the supervisor's job (it holds, then stops), so it is passed
 //! on and the call returns [`PA_OK`](crate::PA_OK). The *reference* is the caller's own
-//! and is checked as in `pa_controller_step`. Motor joints are not wrapped yet.
+//! and is checked as in `pa_controller_step`.
+//!
+//! A motor joint has its own supervisor ([`pa_supervisor_init_motor`],
+//! [`pa_supervisor_step_motor`]): the armature voltage within `±voltage_limit`, slew-limited,
+//! ramped to 0 V in SafeStop (the shorted armature brakes the joint); no soft start. Stepping
+//! a pair's supervisor as a motor's, or the other way round, is `PA_ERR_NOT_INITIALISED`.
 
 use crate::controller::{ControllerSlot, PaController, PA_INPUT_BOUND};
 use crate::ffi::{self, finite_input, input, put, read_arg, Fail, Slot};
@@ -124,11 +129,11 @@ pub struct PaSafetyConfig {
 pub struct PaSupervisorStatus {
     /// `PA_MODE_*`.
     pub mode: u32,
-    /// Pressure last sent to the left muscle (contracts with positive θ), Pa.
+    /// Pressure last sent to the left muscle (contracts with positive θ), Pa (0: a motor).
     pub pressure_left: f64,
     /// Pressure last sent to the right muscle, Pa.
     pub pressure_right: f64,
-    /// The command as ΔP, Pa.
+    /// The command as ΔP, Pa (a motor: the voltage, V).
     pub command: f64,
     /// Transitions so far (wraps at 2³²).
     pub transitions: u32,
@@ -142,7 +147,15 @@ pub struct PaSupervisorStatus {
     pub last_reason: u32,
     /// The time of the step or reset that made it, s.
     pub last_time: f64,
+    /// `PA_ACTUATOR_PAIR` or `PA_ACTUATOR_MOTOR`. For a motor, `command` is the armature
+    /// voltage last sent (V) and both pressures are 0.
+    pub actuator: u32,
 }
+
+/// [`PaSupervisorStatus::actuator`]: a muscle pair's supervisor.
+pub const PA_ACTUATOR_PAIR: u32 = 0;
+/// [`PaSupervisorStatus::actuator`]: a motor's supervisor.
+pub const PA_ACTUATOR_MOTOR: u32 = 1;
 
 #[repr(C)]
 #[derive(Clone, Copy)]
@@ -155,7 +168,7 @@ struct SupervisorSlot {
 impl Slot for SupervisorSlot {
     const MAGIC: u64 = 0x5041_5355_5056_0001; // "PASUPV" and layout 1
     const WHAT: &'static str = "supervisor";
-    const INIT: &'static str = "pa_supervisor_init_pma";
+    const INIT: &'static str = "pa_supervisor_init_pma or pa_supervisor_init_motor";
 }
 
 const _: () = assert!(size_of::<SupervisorSlot>() <= size_of::<PaSupervisor>());
@@ -263,6 +276,35 @@ pub unsafe extern "C" fn pa_supervisor_init_pma(
     })
 }
 
+/// Fills `supervisor` for a motor joint whose driver accepts `±voltage_limit` (V, > 0), with
+/// the settings `config` (`safe_pressure` and `soft_start_time` do not apply), the joint's
+/// angle limits `[angle_min, angle_max]` (rad) and the control `period` (s, in (0, 1]). It
+/// starts in Starting at 0 V and runs its controller from the first step (a motor has
+/// nothing to ramp). The controller it drives must command volts. On an error `supervisor`
+/// is left as it was.
+///
+/// # Safety
+/// Pointers are NULL or valid for their type; `msg` for `msg_len` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn pa_supervisor_init_motor(
+    supervisor: *mut PaSupervisor,
+    config: *const PaSafetyConfig,
+    voltage_limit: f64,
+    angle_min: f64,
+    angle_max: f64,
+    period: f64,
+    msg: *mut c_char,
+    msg_len: usize,
+) -> PaStatus {
+    ffi::run("pa_supervisor_init_motor", msg, msg_len, || {
+        ffi::non_null(supervisor, "supervisor")?;
+        let c = config_of(&read_arg(config, "config")?)?;
+        let params = SupervisorParams::motor_voltage(&c, voltage_limit, (angle_min, angle_max), period)?;
+        let state = params.initial_state([0.0, 0.0]);
+        ffi::install(supervisor, "supervisor", SupervisorSlot { magic: SupervisorSlot::MAGIC, params, state })
+    })
+}
+
 /// The command a controller's state says it gave last.
 fn last_command(state: &JointControllerState) -> f64 {
     match state {
@@ -304,26 +346,71 @@ pub unsafe extern "C" fn pa_supervisor_step(
 ) -> PaStatus {
     ffi::run("pa_supervisor_step", msg, msg_len, || {
         let s: &mut SupervisorSlot = ffi::slot(supervisor, "supervisor")?;
+        if !s.params.is_pma() {
+            return Err(Fail::NotInitialised("supervisor of a muscle pair (this is a motor's: pa_supervisor_step_motor)", "pa_supervisor_init_pma"));
+        }
         let c: &mut ControllerSlot = ffi::slot(controller, "controller")?;
         let (l_out, r_out) = (ffi::non_null(pressure_left, "pressure_left")?, ffi::non_null(pressure_right, "pressure_right")?);
-        let b = PA_INPUT_BOUND;
-        let reference = (|| {
-            Ok::<_, Fail>(Reference {
-                position: input("position", position, -b, b)?,
-                velocity: input("velocity", velocity, -b, b)?,
-                acceleration: input("acceleration", acceleration, -b, b)?,
-            })
-        })();
-        if let Ok(r) = reference {
-            // A pair's supervisor returns its state's pressures, read below.
-            s.params.step(&mut s.state, &c.controller, &mut c.state, &r, measurement, time, arm_stop != 0);
-            if s.state.mode == Mode::Running {
-                c.command = last_command(&c.state);
-            }
-        }
+        let result = supervised_step(s, c, position, velocity, acceleration, measurement, time, arm_stop);
         put(l_out, s.state.output[0]);
         put(r_out, s.state.output[1]);
-        reference.map(|_| ())
+        result
+    })
+}
+
+/// One supervised period on any actuator: the reference checked, then the supervisor steps
+/// the controller (a bad reference steps nothing: the last command stays).
+#[allow(clippy::too_many_arguments)]
+fn supervised_step(s: &mut SupervisorSlot, c: &mut ControllerSlot, position: f64, velocity: f64, acceleration: f64, measurement: f64, time: f64, arm_stop: c_int) -> Result<(), Fail> {
+    let b = PA_INPUT_BOUND;
+    let reference = (|| {
+        Ok::<_, Fail>(Reference {
+            position: input("position", position, -b, b)?,
+            velocity: input("velocity", velocity, -b, b)?,
+            acceleration: input("acceleration", acceleration, -b, b)?,
+        })
+    })();
+    if let Ok(r) = reference {
+        // The supervisor returns its state's output, which the callers read.
+        s.params.step(&mut s.state, &c.controller, &mut c.state, &r, measurement, time, arm_stop != 0);
+        if s.state.mode == Mode::Running {
+            c.command = last_command(&c.state);
+        }
+    }
+    reference.map(|_| ())
+}
+
+/// [`pa_supervisor_step`] for a motor's supervisor ([`pa_supervisor_init_motor`]): writes the
+/// armature voltage to send, `*voltage` (V): always finite, within `±voltage_limit` and never
+/// changing faster than `voltage_slew_rate`. A bad reference is `PA_ERR_INVALID_INPUT`, and
+/// `*voltage` receives the voltage last sent.
+///
+/// # Safety
+/// Pointers are NULL or valid for their type; `msg` for `msg_len` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn pa_supervisor_step_motor(
+    supervisor: *mut PaSupervisor,
+    controller: *mut PaController,
+    position: f64,
+    velocity: f64,
+    acceleration: f64,
+    measurement: f64,
+    time: f64,
+    arm_stop: c_int,
+    voltage: *mut f64,
+    msg: *mut c_char,
+    msg_len: usize,
+) -> PaStatus {
+    ffi::run("pa_supervisor_step_motor", msg, msg_len, || {
+        let s: &mut SupervisorSlot = ffi::slot(supervisor, "supervisor")?;
+        if s.params.is_pma() {
+            return Err(Fail::NotInitialised("supervisor of a motor (this is a pair's: pa_supervisor_step)", "pa_supervisor_init_motor"));
+        }
+        let c: &mut ControllerSlot = ffi::slot(controller, "controller")?;
+        let v_out = ffi::non_null(voltage, "voltage")?;
+        let result = supervised_step(s, c, position, velocity, acceleration, measurement, time, arm_stop);
+        put(v_out, s.state.output[0]);
+        result
     })
 }
 
@@ -371,12 +458,14 @@ pub unsafe extern "C" fn pa_supervisor_status(
         let s: &mut SupervisorSlot = ffi::slot(supervisor.cast_mut(), "supervisor")?;
         let out = ffi::non_null(status, "status")?;
         let st = &s.state;
+        let pma = s.params.is_pma();
         let mut r = PaSupervisorStatus {
             mode: st.mode as u32,
-            pressure_left: st.output[0],
-            pressure_right: st.output[1],
+            pressure_left: if pma { st.output[0] } else { 0.0 },
+            pressure_right: if pma { st.output[1] } else { 0.0 },
             command: st.command,
             transitions: st.transitions,
+            actuator: if pma { PA_ACTUATOR_PAIR } else { PA_ACTUATOR_MOTOR },
             ..PaSupervisorStatus::default()
         };
         if let Some(t) = st.last_transition {

@@ -405,3 +405,86 @@ fn supervised_loop_from_c_matches_the_rust_core() {
         assert!(close(before[0] - now[0], 100.0) && now[1] == before[1], "period {k}: {before:?} -> {now:?}");
     }
 }
+
+/// `tests/c/motor_supervised.c` on the Rust core: the same PID, motor supervisor, plant
+/// arithmetic, NaN reading and stop; rows of (mode, voltage, reading, angle).
+fn rust_motor_supervised() -> (Vec<(String, f64, f64, f64)>, String) {
+    use pneumarm_core::safety::supervisor::{ActuatorCommand, SafetyConfig, SupervisorParams};
+    const T: f64 = 1e-3;
+    const RESOLUTION: f64 = std::f64::consts::TAU / 10000.0;
+    let c = JointController::Pid(PidParams::new(200.0, 200.0, 8.0, 2e-3, T, OutputLimits::symmetric(24.0).unwrap()).unwrap());
+    let mut cs = c.initial_state(0.0);
+    let config = SafetyConfig { voltage_slew_rate: 2.0e4, ..SafetyConfig::default() };
+    let sup = SupervisorParams::motor_voltage(&config, 24.0, (-2.0, 2.0), T).unwrap();
+    let mut ss = sup.initial_state([0.0, 0.0]);
+    let (mut q, mut w, h, nk) = (0.0f64, 0.0f64, T / 4.0, 50.0 * 0.03);
+    let mut rows = Vec::new();
+    for k in 0..1500 {
+        let mut y = (q / RESOLUTION + 0.5).floor() * RESOLUTION;
+        if k == 600 {
+            y = f64::NAN;
+        }
+        if k == 1200 {
+            sup.request_stop(&mut ss);
+        }
+        let ActuatorCommand::Voltage(v) = sup.step(&mut ss, &c, &mut cs, &Reference::hold(0.5), y, k as f64 * T, false) else { panic!() };
+        for _ in 0..4 {
+            let torque = nk * (v - nk * w) / 2.0 - 0.05 * w - 1.0 * q;
+            w += h * torque / 0.05;
+            q += h * w;
+        }
+        rows.push((ss.mode.name().to_string(), v, y, q));
+    }
+    let last = ss.last_transition.unwrap();
+    (rows, format!("transitions {} last {} {} -> {}", ss.transitions, last.reason.name(), last.from.name(), last.to.name()))
+}
+
+/// A motor joint's loop through `pa_supervisor_init_motor` / `pa_supervisor_step_motor`
+/// from C gives period by period the mode, voltage and readings of the same loop on the Rust
+/// core (within 1e-12 relative), and behaves as specified, checked by hand: the motor runs
+/// from the first period (nothing to ramp); no voltage changes by more than the slew limit,
+/// 2e4 V/s · 1 ms = 20 V a period, and none leaves ±24 V; the first command, PID's
+/// `kp e + ki T e = 200 · 0.5 + 0.1` = 100.1 V, is saturated to 24 V and arrives as 20 V; the
+/// NaN reading at period 600 holds the voltage for that period (Holding, then Running); the
+/// joint is within 0.01 rad of its 0.5 rad target before the stop at 1200 (the spring's
+/// 0.5 N m is PID's integral's to hold); from the stop the voltage falls to 0 V by at most
+/// 20 V a period and stays there. A pair's step on it is refused (the C program checks).
+#[test]
+fn motor_supervised_loop_from_c_matches_the_rust_core() {
+    let exe = compile(&c_source("motor_supervised.c"), "motor_supervised", Link::Static, &[]);
+    let out = run(&exe, &[]);
+    let mut rows = Vec::new();
+    let mut summary = String::new();
+    for line in out.lines() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        if f[0] == "transitions" {
+            summary = line.rsplit_once(" at ").unwrap().0.to_string();
+            continue;
+        }
+        assert_eq!(f[0].parse::<usize>().unwrap(), rows.len());
+        let v: Vec<f64> = f[2..].iter().map(|s| s.parse().unwrap()).collect();
+        rows.push((f[1].to_string(), v[0], v[1], v[2]));
+    }
+    let (rust, rust_summary) = rust_motor_supervised();
+    assert_eq!(rows.len(), rust.len());
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
+    for (k, (a, b)) in rows.iter().zip(&rust).enumerate() {
+        assert_eq!(a.0, b.0, "period {k}");
+        assert!(close(a.1, b.1) && close(a.3, b.3), "period {k}: {a:?} vs {b:?}");
+        assert!(a.2.is_nan() && b.2.is_nan() || a.2 == b.2, "period {k}");
+    }
+    assert_eq!(summary, rust_summary);
+    assert_eq!(summary, "transitions 4 last commanded running -> safe_stop");
+    assert_eq!((rows[0].0.as_str(), rows[0].1), ("running", 20.0));
+    let mut before = 0.0;
+    for (k, r) in rows.iter().enumerate() {
+        assert!((r.1 - before).abs() <= 20.0 + 1e-9 && r.1.abs() <= 24.0, "period {k}: {before} -> {}", r.1);
+        before = r.1;
+    }
+    assert_eq!((rows[600].0.as_str(), rows[600].1), ("holding", rows[599].1));
+    assert!(rows[1..600].iter().chain(&rows[601..1200]).all(|r| r.0 == "running"));
+    assert!((rows[1199].3 - 0.5).abs() < 0.01, "{:?}", rows[1199]);
+    assert!(rows[1200..].iter().all(|r| r.0 == "safe_stop"));
+    let zero = rows[1200..].iter().position(|r| r.1 == 0.0).expect("the voltage reaches 0 V") + 1200;
+    assert!(zero <= 1202 && rows[zero..].iter().all(|r| r.1 == 0.0), "0 V from period {zero}");
+}

@@ -8,9 +8,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 /// The fault kinds by name, as `Fault(kind, ...)` takes them.
-const KINDS: [&str; 9] = [
+const KINDS: [&str; 11] = [
     "encoder_frozen", "encoder_dropped", "encoder_spike", "encoder_drift", "muscle_lost", "supply",
-    "valve_stuck_open", "valve_stuck_closed", "hold",
+    "valve_stuck_open", "valve_stuck_closed", "hold", "stall", "jitter",
 ];
 
 /// One joint's fault, active for `start <= t < end` (s). `kind`: encoder_frozen,
@@ -18,7 +18,9 @@ const KINDS: [&str; 9] = [
 /// encoder_drift (`rate` rad/s), muscle_lost (`side`'s muscle exerts no force),
 /// supply (`fraction` of the supply pressure left), valve_stuck_open / valve_stuck_closed
 /// (`side`'s valve), hold (an external spring-damper `stiffness` N m/rad, `damping`
-/// N m s/rad holding the joint at `angle` rad). `side` is "left" (P0 + ΔP) or "right".
+/// N m s/rad holding the joint at `angle` rad), stall (no control period runs: the whole
+/// loop; the watchdog sees the gap after it), jitter (each period's clock off by up to
+/// `amplitude` s: the whole loop). `side` is "left" (P0 + ΔP) or "right".
 #[pyclass(frozen, module = "pneumarm._core")]
 pub(crate) struct Fault(pub(crate) CoreFault);
 
@@ -43,6 +45,8 @@ impl Fault {
             "valve_stuck_open" => FaultKind::ValveStuckOpen(side),
             "valve_stuck_closed" => FaultKind::ValveStuckClosed(side),
             "hold" => FaultKind::Hold { angle, stiffness, damping },
+            "stall" => FaultKind::Stall,
+            "jitter" => FaultKind::Jitter { amplitude },
             _ => return Err(PyValueError::new_err(format!("kind = {kind:?}: expected one of {}", KINDS.join(", ")))),
         };
         CoreFault::new(kind, joint, start, end).map(Fault).map_err(err)

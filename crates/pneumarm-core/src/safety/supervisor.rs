@@ -373,7 +373,13 @@ impl SupervisorParams {
     /// The supervisor of a motor joint: voltage within `±voltage_limit`; `angle_limits` and
     /// `period` as [`pma`](Self::pma). `safe_pressure` and `soft_start_time` do not apply.
     pub fn motor(config: &SafetyConfig, motor: &MotorJointParams, angle_limits: (f64, f64), period: f64) -> Result<Self, ParamError> {
-        let range = OutputLimits::symmetric(motor.voltage_limit())?;
+        Self::motor_voltage(config, motor.voltage_limit(), angle_limits, period)
+    }
+
+    /// [`motor`](Self::motor) from the motor's `voltage_limit` (V, > 0) alone, all the
+    /// supervisor needs of it (for a caller without the motor's model, as the C API).
+    pub fn motor_voltage(config: &SafetyConfig, voltage_limit: f64, angle_limits: (f64, f64), period: f64) -> Result<Self, ParamError> {
+        let range = OutputLimits::symmetric(voltage_limit).map_err(|e| ParamError { name: "voltage_limit", ..e })?;
         Self::validate(config, angle_limits, period, Output::Motor { range })
     }
 
