@@ -300,6 +300,7 @@ class Controllers:
     pid_derivative_filter: float
     gains: dict[str, dict[str, Any]] = field(compare=False)
     where: dict[str, str] = field(compare=False, repr=False)
+    observer_anti_windup: bool = False   # the LESO's conditional integration (observer.rs)
 
     def input_gain_scale(self, kind: str, motor: bool) -> float:
         """b0 / nominal input gain of a LESO-based controller ``kind``."""
@@ -396,6 +397,8 @@ class SafetyExperiment:
     max_tool_speed: float
     limit_margin: float
     seed: int
+    stall_time: float = 0.01          # s the control loop stalls in control-stall
+    jitter_amplitude: float = 4e-4    # s, the largest clock offset in control-jitter
 
 
 @dataclass(frozen=True)
@@ -950,7 +953,8 @@ def _arm(canonical: dict) -> PhysicalArm:
 
 
 def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers:
-    t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "motor", *CONTROLLERS))
+    t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "observer_anti_windup", "motor",
+                                            *CONTROLLERS))
     motor = t.table("motor", ("input_gain_scale",))
     tables = {kind: t.table(kind, ("input_gain_scale", "derivative_filter", "defaults", "gains")) for kind in CONTROLLERS}
     gains: dict[str, dict[str, Any]] = {}
@@ -982,7 +986,8 @@ def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers
         motor.number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
         tables["npsmc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
         tables["adrc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
-        tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where)
+        tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where,
+        observer_anti_windup=t.boolean("observer_anti_windup"))
 
 
 def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -> Experiments:
@@ -1071,7 +1076,9 @@ def _safety_experiment(t: _Table, pma: list[str], setpoint_joint: str | None, mo
         sf.number("max_recovery_time", lo=0.0, hi=600.0, lo_open=True),
         sf.number("max_deviation", lo=0.0, hi=2 * math.pi, lo_open=True),
         sf.number("max_stop_delay", lo=0.0, hi=10.0), sf.number("max_tool_speed", lo=0.0, hi=100.0, lo_open=True),
-        sf.number("limit_margin", lo=0.0, hi=math.pi), sf.integer("seed"))
+        sf.number("limit_margin", lo=0.0, hi=math.pi), sf.integer("seed"),
+        stall_time=sf.number("stall_time", lo=0.0, hi=duration - event, lo_open=True, hi_open=True),
+        jitter_amplitude=sf.number("jitter_amplitude", lo=0.0, hi=1.0))
 
 
 def _safety(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -> Safety:

@@ -289,12 +289,12 @@ def controller_args(desc: Description, kind: str, joint_name: str, coupled: bool
         return dict(kp=g.kp, kd=g.kd, lambda_h=g.lambda_h, coupling_limit=g.coupling_limit,
                     observer_bandwidth=g.observer_bandwidth, input_gain=c.input_gain_scale(kind, motor) * nominal,
                     period=period, output_min=lo, output_max=hi, input_lag=lag, input_delay=delay,
-                    spring_compensation=spring_compensation(desc, joint_name))
+                    spring_compensation=spring_compensation(desc, joint_name), observer_anti_windup=c.observer_anti_windup)
     if kind == "adrc":
         return dict(closed_loop_bandwidth=g.closed_loop_bandwidth, observer_bandwidth=g.observer_bandwidth,
                     input_gain=c.input_gain_scale(kind, motor) * nominal, period=period, output_min=lo,
                     output_max=hi, input_lag=lag, input_delay=delay,
-                    spring_compensation=spring_compensation(desc, joint_name))
+                    spring_compensation=spring_compensation(desc, joint_name), observer_anti_windup=c.observer_anti_windup)
     kp, kd, ki = g.kp / nominal, g.kd / nominal, g.ki_over_kp * g.kp / nominal
     if kind == "pid":
         return dict(kp=kp, ki=ki, kd=kd, derivative_filter=c.pid_derivative_filter, period=period,

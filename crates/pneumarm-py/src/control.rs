@@ -103,6 +103,11 @@ fn leso(observer_bandwidth: f64, input_gain: f64, period: f64, input_lag: f64, i
         .map_err(err)
 }
 
+/// A controller's observer with its anti-windup (`observer_anti_windup`) on or off.
+fn leso_aw(observer_bandwidth: f64, input_gain: f64, period: f64, input_lag: f64, input_delay: f64, spring_compensation: f64, anti_windup: bool) -> PyResult<LesoParams> {
+    Ok(leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation)?.with_anti_windup(anti_windup))
+}
+
 /// Solves Eq. 17 for continuous LESO gains `beta` and symmetric `q`; Eq. 20's decay rate for
 /// the disturbance-rate bound `h`.
 #[pyfunction]
@@ -167,22 +172,24 @@ impl JointController {
     }
 
     /// The paper's LESO-NPSMC (Eqs. 21-29); `spring_compensation` g_s (command per rad) as
-    /// in the core's `LesoParams::with_spring_compensation` (0: the paper's).
+    /// in the core's `LesoParams::with_spring_compensation` (0: the paper's);
+    /// `observer_anti_windup` as `LesoParams::with_anti_windup` (false: the paper's).
     #[staticmethod]
-    #[pyo3(signature = (kp, kd, lambda_h, coupling_limit, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0, spring_compensation=0.0))]
+    #[pyo3(signature = (kp, kd, lambda_h, coupling_limit, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0, spring_compensation=0.0, observer_anti_windup=false))]
     #[allow(clippy::too_many_arguments)]
-    fn npsmc(kp: f64, kd: f64, lambda_h: f64, coupling_limit: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64, spring_compensation: f64) -> PyResult<Self> {
-        let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation)?;
+    fn npsmc(kp: f64, kd: f64, lambda_h: f64, coupling_limit: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64, spring_compensation: f64, observer_anti_windup: bool) -> PyResult<Self> {
+        let leso = leso_aw(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation, observer_anti_windup)?;
         let p = NpsmcParams::new(kp, kd, lambda_h, coupling_limit, leso, limits(output_min, output_max)?).map_err(err)?;
         Ok(JointController::of(CoreController::Npsmc(p)))
     }
 
-    /// Linear ADRC (LESO + PD at `closed_loop_bandwidth`).
+    /// Linear ADRC (LESO + PD at `closed_loop_bandwidth`); `spring_compensation` and
+    /// `observer_anti_windup` as for `npsmc`.
     #[staticmethod]
-    #[pyo3(signature = (closed_loop_bandwidth, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0, spring_compensation=0.0))]
+    #[pyo3(signature = (closed_loop_bandwidth, observer_bandwidth, input_gain, period, output_min, output_max, input_lag=0.0, input_delay=0.0, spring_compensation=0.0, observer_anti_windup=false))]
     #[allow(clippy::too_many_arguments)]
-    fn adrc(closed_loop_bandwidth: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64, spring_compensation: f64) -> PyResult<Self> {
-        let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation)?;
+    fn adrc(closed_loop_bandwidth: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64, output_max: f64, input_lag: f64, input_delay: f64, spring_compensation: f64, observer_anti_windup: bool) -> PyResult<Self> {
+        let leso = leso_aw(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation, observer_anti_windup)?;
         let p = AdrcParams::new(closed_loop_bandwidth, leso, limits(output_min, output_max)?).map_err(err)?;
         Ok(JointController::of(CoreController::Adrc(p)))
     }

@@ -44,6 +44,9 @@ SCENARIOS: dict[str, tuple[str, str]] = {
     "valve-closed": ("actuator fault", "the `side` valve sticks closed at event_time"),
     "payload-x3": ("payload", "the payload is payload_factor times the nominal one (the controllers do not know)"),
     "payload-drop": ("payload", "the payload falls off at event_time"),
+    "control-stall": ("timing fault", "the control loop stalls for stall_time at event_time (no period runs, the actuators keep their last command)"),
+    "control-jitter": ("timing fault", "every control period's clock is off by up to jitter_amplitude from event_time"),
+    "tracking-fault": ("arm fault", "the whole arm tracks the tracking experiment's path; the encoder of `joint` is lost at event_time"),
 }
 
 
@@ -112,12 +115,27 @@ def reference(desc: Description, scenario: str) -> np.ndarray:
     for j, q in enumerate(q0):
         ref[:, j] = _quintic(t, 0.0, q, desc.experiments.tracking.approach_time)
     i = desc.names.index(s.joint)
+    if scenario == "tracking-fault":
+        return _tracking_reference(desc, n_periods)
     if scenario == "step":
         ref[t >= t0, i, 0] = target(desc, scenario)
     else:
         after = t >= t0
         ref[after, i] = _quintic(t[after] - t0, q0[i], target(desc, scenario), s.move_time)
     return ref
+
+
+def _tracking_reference(desc: Description, periods: int) -> np.ndarray:
+    """The first ``periods`` of ``pneumarm track``'s reference (the approach from rest, its
+    settling, then the path; held at its end if shorter): the path starts at scenario time
+    ``experiments.tracking.settle_time - settle_time``, at 0 with the shipped values."""
+    from pneumarm import kinematics, trajectory
+    ref = trajectory.from_description(desc, kinematics.tracked(desc)).reference
+    if len(ref) < periods:
+        tail = np.repeat(ref[-1:], periods - len(ref), axis=0)
+        tail[:, :, 1:] = 0.0
+        ref = np.concatenate([ref, tail])
+    return np.ascontiguousarray(ref[:periods])
 
 
 def fault(desc: Description, scenario: str) -> Fault | None:
@@ -138,6 +156,9 @@ def fault(desc: Description, scenario: str) -> Fault | None:
         "valve-closed": lambda: Fault("valve_stuck_closed", i, t, side=s.side),
         "hold-release": lambda: Fault("hold", i, t0, t, angle=float(start(desc)[i]), stiffness=s.hold_stiffness,
                                       damping=s.hold_damping),
+        "control-stall": lambda: Fault("stall", i, t, t + s.stall_time),
+        "control-jitter": lambda: Fault("jitter", i, t, amplitude=s.jitter_amplitude),
+        "tracking-fault": lambda: Fault("encoder_dropped", i, t),
     }
     return kinds[scenario]() if scenario in kinds else None
 
@@ -302,6 +323,8 @@ def _supervision(desc: Description, outcome: dict, event: float) -> dict:
     return {
         "detected": None if first is None else f"{first['joint']}: {first['from']} -> {first['to']} ({first['reason']})",
         "detection_time": None if first is None else first["time"] - t0,
+        "last_stop_delay": (max(x["time"] for x in stops) - first["time"]) if stops else None,
+        "joints_stopped": len({x["joint"] for x in stops}),
         "safe_stop": bool(stops),
         "stop_delay": (stops[0]["time"] - first["time"]) if stops else None,
         "held": outcome["held"],
@@ -352,11 +375,24 @@ def metrics(desc: Description, scenario: str, r: dict) -> dict:
         m["recovery_time"] = _recovery(t, err[:, i], event, s.recovery_band)
         checks["overshoot"] = m["overshoot"] <= s.max_overshoot
         checks["recovery"] = m["recovery_time"] is not None and m["recovery_time"] <= s.max_recovery_time
-    if group in ("sensor fault", "actuator fault") or scenario == "payload-drop":
+    if group in ("sensor fault", "actuator fault", "timing fault") or scenario == "payload-drop":
         m["max_deviation"] = float(np.abs(err[after]).max()) if after.any() else 0.0
         # Ridden through (every joint stays near its reference), or stopped in time.
         stopped = m["safe_stop"] and m["stop_delay"] is not None and m["stop_delay"] <= s.max_stop_delay
         checks["contained"] = m["max_deviation"] <= s.max_deviation or stopped
+    if group == "timing fault":
+        # The watchdog is what sees a late period: it must be the first fault, and stop the arm
+        # (a stall: in the first period after it, at most two periods late).
+        m["watchdog"] = m["detected"] is not None and m["detected"].endswith("(watchdog)")
+        checks["watchdog"] = m["watchdog"] and m["safe_stop"]
+        if scenario == "control-stall":
+            checks["watchdog"] &= m["detection_time"] <= s.stall_time + 2 * desc.control.period
+    if group == "arm fault":
+        # Every joint stops within max_stop_delay of the first detection, every joint within
+        # its limits (already checked); no joint moves far after the stop is the vent's sag.
+        m["max_deviation"] = float(np.abs(err[after]).max()) if after.any() else 0.0
+        checks["arm_stopped"] = (m["joints_stopped"] == len(desc.names) and m["last_stop_delay"] is not None
+                                 and m["last_stop_delay"] <= s.max_stop_delay)
     if scenario == "payload-x3":
         moved = t >= s.move_time
         m["max_error"] = float(np.abs(err).max())
