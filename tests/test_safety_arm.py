@@ -30,7 +30,7 @@ def failed(m):
 
 
 def stops(r):
-    """Every transition into safe_stop: (joint, reason, scenario time)."""
+    """Every transition into safe_stop: (joint, reason, loop time: scenario time + origin)."""
     return [(x["joint"], x["reason"], x["time"]) for x in r["safety"]["transitions"] if x["to"] == "safe_stop"]
 
 
@@ -134,3 +134,13 @@ def test_bad_timing_settings_are_one_line_exit_2(tmp_path):
         p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "safety", "control-stall", "--quiet", "--set", override,
                             "--out", str(tmp_path)], capture_output=True, text=True)
         assert p.returncode == 2 and name in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+def test_an_arm_stopped_before_the_stall_fails_the_watchdog_check_without_error():
+    """A 3 rad/s speed limit stops the arm in its violent start from hanging (the approach moves
+    the base faster than that), long before the stall: nothing is detected after the event, so
+    the watchdog check fails (and the metrics are still computed)."""
+    desc, r, m = run("control-stall", "npsmc", "safety.velocity_limit=3.0")
+    assert m["detected"] is None and m["detection_time"] is None
+    assert not m["checks"]["watchdog"]
+    assert stops(r)[0][1] == "velocity_limit" and stops(r)[0][2] < safety.origin(desc)

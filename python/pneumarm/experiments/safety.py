@@ -386,7 +386,8 @@ def metrics(desc: Description, scenario: str, r: dict) -> dict:
         m["watchdog"] = m["detected"] is not None and m["detected"].endswith("(watchdog)")
         checks["watchdog"] = m["watchdog"] and m["safe_stop"]
         if scenario == "control-stall":
-            checks["watchdog"] &= m["detection_time"] <= s.stall_time + 2 * desc.control.period
+            checks["watchdog"] = (checks["watchdog"] and m["detection_time"] is not None
+                                  and m["detection_time"] <= s.stall_time + 2 * desc.control.period)
     if group == "arm fault":
         # Every joint stops within max_stop_delay of the first detection, every joint within
         # its limits (already checked); no joint moves far after the stop is the vent's sag.
