@@ -356,4 +356,39 @@ mod tests {
         plain.update(&mut c, 1e-3, 1.0);
         assert!(c.disturbance > 0.0 && a == c, "a reading ahead of the prediction raises F̂ even at the upper limit");
     }
+
+    proptest::proptest! {
+        /// Any readings and applied inputs (within or at the limits ±1): off, `update_limited`
+        /// is `update` bit for bit; on, x̂1, x̂2 and the input model are `update`'s from the same
+        /// state, and `F̂` is `update`'s or, with the input at a limit, kept where it was, never
+        /// moved further into that limit (not below at +1, not above at -1).
+        #[test]
+        fn anti_windup_only_ever_keeps_the_estimate(
+            steps in proptest::collection::vec((-1.0f64..1.0, proptest::prop_oneof![-1.0f64..1.0, proptest::strategy::Just(1.0), proptest::strategy::Just(-1.0)]), 1..200),
+        ) {
+            let limits = OutputLimits::symmetric(1.0).unwrap();
+            let plain = LesoParams::new(150.0, 4.0, 1e-3).unwrap().with_input_model(0.02, 0.002).unwrap();
+            let aw = plain.with_anti_windup(true);
+            let (mut off, mut on) = (LesoState::at(0.0), LesoState::at(0.0));
+            for (y, u) in steps {
+                let mut reference = off;
+                plain.update(&mut reference, y, u);
+                plain.update_limited(&mut off, y, u, &limits);
+                proptest::prop_assert_eq!(off, reference);
+                let (before, mut free) = (on.disturbance, on);
+                plain.update(&mut free, y, u);
+                aw.update_limited(&mut on, y, u, &limits);
+                proptest::prop_assert_eq!((on.position, on.velocity, on.modelled_input), (free.position, free.velocity, free.modelled_input));
+                let kept = on.disturbance == before;
+                proptest::prop_assert!(on.disturbance == free.disturbance || kept);
+                if u >= 1.0 {
+                    proptest::prop_assert!(on.disturbance >= before);
+                } else if u <= -1.0 {
+                    proptest::prop_assert!(on.disturbance <= before);
+                } else {
+                    proptest::prop_assert_eq!(on.disturbance, free.disturbance);
+                }
+            }
+        }
+    }
 }
