@@ -1087,5 +1087,35 @@ mod tests {
                 prev = v;
             }
         }
+
+        /// Anti-windup through the supervisor, any readings and slew rate: whenever an NPSMC
+        /// ran, its LESO's next input (its state's command) is the ΔP the supervisor sent, and
+        /// a PID's integral never leaves its clamp (the output range, widened to 0).
+        #[test]
+        fn the_controller_always_holds_the_applied_command(
+            ys in prop::collection::vec(measurement(), 1..200),
+            slew in 1e5f64..1e9,
+            r in -0.5f64..0.5,
+        ) {
+            use crate::control::npsmc::NpsmcParams;
+            use crate::control::observer::LesoParams;
+            use crate::control::pid::PidParams;
+            let cfg = SafetyConfig { pressure_slew_rate: slew, ..config() };
+            let p = sup(&cfg);
+            let limits = OutputLimits::symmetric(3e5).unwrap();
+            let npsmc = NpsmcParams::new(900.0, 60.0, 20.0, 20.0, LesoParams::new(300.0, 30.0, T).unwrap(), limits).unwrap();
+            let pid = PidParams::new(1e5, 1e6, 1e3, 2e-3, T, limits).unwrap();
+            let (mut sn, mut sp) = (p.initial_state([3e5, 3e5]), p.initial_state([3e5, 3e5]));
+            let (mut cn, mut cp) = (Controller::initial_state(&npsmc, 0.0), Controller::initial_state(&pid, 0.0));
+            for (k, y) in ys.iter().enumerate() {
+                let t = k as f64 * T;
+                p.step(&mut sn, &npsmc, &mut cn, &Reference::hold(r), *y, t, false);
+                if sn.mode == Mode::Running {
+                    prop_assert_eq!(cn.command, sn.command);
+                }
+                p.step(&mut sp, &pid, &mut cp, &Reference::hold(r), *y, t, false);
+                prop_assert!(cp.integral.abs() <= 3e5);
+            }
+        }
     }
 }
