@@ -9,7 +9,8 @@
 //!   has nothing to ramp. The ramp done, the controller takes over (Running); if the ramp
 //!   took any period, the controller starts afresh at the measured angle.
 //! - **Running**: the controller's command (ΔP around P0, or the armature voltage),
-//!   saturated to the actuator's range and slew-rate limited, reaches the actuator.
+//!   saturated to the actuator's range and slew-rate limited, reaches the actuator, and the
+//!   controller is told what did ([`Controller::applied`]: anti-windup).
 //! - **Holding**: an implausible measurement (not finite, outside the encoder's range, or
 //!   a jump no joint makes in one period) is not given to the controller; the actuator keeps
 //!   its last command. A plausible measurement within `hold_periods` returns to Running
@@ -372,7 +373,13 @@ impl SupervisorParams {
     /// The supervisor of a motor joint: voltage within `±voltage_limit`; `angle_limits` and
     /// `period` as [`pma`](Self::pma). `safe_pressure` and `soft_start_time` do not apply.
     pub fn motor(config: &SafetyConfig, motor: &MotorJointParams, angle_limits: (f64, f64), period: f64) -> Result<Self, ParamError> {
-        let range = OutputLimits::symmetric(motor.voltage_limit())?;
+        Self::motor_voltage(config, motor.voltage_limit(), angle_limits, period)
+    }
+
+    /// [`motor`](Self::motor) from the motor's `voltage_limit` (V, > 0) alone, all the
+    /// supervisor needs of it (for a caller without the motor's model, as the C API).
+    pub fn motor_voltage(config: &SafetyConfig, voltage_limit: f64, angle_limits: (f64, f64), period: f64) -> Result<Self, ParamError> {
+        let range = OutputLimits::symmetric(voltage_limit).map_err(|e| ParamError { name: "voltage_limit", ..e })?;
         Self::validate(config, angle_limits, period, Output::Motor { range })
     }
 
@@ -432,6 +439,11 @@ impl SupervisorParams {
             Output::Pma { .. } => (output[0] - output[1]) / 2.0,
             Output::Motor { .. } => output[0],
         }
+    }
+
+    /// What the actuator was sent last (the command a stalled loop leaves latched).
+    pub fn last_command(&self, s: &SupervisorState) -> ActuatorCommand {
+        self.actuator(s)
     }
 
     fn actuator(&self, s: &SupervisorState) -> ActuatorCommand {
@@ -583,6 +595,10 @@ impl SupervisorParams {
                     Output::Pma { .. } => [(bias + u).clamp(0.0, caps[0]), (bias - u).clamp(0.0, caps[1])],
                     Output::Motor { .. } => [u, 0.0],
                 };
+                // Anti-windup: the controller learns what its actuator got (a muscle's cap
+                // may have cut one side of the pair).
+                let capped = matches!(self.output, Output::Pma { .. }) && s.output != [bias + u, bias - u];
+                controller.applied(controller_state, if capped { self.command_of(&s.output) } else { u });
             }
             Mode::Holding => {}
             Mode::Starting => {
@@ -732,6 +748,40 @@ mod tests {
         assert_eq!((cs.steps, cs.start), (1, 0.25));
         assert_eq!(out, ActuatorCommand::Pressures([3e5 + 1e4, 3e5 - 1e4]));
         assert_eq!(s.command, 1e5 * (0.2 - 0.1));
+    }
+
+    /// Anti-windup through the supervisor: with the slew limit at 1e4 Pa per period, a PID
+    /// (kp = 0, ki T e = 1e8 · 1e-3 · 0.5 = 5e4 Pa of integral per period) wishes 5e4 Pa; the
+    /// supervisor lets 1e4, 2e4, ... through, each short of the wish, so each increment is taken
+    /// back and the integral stays 0 until period 5, when the command reaches the wish and the
+    /// integral keeps its 5e4; from then the wish is 1e5 and the command, cut short again,
+    /// leaves it at 5e4. Without the rule it would be 5e4 (k + 1), 3e5 (clamped) by period 8.
+    /// An NPSMC's LESO is fed exactly what the supervisor sent.
+    #[test]
+    fn the_controller_learns_the_applied_command() {
+        use crate::control::npsmc::NpsmcParams;
+        use crate::control::observer::LesoParams;
+        use crate::control::pid::PidParams;
+        let cfg = SafetyConfig { pressure_slew_rate: 1e7, ..config() };
+        let p = sup(&cfg);
+        let (mut s, _) = running(&p);
+        let pid = PidParams::new(0.0, 1e8, 0.0, 0.0, T, OutputLimits::symmetric(3e5).unwrap()).unwrap();
+        let mut ps = Controller::initial_state(&pid, 0.0);
+        for k in 0..8 {
+            p.step(&mut s, &pid, &mut ps, &Reference::hold(0.5), 0.0, (k + 1) as f64 * T, false);
+            assert!((s.command - 1e4 * (k + 1) as f64).abs() < 1e-6, "period {k}: {}", s.command);
+            assert_eq!(ps.command, s.command);
+            let integral = if k < 4 { 0.0 } else { 5e4 };
+            assert!((ps.integral - integral).abs() < 1e-6, "period {k}: {}", ps.integral);
+        }
+        let leso = LesoParams::new(100.0, 50.0, T).unwrap();
+        let npsmc = NpsmcParams::new(100.0, 20.0, 5.0, 1e3, leso, OutputLimits::symmetric(3e5).unwrap()).unwrap();
+        let (mut s, _) = running(&p);
+        let mut ns = Controller::initial_state(&npsmc, 0.0);
+        for k in 0..20 {
+            p.step(&mut s, &npsmc, &mut ns, &Reference::hold(0.5), 0.0, (k + 1) as f64 * T, false);
+            assert_eq!(ns.command, s.command, "period {k}");
+        }
     }
 
     /// The slew limit, by hand: 1e7 Pa/s at T = 1 ms is 1e4 Pa per period, so a step demand
@@ -1035,6 +1085,36 @@ mod tests {
                 prop_assert!(!(stopped && s.mode != Mode::SafeStop));
                 stopped |= s.mode == Mode::SafeStop;
                 prev = v;
+            }
+        }
+
+        /// Anti-windup through the supervisor, any readings and slew rate: whenever an NPSMC
+        /// ran, its LESO's next input (its state's command) is the ΔP the supervisor sent, and
+        /// a PID's integral never leaves its clamp (the output range, widened to 0).
+        #[test]
+        fn the_controller_always_holds_the_applied_command(
+            ys in prop::collection::vec(measurement(), 1..200),
+            slew in 1e5f64..1e9,
+            r in -0.5f64..0.5,
+        ) {
+            use crate::control::npsmc::NpsmcParams;
+            use crate::control::observer::LesoParams;
+            use crate::control::pid::PidParams;
+            let cfg = SafetyConfig { pressure_slew_rate: slew, ..config() };
+            let p = sup(&cfg);
+            let limits = OutputLimits::symmetric(3e5).unwrap();
+            let npsmc = NpsmcParams::new(900.0, 60.0, 20.0, 20.0, LesoParams::new(300.0, 30.0, T).unwrap(), limits).unwrap();
+            let pid = PidParams::new(1e5, 1e6, 1e3, 2e-3, T, limits).unwrap();
+            let (mut sn, mut sp) = (p.initial_state([3e5, 3e5]), p.initial_state([3e5, 3e5]));
+            let (mut cn, mut cp) = (Controller::initial_state(&npsmc, 0.0), Controller::initial_state(&pid, 0.0));
+            for (k, y) in ys.iter().enumerate() {
+                let t = k as f64 * T;
+                p.step(&mut sn, &npsmc, &mut cn, &Reference::hold(r), *y, t, false);
+                if sn.mode == Mode::Running {
+                    prop_assert_eq!(cn.command, sn.command);
+                }
+                p.step(&mut sp, &pid, &mut cp, &Reference::hold(r), *y, t, false);
+                prop_assert!(cp.integral.abs() <= 3e5);
             }
         }
     }
