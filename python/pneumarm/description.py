@@ -60,7 +60,7 @@ TRACKED_POINTS = ("tool", "last_frame")
 
 #: Tables of the physical arm: what the plant layer may override.
 PHYSICAL_TABLES = ("pneumatics", "valve", "valves", "encoder", "friction", "dynamics", "tool",
-                   "payload", "kinematics", "muscles", "joints")
+                   "payload", "kinematics", "muscles", "joints", "pressure_sensor")
 #: Tables a description may have at its top level.
 TABLES = ("control", *PHYSICAL_TABLES, "controllers", "safety", "experiments", "runtime", "plant")
 SAFE_ACTIONS = ("hold", "vent")
@@ -197,6 +197,18 @@ class Encoder:
 
 
 @dataclass(frozen=True)
+class PressureSensor:
+    """``[pressure_sensor]``: the gauge on every muscle of every pair (the paper's analog
+    inputs): readings clamped to ``[0, range]`` (Pa), white noise ``noise_std`` (Pa), converter
+    ``resolution`` (Pa, 0: continuous), first-order lag ``time_constant`` (s, 0: none)."""
+
+    range: float
+    noise_std: float
+    resolution: float
+    time_constant: float
+
+
+@dataclass(frozen=True)
 class Tool:
     """The tool point's pose in the last joint frame."""
 
@@ -226,6 +238,7 @@ class PhysicalArm:
     tool: Tool
     payload: Payload
     canonical: dict = field(compare=False, repr=False)
+    pressure_sensor: PressureSensor | None = None   # None: the pairs have no pressure gauges
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -289,6 +302,16 @@ GAINS = {"npsmc": NpsmcGains, "pid": PidGains, "psmc": PsmcGains, "adrc": AdrcGa
 
 
 @dataclass(frozen=True)
+class PressureLoop:
+    """``[controllers.pressure_loop]``: each valve of a pair tracks its muscle's pressure
+    set-point on its gauge with a PI loop (core ``control::pressure_loop``) designed from the
+    model's valve for a closed-loop ``time_constant`` (s); needs ``[pressure_sensor]``."""
+
+    enabled: bool
+    time_constant: float
+
+
+@dataclass(frozen=True)
 class Controllers:
     """Controller design settings and every joint's gains (``gains[kind][joint]``)."""
 
@@ -300,6 +323,7 @@ class Controllers:
     pid_derivative_filter: float
     gains: dict[str, dict[str, Any]] = field(compare=False)
     where: dict[str, str] = field(compare=False, repr=False)
+    pressure_loop: PressureLoop = PressureLoop(False, 0.015)
 
     def input_gain_scale(self, kind: str, motor: bool) -> float:
         """b0 / nominal input gain of a LESO-based controller ``kind``."""
@@ -908,6 +932,13 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
         raise dyn.error("operating_angles", f"must be empty or have one angle per joint ({n})")
     out["dynamics"]["operating_angles"] = list(ops)
     out["joints"] = joints
+    gauge = _Table(layers, "pressure_sensor", data.get("pressure_sensor", {}),
+                   ("present", "range", "noise_std", "resolution", "time_constant"))
+    if gauge.boolean("present", False):
+        rng = gauge.number("range", lo=0.0, hi=1e8, lo_open=True)
+        out["pressure_sensor"] = {"range": rng, "noise_std": gauge.number("noise_std", lo=0.0, hi=rng),
+                                  "resolution": gauge.number("resolution", lo=0.0, hi=rng),
+                                  "time_constant": gauge.number("time_constant", lo=0.0, hi=10.0)}
     return out
 
 
@@ -942,15 +973,17 @@ def _arm(canonical: dict) -> PhysicalArm:
                    tuple(tuple(lim) for lim in k.get("urdf_limits", []))),
         Pneumatics(**c["pneumatics"]), Encoder(**c["encoder"]), c["dynamics"]["gravity"],
         tuple(c["dynamics"]["operating_angles"]), Tool(tuple(c["tool"]["position"]), tuple(c["tool"]["rpy"])),
-        Payload(**c["payload"]), canonical)
+        Payload(**c["payload"]), canonical,
+        PressureSensor(**c["pressure_sensor"]) if "pressure_sensor" in c else None)
 
 
 # ---------------------------------------------------------------------------------------------
 # Control, controllers, experiments.
 
 
-def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers:
-    t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "motor", *CONTROLLERS))
+def _controllers(layers: _Layers, data: dict, model: PhysicalArm, plant: PhysicalArm) -> Controllers:
+    t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "motor", *CONTROLLERS,
+                                             "pressure_loop"))
     motor = t.table("motor", ("input_gain_scale",))
     tables = {kind: t.table(kind, ("input_gain_scale", "derivative_filter", "defaults", "gains")) for kind in CONTROLLERS}
     gains: dict[str, dict[str, Any]] = {}
@@ -982,7 +1015,17 @@ def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers
         motor.number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
         tables["npsmc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
         tables["adrc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
-        tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where)
+        tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where,
+        _pressure_loop(t.table("pressure_loop", ("enabled", "time_constant")), model, plant))
+
+
+def _pressure_loop(t: _Table, model: PhysicalArm, plant: PhysicalArm) -> PressureLoop:
+    """``[controllers.pressure_loop]``, refused when the model or the plant lacks gauges."""
+    loop = PressureLoop(t.boolean("enabled"), t.number("time_constant", lo=1e-4, hi=10.0))
+    if loop.enabled and (model.pressure_sensor is None or plant.pressure_sensor is None):
+        raise t.error("enabled", "the pressure loop needs pressure sensors: set pressure_sensor.present = true "
+                                 "(the model and the plant)")
+    return loop
 
 
 def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -> Experiments:
@@ -1145,7 +1188,7 @@ def build(layers: _Layers) -> Description:
     control = Control(ct.number("period", lo=1e-5, hi=1.0), ct.integer("substeps", lo=1, hi=1000))
     model = _arm(_resolve_arm(layers, layers.data))
     plant = _arm(_resolve_arm(_relabel(layers), _plant_data(layers)))
-    controllers = _controllers(layers, layers.data.get("controllers", {}), model)
+    controllers = _controllers(layers, layers.data.get("controllers", {}), model, plant)
     experiments = _experiments(layers, layers.data.get("experiments", {}), model, control)
     safety = _safety(layers, layers.data.get("safety", {}), model, control)
     rt = _Table(layers, "runtime", layers.data.get("runtime", {}),

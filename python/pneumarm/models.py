@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pneumarm._core import (AntagonisticJoint, ArmPlant, JointController, MotorJointPlant, Muscle,
-                            PairSide, PmaJointPlant, Supervisor, Valve)
+                            PairSide, PmaJointPlant, PressureLoop, PressureSensor, Supervisor, Valve)
 from pneumarm.description import (CONTROLLERS, Description, DescriptionError, MotorJoint, MuscleType,
                                   PhysicalArm, PmaJoint, ValveType, _error)
 
@@ -188,7 +188,14 @@ def pma_plant(desc: Description, name: str, arm: PhysicalArm | None = None) -> P
             valves.append(valve(side.valve))
     with located(desc, "encoder", "control", "valve", *(f"valves.{s.valve.name}" for s in (j.left, j.right)),
                  plant=arm is desc.plant):
-        return PmaJointPlant(joint, *valves, e.counts_per_revolution, e.noise_std, c.period, c.substeps)
+        plant = PmaJointPlant(joint, *valves, e.counts_per_revolution, e.noise_std, c.period, c.substeps)
+    if arm.pressure_sensor is None:
+        return plant
+    g = arm.pressure_sensor
+    with located(desc, "pressure_sensor", "control", plant=arm is desc.plant):
+        gauge = PressureSensor(g.range, g.noise_std, g.resolution, g.time_constant)
+        return PmaJointPlant(joint, *valves, e.counts_per_revolution, e.noise_std, c.period, c.substeps,
+                             pressure_sensors=(gauge, gauge))
 
 
 def joint_plant(desc: Description, name: str, arm: PhysicalArm | None = None) -> PmaJointPlant | MotorJointPlant:
@@ -197,10 +204,29 @@ def joint_plant(desc: Description, name: str, arm: PhysicalArm | None = None) ->
     return motor_plant(desc, name, arm) if arm.joint(name).is_motor else pma_plant(desc, name, arm)
 
 
-def arm_plant(desc: Description, arm: PhysicalArm | None = None) -> ArmPlant:
-    """Every joint plant of ``arm`` (default: the plant), in joint order (the decoupled model)."""
+def arm_plant(desc: Description, arm: PhysicalArm | None = None, names: list[str] | None = None) -> ArmPlant:
+    """The joint plants ``names`` (default: every joint) of ``arm`` (default: the plant), in
+    joint order (the decoupled model), with each pair's inner pressure loops when
+    ``controllers.pressure_loop`` is on (:func:`pressure_loops`)."""
     arm = arm or desc.plant
-    return ArmPlant([joint_plant(desc, n, arm) for n in arm.names])
+    names = list(arm.names if names is None else names)
+    return ArmPlant([joint_plant(desc, n, arm) for n in names], pressure_loops=pressure_loops(desc, names))
+
+
+def pressure_loops(desc: Description, names: list[str]) -> list | None:
+    """Per joint of ``names``, the (left, right) :class:`PressureLoop` of a pair, designed from
+    the *model*'s valves for ``controllers.pressure_loop.time_constant``, or None (a motor);
+    None when the loop is off."""
+    pl = desc.controllers.pressure_loop
+    if not pl.enabled:
+        return None
+    out = []
+    for n in names:
+        j = desc.model.joint(n)
+        with located(desc, "controllers.pressure_loop", "control"):
+            out.append(None if j.is_motor else tuple(PressureLoop(valve(s.valve), pl.time_constant, desc.control.period)
+                                                     for s in (j.left, j.right)))
+    return out
 
 
 def joint_limits(arm: PhysicalArm) -> list[tuple[float, float]]:
@@ -269,7 +295,10 @@ def input_model(desc: Description, joint_name: str) -> tuple[float, float]:
     if not desc.controllers.observer_input_model or j.is_motor:
         return 0.0, 0.0
     valves = (j.left.valve, j.right.valve)
-    return (sum(v.time_constant for v in valves) / 2, sum(v.transport_delay for v in valves) / 2)
+    delay = sum(v.transport_delay for v in valves) / 2
+    if desc.controllers.pressure_loop.enabled:   # the closed pressure loop: its time constant after the delay
+        return desc.controllers.pressure_loop.time_constant, delay
+    return sum(v.time_constant for v in valves) / 2, delay
 
 
 def controller_args(desc: Description, kind: str, joint_name: str, coupled: bool = False,

@@ -17,7 +17,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pneumarm import models
-from pneumarm._core import ArmLoop, ArmPlant
+from pneumarm._core import ArmLoop
 from pneumarm.description import Description
 
 PLANTS = ("mujoco", "decoupled")
@@ -124,7 +124,7 @@ def simulate_joint(desc: Description, joint: str, controller: str, reference: np
     (:func:`safety_outcome`) and ``stopped`` (why the run was cut short or the supervisor
     stepped in, or None)."""
     ctrl = models.controller(desc, controller, joint)
-    loop = ArmLoop(ArmPlant([models.joint_plant(desc, joint)]), [ctrl], [models.supervisor(desc, joint)],
+    loop = ArmLoop(models.arm_plant(desc, names=[joint]), [ctrl], [models.supervisor(desc, joint)],
                    np.ascontiguousarray(reference[:, None, :]), [initial_angle], seed, names=[joint])
     loop.run_decoupled(np.ascontiguousarray(external_torque[:, None], dtype=float))
     out = {k: v[:, 0] for k, v in loop.results().items()}

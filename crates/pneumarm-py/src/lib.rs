@@ -17,6 +17,7 @@ mod chain;
 mod control;
 mod kinematics;
 mod faults;
+mod pressure;
 mod safety;
 mod sim;
 
@@ -97,6 +98,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::ArmPlant>()?;
     m.add_class::<sim::ArmLoop>()?;
     faults::register(m)?;
+    pressure::register(m)?;
     m.add_class::<safety::Supervisor>()?;
     m.add_function(wrap_pyfunction!(control::leso_lyapunov, m)?)?;
     m.add_function(wrap_pyfunction!(kinematics::dh_to_standard, m)?)?;

@@ -37,6 +37,7 @@ use crate::finite;
 use crate::padded;
 use crate::faults::{self, Fault};
 use crate::safety::{transition_dict, Supervisor};
+use crate::pressure::{PressureLoop, PressureSensor};
 
 /// A geared DC motor joint with its encoder, stepped at `period` with `substeps`.
 #[pyclass(frozen, module = "pneumarm._core")]
@@ -99,8 +100,11 @@ pub(crate) struct ArmPlant(CoreArmPlant);
 
 #[pymethods]
 impl ArmPlant {
+    /// `pressure_loops`: None, or one entry per joint, None or a (left, right) pair of
+    /// `PressureLoop` for a pair with pressure gauges (its valves then follow the loops).
     #[new]
-    fn new(joints: Vec<Bound<'_, PyAny>>) -> PyResult<Self> {
+    #[pyo3(signature = (joints, pressure_loops=None))]
+    fn new(joints: Vec<Bound<'_, PyAny>>, pressure_loops: Option<Vec<Option<(PressureLoop, PressureLoop)>>>) -> PyResult<Self> {
         let mut out = Vec::with_capacity(joints.len());
         for (i, j) in joints.iter().enumerate() {
             if let Ok(p) = j.extract::<PyRef<'_, PmaJointPlant>>() {
@@ -111,7 +115,18 @@ impl ArmPlant {
                 return Err(PyValueError::new_err(format!("joints[{i}]: expected a MotorJointPlant or PmaJointPlant")));
             }
         }
-        CoreArmPlant::new(&out).map(ArmPlant).map_err(err)
+        let mut arm = CoreArmPlant::new(&out).map_err(err)?;
+        if let Some(loops) = pressure_loops {
+            if loops.len() != out.len() {
+                return Err(PyValueError::new_err(format!("pressure_loops: expected {} (one per joint), got {}", out.len(), loops.len())));
+            }
+            for (i, l) in loops.into_iter().enumerate() {
+                if let Some((left, right)) = l {
+                    arm = arm.with_pressure_loop(i, [left.0, right.0]).map_err(|_| PyValueError::new_err(format!("pressure_loops[{i}]: joint {i} is not a pair with pressure sensors")))?;
+                }
+            }
+        }
+        Ok(ArmPlant(arm))
     }
 
     /// Controller period T, s.
@@ -185,10 +200,11 @@ impl ArmLoop {
     }
 }
 
-const ARM_COLUMNS: [&str; 18] = [
+const ARM_COLUMNS: [&str; 20] = [
     "reference", "reference_velocity", "reference_acceleration", "measured", "angle", "velocity",
     "command", "voltage_left", "voltage_right", "pressure_left", "pressure_right", "torque",
     "disturbance", "proxy", "sliding", "velocity_estimate", "coupling", "safety_mode",
+    "gauge_left", "gauge_right",
 ];
 
 fn column(s: &ArmSample, c: usize, i: usize) -> f64 {
@@ -212,7 +228,9 @@ fn column(s: &ArmSample, c: usize, i: usize) -> f64 {
         14 => o(t.sliding),
         15 => o(t.velocity_estimate),
         16 => o(t.coupling),
-        _ => s.mode[i].code() as f64,
+        17 => s.mode[i].code() as f64,
+        18 => s.gauges[i][0],
+        _ => s.gauges[i][1],
     }
 }
 
@@ -409,7 +427,8 @@ impl ArmLoop {
     /// true angle and velocity, command, valve voltages and pressures (motor: voltage, 0),
     /// torque (actuator torque, or the disturbance on the decoupled plant), the
     /// controller terms (NaN where a controller has none) and `safety_mode`, each supervisor's
-    /// mode code (0 starting, 1 running, 2 holding, 3 safe_stop).
+    /// mode code (0 starting, 1 running, 2 holding, 3 safe_stop), and `gauge_left`,
+    /// `gauge_right`: the pressure gauges' readings (Pa; NaN without gauges).
     fn results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         let (periods, n) = (self.log.len(), self.plant.joints());
@@ -451,7 +470,8 @@ fn row(s: &Sample, load: f64) -> [f64; 18] {
 #[pymethods]
 impl PmaJointPlant {
     #[new]
-    #[pyo3(signature = (joint, left_valve, right_valve, counts_per_revolution, noise_std, period, substeps))]
+    #[pyo3(signature = (joint, left_valve, right_valve, counts_per_revolution, noise_std, period, substeps, pressure_sensors=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         joint: &AntagonisticJoint,
         left_valve: &Valve,
@@ -460,9 +480,20 @@ impl PmaJointPlant {
         noise_std: f64,
         period: f64,
         substeps: u32,
+        pressure_sensors: Option<(PressureSensor, PressureSensor)>,
     ) -> PyResult<Self> {
         let encoder = EncoderParams::new(counts_per_revolution, noise_std).map_err(err)?;
-        CorePlant::with_valves(joint.0, left_valve.0, right_valve.0, encoder, period, substeps).map(PmaJointPlant).map_err(err)
+        let plant = CorePlant::with_valves(joint.0, left_valve.0, right_valve.0, encoder, period, substeps).map_err(err)?;
+        match pressure_sensors {
+            Some((l, r)) => plant.with_pressure_sensors(l.0, r.0).map(PmaJointPlant).map_err(err),
+            None => Ok(PmaJointPlant(plant)),
+        }
+    }
+
+    /// Whether the plant has pressure gauges on its muscles.
+    #[getter]
+    fn has_pressure_sensors(&self) -> bool {
+        self.0.pressure_sensors().is_some()
     }
 
     /// Valve voltages (V_L, V_R) for a pressure difference (Pa).

@@ -143,13 +143,15 @@ impl SimIo {
         self.plant.joint_states(&self.state).map(|s| s.angle)
     }
 
-    /// Reads every encoder (advancing its noise) and the valve pressures.
+    /// Reads every encoder (advancing its noise) and every pair's pressure gauges.
     pub fn sense(&mut self, inputs: &mut Inputs) {
         for i in 0..self.plant.joints() {
             match (self.plant.joint(i), &mut self.state.joints[i]) {
                 (JointPlant::Pma(p), JointPlantState::Pma(s)) => {
                     inputs.counts[i] = counts_of(p.encoder(), p.measure(s));
-                    inputs.pressures[i] = [s.left.pressure, s.right.pressure];
+                    // The plant's gauges (lag, noise, resolution, range) where it has them;
+                    // a plant without gauges is read by ideal ones, its valves' pressures.
+                    inputs.pressures[i] = if p.pressure_sensors().is_some() { p.measure_pressures(s) } else { [s.left.pressure, s.right.pressure] };
                 }
                 (JointPlant::Motor(p), JointPlantState::Motor(s)) => {
                     inputs.counts[i] = counts_of(p.encoder(), p.measure(s));
@@ -206,3 +208,43 @@ impl Hardware for SimIo {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pneumarm_core::actuation::joint::{AntagonisticJointParams, JointLoad};
+    use pneumarm_core::actuation::muscle::MuscleParams;
+    use pneumarm_core::actuation::pressure_sensor::PressureSensorParams;
+    use pneumarm_core::actuation::valve::ValveParams;
+    use pneumarm_core::sim::plant::PmaJointPlant;
+
+    fn pair() -> PmaJointPlant {
+        let load = JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.0).unwrap();
+        let j = AntagonisticJointParams::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125, 3e5, 6e5, load).unwrap();
+        PmaJointPlant::new(j, ValveParams::new(6e5, 10.0, 0.03, 0.0).unwrap(), EncoderParams::new(10_000, 0.0).unwrap(), 1e-3, 4).unwrap()
+    }
+
+    /// With gauges the backend reports their readings: a 5000 Pa converter step rounds the
+    /// valves' pressures (the left valve driven to 4 bar at 1 - e^{-1/30} of the step per
+    /// period); without, the valves' exact pressures.
+    #[test]
+    fn sim_backend_reads_the_gauges() {
+        let gauge = PressureSensorParams::new(1e6, 0.0, 5000.0, 0.0).unwrap();
+        let with = pair().with_pressure_sensors(gauge, gauge).unwrap();
+        for (plant, step) in [(with, 5000.0), (pair(), 0.0)] {
+            let arm = ArmPlant::new(&[JointPlant::Pma(plant)]).unwrap();
+            let mut io = SimIo::new(arm, &[0.0; MAX_JOINTS], 1);
+            let mut inputs = Inputs::default();
+            let mut out = Outputs::default();
+            out.voltages[0] = [20.0 / 3.0, 5.0];
+            for _ in 0..10 {
+                io.write(0, &out).unwrap();
+            }
+            io.read(0, &mut inputs).unwrap();
+            let truth = 3e5 + 1e5 * (1.0 - (-10.0f64 * 1e-3 / 0.03).exp());
+            let expect = if step > 0.0 { (truth / step).round() * step } else { truth };
+            assert!((inputs.pressures[0][0] - expect).abs() < 1e-6, "{:?} vs {expect}", inputs.pressures[0]);
+            assert!((inputs.pressures[0][1] - 3e5).abs() < 1e-6);
+        }
+    }
+}

@@ -6,3 +6,4 @@ pub mod valve;
 pub mod joint;
 pub mod motor;
 pub mod encoder;
+pub mod pressure_sensor;

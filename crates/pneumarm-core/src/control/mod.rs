@@ -8,3 +8,4 @@ pub mod psmc;
 pub mod npsmc;
 pub mod adrc;
 pub mod joint_controller;
+pub mod pressure_loop;

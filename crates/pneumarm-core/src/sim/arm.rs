@@ -16,6 +16,7 @@
 use crate::control::controller::{Controller, Reference, Terms};
 use crate::actuation::joint::JointState;
 use crate::control::joint_controller::{JointController, JointControllerState};
+use crate::control::pressure_loop::{PressureLoopParams, PressureLoopState};
 use crate::safety::supervisor::{ActuatorCommand, Mode, SafetyConfig, SupervisorParams, SupervisorState, Transition};
 use crate::sim::fault::LoopHooks;
 use crate::sim::plant::{Actuation, MotorJointPlant, MotorJointPlantState, Plant, PmaJointPlant, PmaJointPlantState};
@@ -108,6 +109,9 @@ pub struct ArmSample {
     pub transition: [Option<Transition>; MAX_JOINTS],
     /// What reached each actuator.
     pub actuation: [Actuation; MAX_JOINTS],
+    /// The pressure gauges' readings (left, right) at the sampling instant, Pa; NaN for a
+    /// joint without gauges (and a motor).
+    pub gauges: [[f64; 2]; MAX_JOINTS],
     /// Actuator torque of the period's first sub-step for [`Dynamics::External`] (N m); the
     /// external torque for [`Dynamics::Decoupled`].
     pub torque: [f64; MAX_JOINTS],
@@ -115,11 +119,13 @@ pub struct ArmSample {
     pub terms: [Terms; MAX_JOINTS],
 }
 
-/// The arm's joint plants (all with the same period), in joint order.
+/// The arm's joint plants (all with the same period), in joint order, and each pair's inner
+/// pressure loop where one is set ([`with_pressure_loop`](Self::with_pressure_loop)).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmPlant {
     joints: [JointPlant; MAX_JOINTS],
     n: usize,
+    loops: [Option<[PressureLoopParams; 2]>; MAX_JOINTS],
 }
 
 /// Data of an [`ArmPlant`].
@@ -127,6 +133,8 @@ pub struct ArmPlant {
 pub struct ArmState {
     /// Per-joint data; the first [`ArmPlant::joints`] entries are used.
     pub joints: [JointPlantState; MAX_JOINTS],
+    /// Each pair's pressure loops (left, right), used where the plant has them.
+    pub loops: [[PressureLoopState; 2]; MAX_JOINTS],
 }
 
 impl ArmPlant {
@@ -144,7 +152,28 @@ impl ArmPlant {
             }
         }
         // Unused entries repeat the first joint; they are never stepped.
-        Ok(ArmPlant { joints: core::array::from_fn(|i| joints[if i < n { i } else { 0 }]), n })
+        Ok(ArmPlant { joints: core::array::from_fn(|i| joints[if i < n { i } else { 0 }]), n, loops: [None; MAX_JOINTS] })
+    }
+
+    /// This arm with joint `joint`'s valves driven by the inner pressure loops `loops` (left,
+    /// right: [`crate::control::pressure_loop`], part of the control software, so designed
+    /// from the model) on the joint's gauges: the supervisor's pressures become the loops'
+    /// set-points instead of going to the valves open loop. Refused (`ParamError` naming
+    /// `pressure_loop (joint without pressure sensors)` and the joint's index) for a motor or
+    /// a pair without gauges.
+    pub fn with_pressure_loop(self, joint: usize, loops: [PressureLoopParams; 2]) -> Result<Self, crate::ParamError> {
+        let has = joint < self.n && matches!(&self.joints[joint], JointPlant::Pma(p) if p.pressure_sensors().is_some());
+        if !has {
+            return Err(crate::ParamError { name: "pressure_loop (joint without pressure sensors)", value: joint as f64, min: 0.0, max: -1.0, min_open: false, max_open: false });
+        }
+        let mut out = self;
+        out.loops[joint] = Some(loops);
+        Ok(out)
+    }
+
+    /// Joint `i`'s pressure loops, if it has them.
+    pub fn pressure_loop(&self, i: usize) -> Option<&[PressureLoopParams; 2]> {
+        self.loops.get(i).and_then(|l| l.as_ref())
     }
 
     /// Number of joints.
@@ -165,7 +194,12 @@ impl ArmPlant {
     /// At rest at `angles` (the first [`joints`](Self::joints) are used); joint `i`'s sensor
     /// noise is seeded by `seed + i`.
     pub fn initial_state(&self, angles: &[f64; MAX_JOINTS], seed: u64) -> ArmState {
-        ArmState { joints: core::array::from_fn(|i| self.joints[i].initial_state(angles[i], seed.wrapping_add(i as u64))) }
+        let joints: [JointPlantState; MAX_JOINTS] = core::array::from_fn(|i| self.joints[i].initial_state(angles[i], seed.wrapping_add(i as u64)));
+        let loops = core::array::from_fn(|i| match (&self.loops[i], &joints[i]) {
+            (Some(l), JointPlantState::Pma(s)) => [l[0].initial_state(s.left.pressure), l[1].initial_state(s.right.pressure)],
+            _ => [PressureLoopState::default(); 2],
+        });
+        ArmState { joints, loops }
     }
 
     /// True joint states.
@@ -276,6 +310,7 @@ impl ArmPlant {
         for i in 0..self.n {
             let (c, cs, sup, ss) = (&controllers[i], &mut controller_states[i], &supervisors[i], &mut supervisor_states[i]);
             let before = ss.transitions;
+            let mut gauges = [f64::NAN; 2];
             let (joint, measured, actuation, torque) = match (&self.joints[i], &mut s.joints[i]) {
                 (JointPlant::Motor(p), JointPlantState::Motor(st)) => {
                     if let Dynamics::External(q) = dynamics {
@@ -299,14 +334,23 @@ impl ArmPlant {
                     }
                     let joint = st.joint;
                     let y = hooks.reading(i, p.measure(st));
+                    gauges = p.measure_pressures(st);
                     let bias = p.joint_params().bias_pressure();
                     let pressures = match sup.step(ss, c, cs, &reference[i], y, time, arm_stop) {
                         ActuatorCommand::Pressures(v) => v,
                         ActuatorCommand::Voltage(_) => [bias; 2],
                     };
+                    // Open loop, the valve's own map (the paper); or each valve's pressure loop.
+                    let voltages = match &self.loops[i] {
+                        Some(l) => {
+                            let ls = &mut s.loops[i];
+                            [l[0].step(&mut ls[0], pressures[0], gauges[0]), l[1].step(&mut ls[1], pressures[1], gauges[1])]
+                        }
+                        None => p.pressure_voltages(pressures),
+                    };
                     let (a, tau) = match dynamics {
-                        Dynamics::Decoupled(ext) => (p.actuate_pressures(st, pressures, ext[i]), ext[i]),
-                        Dynamics::External(_) => (p.command_pressures(st, pressures), 0.0),
+                        Dynamics::Decoupled(ext) => (p.actuate_voltages(st, voltages, ext[i]), ext[i]),
+                        Dynamics::External(_) => (p.command_voltages(st, voltages), 0.0),
                     };
                     (joint, y, a, tau)
                 }
@@ -326,6 +370,7 @@ impl ArmPlant {
             out.measured[i] = measured;
             out.command[i] = ss.command;
             out.actuation[i] = actuation;
+            out.gauges[i] = gauges;
             out.torque[i] = torque;
             out.terms[i] = c.terms(cs);
             out.mode[i] = ss.mode;

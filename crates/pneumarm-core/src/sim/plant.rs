@@ -9,8 +9,13 @@ use crate::actuation::encoder::{EncoderParams, SensorRng};
 use crate::error::{check, positive, ParamError};
 use crate::actuation::joint::{AntagonisticJointParams, JointState, PairHysteresis};
 use crate::actuation::motor::MotorJointParams;
+use crate::actuation::pressure_sensor::{DiscretePressureSensor, PressureSensorParams, PressureSensorState};
 use crate::actuation::valve::{DiscreteValve, ValveParams, ValveState};
 use rand_core::SeedableRng;
+
+/// Added to a plant's seed for its pressure gauges' noise, so that adding gauges leaves the
+/// encoder's noise sequence as it was.
+const GAUGE_SEED: u64 = 0x9e37_79b9_7f4a_7c15;
 
 /// What the actuator received during one period.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -56,6 +61,7 @@ pub struct PmaJointPlant {
     period: f64,
     substeps: u32,
     limits: OutputLimits,
+    gauges: Option<[DiscretePressureSensor; 2]>,
 }
 
 /// Data of a [`PmaJointPlant`].
@@ -71,6 +77,10 @@ pub struct PmaJointPlantState {
     pub hysteresis: PairHysteresis,
     /// Sensor noise source.
     pub rng: SensorRng,
+    /// The pressure gauges' lag (left, right), when the plant has gauges.
+    pub gauges: [PressureSensorState; 2],
+    /// The gauges' noise source (apart from the encoder's).
+    pub gauge_rng: SensorRng,
 }
 
 fn check_timing(period: f64, substeps: u32) -> Result<(), ParamError> {
@@ -102,7 +112,37 @@ impl PmaJointPlant {
                 let (lo, hi) = joint.pressure_difference_range();
                 OutputLimits::new(lo, hi)?
             },
+            gauges: None,
         })
+    }
+
+    /// This plant with a pressure gauge on each muscle (`left`, `right`), read once per
+    /// period ([`measure_pressures`](Self::measure_pressures)).
+    pub fn with_pressure_sensors(self, left: PressureSensorParams, right: PressureSensorParams) -> Result<Self, ParamError> {
+        let gauges = [DiscretePressureSensor::new(left, self.period)?, DiscretePressureSensor::new(right, self.period)?];
+        Ok(PmaJointPlant { gauges: Some(gauges), ..self })
+    }
+
+    /// The gauges (left, right), if the plant has them.
+    pub fn pressure_sensors(&self) -> Option<&[DiscretePressureSensor; 2]> {
+        self.gauges.as_ref()
+    }
+
+    /// The valves (left, right).
+    pub fn valves(&self) -> [&DiscreteValve; 2] {
+        [&self.left, &self.right]
+    }
+
+    /// What the gauges read of the muscle pressures (each capped at what its muscle can
+    /// see, as the muscle feels them), Pa, advancing their lag and noise by one period;
+    /// NaN for a plant without gauges.
+    #[inline]
+    pub fn measure_pressures(&self, s: &mut PmaJointPlantState) -> [f64; 2] {
+        let Some(g) = &self.gauges else { return [f64::NAN; 2] };
+        let (cl, cr) = self.joint.pressure_caps();
+        let l = g[0].read(&mut s.gauges[0], s.left.pressure.min(cl), &mut s.gauge_rng);
+        let r = g[1].read(&mut s.gauges[1], s.right.pressure.min(cr), &mut s.gauge_rng);
+        [l, r]
     }
 
     /// Both valves alike, as in the paper's arm.
@@ -130,6 +170,8 @@ impl PmaJointPlant {
             right: ValveState::at_pressure(p0),
             hysteresis: self.joint.initial_hysteresis(angle),
             rng: SensorRng::seed_from_u64(seed),
+            gauges: [PressureSensorState { lagged: p0.min(self.joint.pressure_caps().0) }, PressureSensorState { lagged: p0.min(self.joint.pressure_caps().1) }],
+            gauge_rng: SensorRng::seed_from_u64(seed.wrapping_add(GAUGE_SEED)),
         }
     }
 
@@ -189,10 +231,16 @@ impl PmaJointPlant {
     /// [`Plant::actuate`] is this with [`voltages`](Self::voltages) of its ΔP.
     #[inline]
     pub fn actuate_voltages(&self, s: &mut PmaJointPlantState, voltages: [f64; 2], external_torque: f64) -> Actuation {
-        let sat = |v: f64, max: f64| if v.is_nan() { 0.0 } else { v.clamp(0.0, max) };
-        let voltages = [sat(voltages[0], self.left.params().max_voltage()), sat(voltages[1], self.right.params().max_voltage())];
-        self.latch(s, voltages);
+        let voltages = self.command_voltages(s, voltages).voltages;
         self.integrate_period(s, voltages, external_torque)
+    }
+
+    /// As [`Plant::command_actuator`] with the valve voltages `(V_L, V_R)` as the command, each
+    /// saturated by its valve (NaN to 0 V): an inner pressure loop's output.
+    #[inline]
+    pub fn command_voltages(&self, s: &mut PmaJointPlantState, voltages: [f64; 2]) -> Actuation {
+        let sat = |v: f64, max: f64| if v.is_nan() { 0.0 } else { v.clamp(0.0, max) };
+        self.latch(s, [sat(voltages[0], self.left.params().max_voltage()), sat(voltages[1], self.right.params().max_voltage())])
     }
 
     /// The encoder's parameters.
