@@ -444,6 +444,8 @@ class Safety:
     frozen_velocity: float
     hold_periods: int
     encoder_range: tuple[float, float]
+    pressure_tolerance: float = 3.0e4     # Pa: a gauge this far from the valve model's prediction...
+    pressure_persistence: float = 0.01    # s: ...for this long stops the joint (only with [pressure_sensor])
 
 
 @dataclass(frozen=True)
@@ -1138,7 +1140,9 @@ def _safety(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -
         t.integer("frozen_periods", lo=1, hi=10**6),
         t.number("frozen_velocity", lo=0.0, hi=1e4, lo_open=True),
         t.integer("hold_periods", lo=0, hi=10**6),
-        (rng[0], rng[1]))
+        (rng[0], rng[1]),
+        pressure_tolerance=t.number("pressure_tolerance", lo=0.0, hi=1e8, lo_open=True),
+        pressure_persistence=t.number("pressure_persistence", lo=control.period, hi=3600.0))
 
 
 def _plant_data(layers: _Layers) -> dict:

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pneumarm._core import (AntagonisticJoint, ArmPlant, JointController, MotorJointPlant, Muscle,
-                            PairSide, PmaJointPlant, PressureLoop, PressureSensor, Supervisor, Valve)
+                            PairSide, PmaJointPlant, PressureCheck, PressureLoop, PressureSensor, Supervisor,
+                            Valve)
 from pneumarm.description import (CONTROLLERS, Description, DescriptionError, MotorJoint, MuscleType,
                                   PhysicalArm, PmaJoint, ValveType, _error)
 
@@ -210,7 +211,25 @@ def arm_plant(desc: Description, arm: PhysicalArm | None = None, names: list[str
     ``controllers.pressure_loop`` is on (:func:`pressure_loops`)."""
     arm = arm or desc.plant
     names = list(arm.names if names is None else names)
-    return ArmPlant([joint_plant(desc, n, arm) for n in names], pressure_loops=pressure_loops(desc, names))
+    return ArmPlant([joint_plant(desc, n, arm) for n in names], pressure_loops=pressure_loops(desc, names),
+                    pressure_checks=pressure_checks(desc, names) if arm.pressure_sensor is not None else None)
+
+
+def pressure_checks(desc: Description, names: list[str]) -> list | None:
+    """Per joint of ``names``, the supervisor's pressure-plausibility check of a pair
+    (:class:`PressureCheck`, from the *model*'s valves and ``[safety]`` pressure_tolerance and
+    pressure_persistence), or None (a motor); None when the model has no gauges."""
+    if desc.model.pressure_sensor is None:
+        return None
+    s = desc.safety
+    out = []
+    for n in names:
+        if desc.model.joint(n).is_motor:
+            out.append(None)
+            continue
+        with located(desc, "safety", "control"):
+            out.append(PressureCheck(pma_plant(desc, n, desc.model), s.pressure_tolerance, s.pressure_persistence))
+    return out
 
 
 def pressure_loops(desc: Description, names: list[str]) -> list | None:

@@ -1,11 +1,13 @@
 //! Pressure gauges and the inner pressure loop (core `actuation::pressure_sensor`,
 //! `control::pressure_loop`): `PressureSensor` goes to `PmaJointPlant(...,
-//! pressure_sensors=(left, right))`, `PressureLoop` pairs to `ArmPlant(..., pressure_loops=...)`.
+//! pressure_sensors=(left, right))`, `PressureLoop` pairs to `ArmPlant(..., pressure_loops=...)`,
+//! `PressureCheck` (core `safety::pressure_check`) to `ArmPlant(..., pressure_checks=...)`.
 
 use crate::actuation::Valve;
 use crate::err;
 use pneumarm_core::actuation::pressure_sensor::PressureSensorParams;
 use pneumarm_core::control::pressure_loop::PressureLoopParams;
+use pneumarm_core::safety::pressure_check::PressureCheckParams;
 use pyo3::prelude::*;
 
 /// A muscle's pressure gauge: `range` (Pa, readings clamped to [0, range]), white noise
@@ -76,8 +78,25 @@ impl PressureLoop {
     }
 }
 
+/// The supervisor's pressure-plausibility check of one pair: `PressureCheck(plant, tolerance,
+/// persistence)` compares each gauge with what `plant`'s valves (the model's plant) predict
+/// from the voltages sent; `tolerance` (Pa) away for `persistence` (s) stops the joint
+/// (reason "pressure").
+#[pyclass(frozen, module = "pneumarm._core")]
+pub(crate) struct PressureCheck(pub(crate) PressureCheckParams);
+
+#[pymethods]
+impl PressureCheck {
+    #[new]
+    #[pyo3(signature = (plant, tolerance, persistence))]
+    fn new(plant: &crate::sim::PmaJointPlant, tolerance: f64, persistence: f64) -> PyResult<Self> {
+        PressureCheckParams::for_pair(&plant.0, tolerance, persistence).map(PressureCheck).map_err(err)
+    }
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PressureSensor>()?;
     m.add_class::<PressureLoop>()?;
+    m.add_class::<PressureCheck>()?;
     Ok(())
 }

@@ -37,7 +37,7 @@ use crate::finite;
 use crate::padded;
 use crate::faults::{self, Fault};
 use crate::safety::{transition_dict, Supervisor};
-use crate::pressure::{PressureLoop, PressureSensor};
+use crate::pressure::{PressureCheck, PressureLoop, PressureSensor};
 
 /// A geared DC motor joint with its encoder, stepped at `period` with `substeps`.
 #[pyclass(frozen, module = "pneumarm._core")]
@@ -101,10 +101,16 @@ pub(crate) struct ArmPlant(CoreArmPlant);
 #[pymethods]
 impl ArmPlant {
     /// `pressure_loops`: None, or one entry per joint, None or a (left, right) pair of
-    /// `PressureLoop` for a pair with pressure gauges (its valves then follow the loops).
+    /// `PressureLoop` for a pair with pressure gauges (its valves then follow the loops);
+    /// `pressure_checks` likewise, None or a `PressureCheck` per joint.
     #[new]
-    #[pyo3(signature = (joints, pressure_loops=None))]
-    fn new(joints: Vec<Bound<'_, PyAny>>, pressure_loops: Option<Vec<Option<(PressureLoop, PressureLoop)>>>) -> PyResult<Self> {
+    #[pyo3(signature = (joints, pressure_loops=None, pressure_checks=None))]
+    #[allow(clippy::type_complexity)]
+    fn new(
+        joints: Vec<Bound<'_, PyAny>>,
+        pressure_loops: Option<Vec<Option<(PyRef<'_, PressureLoop>, PyRef<'_, PressureLoop>)>>>,
+        pressure_checks: Option<Vec<Option<PyRef<'_, PressureCheck>>>>,
+    ) -> PyResult<Self> {
         let mut out = Vec::with_capacity(joints.len());
         for (i, j) in joints.iter().enumerate() {
             if let Ok(p) = j.extract::<PyRef<'_, PmaJointPlant>>() {
@@ -123,6 +129,16 @@ impl ArmPlant {
             for (i, l) in loops.into_iter().enumerate() {
                 if let Some((left, right)) = l {
                     arm = arm.with_pressure_loop(i, [left.0, right.0]).map_err(|_| PyValueError::new_err(format!("pressure_loops[{i}]: joint {i} is not a pair with pressure sensors")))?;
+                }
+            }
+        }
+        if let Some(checks) = pressure_checks {
+            if checks.len() != out.len() {
+                return Err(PyValueError::new_err(format!("pressure_checks: expected {} (one per joint), got {}", out.len(), checks.len())));
+            }
+            for (i, c) in checks.into_iter().enumerate() {
+                if let Some(c) = c {
+                    arm = arm.with_pressure_check(i, c.0).map_err(|_| PyValueError::new_err(format!("pressure_checks[{i}]: joint {i} is not a pair with pressure sensors")))?;
                 }
             }
         }
@@ -480,7 +496,7 @@ impl PmaJointPlant {
         noise_std: f64,
         period: f64,
         substeps: u32,
-        pressure_sensors: Option<(PressureSensor, PressureSensor)>,
+        pressure_sensors: Option<(PyRef<'_, PressureSensor>, PyRef<'_, PressureSensor>)>,
     ) -> PyResult<Self> {
         let encoder = EncoderParams::new(counts_per_revolution, noise_std).map_err(err)?;
         let plant = CorePlant::with_valves(joint.0, left_valve.0, right_valve.0, encoder, period, substeps).map_err(err)?;

@@ -1,3 +1,4 @@
 //! Safety: what stands between every controller and its actuator.
 
 pub mod supervisor;
+pub mod pressure_check;

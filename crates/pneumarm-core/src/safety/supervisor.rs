@@ -127,10 +127,13 @@ pub enum Reason {
     VelocityLimit,
     /// The control period ran late (or the time did not advance).
     Watchdog,
+    /// A pressure gauge stayed outside its band around the valve model's prediction
+    /// ([`crate::safety::pressure_check`]: a fallen supply, a stuck valve, a burst muscle).
+    Pressure,
 }
 
 impl Reason {
-    /// 0 to 11 in the order of the declaration, for logs.
+    /// 0 to 12 in the order of the declaration, for logs.
     pub fn code(self) -> u8 {
         self as u8
     }
@@ -150,6 +153,7 @@ impl Reason {
             Reason::AngleLimit => "angle_limit",
             Reason::VelocityLimit => "velocity_limit",
             Reason::Watchdog => "watchdog",
+            Reason::Pressure => "pressure",
         }
     }
 }
@@ -283,6 +287,7 @@ pub struct SupervisorState {
     has_time: bool,
     restart_controller: bool,
     stop_requested: bool,
+    reported: Option<Reason>,
 }
 
 /// A measurement's fault, if any.
@@ -424,6 +429,7 @@ impl SupervisorParams {
             has_time: false,
             restart_controller: false,
             stop_requested: false,
+            reported: None,
         }
     }
 
@@ -453,6 +459,12 @@ impl SupervisorParams {
         s.stop_requested = true;
     }
 
+    /// A fault found outside the supervisor (the pressure check): the next
+    /// [`step`](Self::step) enters SafeStop with `reason`.
+    pub fn report_fault(&self, s: &mut SupervisorState, reason: Reason) {
+        s.reported = Some(reason);
+    }
+
     /// A deliberate reset at `time` (s): from any mode to Starting (reason
     /// [`Reason::Reset`]); the fault counters and the measurement history are cleared, the
     /// soft start ramps from the pressures last sent, and the controller starts afresh when it
@@ -465,6 +477,7 @@ impl SupervisorParams {
         s.has_time = false;
         s.restart_controller = true;
         s.stop_requested = false;
+        s.reported = None;
     }
 
     /// The fault of this step that stops the joint, if any (plausibility of `y` aside).
@@ -473,6 +486,9 @@ impl SupervisorParams {
         let c = &self.config;
         if s.stop_requested {
             return Some(Reason::Commanded);
+        }
+        if let Some(reason) = s.reported {
+            return Some(reason);
         }
         if arm_stop {
             return Some(Reason::ArmStop);
@@ -980,6 +996,7 @@ mod tests {
         assert!(SupervisorParams::motor(&config(), &motor(), (-3.0, 3.0), T).is_ok());
         assert_eq!(Mode::SafeStop.name(), "safe_stop");
         assert_eq!((Mode::Holding.code(), Reason::Watchdog.code(), Reason::VelocityLimit.name()), (2, 11, "velocity_limit"));
+        assert_eq!((Reason::Pressure.code(), Reason::Pressure.name()), (12, "pressure"));
     }
 
     fn measurement() -> impl Strategy<Value = f64> {

@@ -17,7 +17,8 @@ use crate::control::controller::{Controller, Reference, Terms};
 use crate::actuation::joint::JointState;
 use crate::control::joint_controller::{JointController, JointControllerState};
 use crate::control::pressure_loop::{PressureLoopParams, PressureLoopState};
-use crate::safety::supervisor::{ActuatorCommand, Mode, SafetyConfig, SupervisorParams, SupervisorState, Transition};
+use crate::safety::pressure_check::{PressureCheckParams, PressureCheckState};
+use crate::safety::supervisor::{ActuatorCommand, Mode, Reason, SafetyConfig, SupervisorParams, SupervisorState, Transition};
 use crate::sim::fault::LoopHooks;
 use crate::sim::plant::{Actuation, MotorJointPlant, MotorJointPlantState, Plant, PmaJointPlant, PmaJointPlantState};
 use crate::MAX_JOINTS;
@@ -126,6 +127,7 @@ pub struct ArmPlant {
     joints: [JointPlant; MAX_JOINTS],
     n: usize,
     loops: [Option<[PressureLoopParams; 2]>; MAX_JOINTS],
+    checks: [Option<PressureCheckParams>; MAX_JOINTS],
 }
 
 /// Data of an [`ArmPlant`].
@@ -135,6 +137,8 @@ pub struct ArmState {
     pub joints: [JointPlantState; MAX_JOINTS],
     /// Each pair's pressure loops (left, right), used where the plant has them.
     pub loops: [[PressureLoopState; 2]; MAX_JOINTS],
+    /// Each pair's pressure-plausibility check, used where the plant has one.
+    pub checks: [PressureCheckState; MAX_JOINTS],
 }
 
 impl ArmPlant {
@@ -152,7 +156,7 @@ impl ArmPlant {
             }
         }
         // Unused entries repeat the first joint; they are never stepped.
-        Ok(ArmPlant { joints: core::array::from_fn(|i| joints[if i < n { i } else { 0 }]), n, loops: [None; MAX_JOINTS] })
+        Ok(ArmPlant { joints: core::array::from_fn(|i| joints[if i < n { i } else { 0 }]), n, loops: [None; MAX_JOINTS], checks: [None; MAX_JOINTS] })
     }
 
     /// This arm with joint `joint`'s valves driven by the inner pressure loops `loops` (left,
@@ -168,6 +172,20 @@ impl ArmPlant {
         }
         let mut out = self;
         out.loops[joint] = Some(loops);
+        Ok(out)
+    }
+
+    /// This arm with joint `joint`'s gauges checked against `check`'s valve model
+    /// ([`crate::safety::pressure_check`]; from the model): a persistent mismatch stops the
+    /// joint's supervisor with [`Reason::Pressure`] in the period it is found. Refused as
+    /// [`with_pressure_loop`](Self::with_pressure_loop) is, for a joint without gauges.
+    pub fn with_pressure_check(self, joint: usize, check: PressureCheckParams) -> Result<Self, crate::ParamError> {
+        let has = joint < self.n && matches!(&self.joints[joint], JointPlant::Pma(p) if p.pressure_sensors().is_some());
+        if !has {
+            return Err(crate::ParamError { name: "pressure_check (joint without pressure sensors)", value: joint as f64, min: 0.0, max: -1.0, min_open: false, max_open: false });
+        }
+        let mut out = self;
+        out.checks[joint] = Some(check);
         Ok(out)
     }
 
@@ -199,7 +217,11 @@ impl ArmPlant {
             (Some(l), JointPlantState::Pma(s)) => [l[0].initial_state(s.left.pressure), l[1].initial_state(s.right.pressure)],
             _ => [PressureLoopState::default(); 2],
         });
-        ArmState { joints, loops }
+        let checks = core::array::from_fn(|i| match (&self.checks[i], &joints[i]) {
+            (Some(c), JointPlantState::Pma(s)) => c.initial_state([s.left.pressure, s.right.pressure]),
+            _ => PressureCheckState::idle(),
+        });
+        ArmState { joints, loops, checks }
     }
 
     /// True joint states.
@@ -335,6 +357,11 @@ impl ArmPlant {
                     let joint = st.joint;
                     let y = hooks.reading(i, p.measure(st));
                     gauges = p.measure_pressures(st);
+                    if let Some(check) = &self.checks[i] {
+                        if check.check(&mut s.checks[i], gauges) {
+                            sup.report_fault(ss, Reason::Pressure);
+                        }
+                    }
                     let bias = p.joint_params().bias_pressure();
                     let pressures = match sup.step(ss, c, cs, &reference[i], y, time, arm_stop) {
                         ActuatorCommand::Pressures(v) => v,
@@ -352,6 +379,9 @@ impl ArmPlant {
                         Dynamics::Decoupled(ext) => (p.actuate_voltages(st, voltages, ext[i]), ext[i]),
                         Dynamics::External(_) => (p.command_voltages(st, voltages), 0.0),
                     };
+                    if let Some(check) = &self.checks[i] {
+                        check.predict(&mut s.checks[i], a.voltages);
+                    }
                     (joint, y, a, tau)
                 }
                 _ => (JointState::default(), 0.0, Actuation::default(), 0.0),
@@ -561,5 +591,103 @@ mod tests {
         assert_eq!(modes[7][2], Mode::SafeStop);
         assert!(modes[7].iter().enumerate().all(|(i, m)| (i == 2) == (*m == Mode::SafeStop)));
         assert_eq!(modes[8], [Mode::SafeStop; 6]);
+    }
+
+    /// The arm of [`arm`] with gauges (1000 Pa noise, 244 Pa steps, 1 ms lag) on every pair.
+    fn gauged() -> (ArmPlant, [JointController; MAX_JOINTS]) {
+        use crate::actuation::pressure_sensor::PressureSensorParams;
+        let (plain, ctrls) = arm();
+        let g = PressureSensorParams::new(1e6, 1000.0, 244.0, 1e-3).unwrap();
+        let joints: [JointPlant; 6] = core::array::from_fn(|i| match plain.joint(i) {
+            JointPlant::Pma(p) => JointPlant::Pma(p.with_pressure_sensors(g, g).unwrap()),
+            m => *m,
+        });
+        (ArmPlant::new(&joints).unwrap(), ctrls)
+    }
+
+    /// With the inner loops on (τ_c = 15 ms, designed from the same valves) the decoupled arm
+    /// still tracks (within 0.05 rad of 0.3 rad after 3 s, as without), the gauges are logged
+    /// near the valves' pressures, and the loops are refused on a joint without gauges (the
+    /// motor) with their name.
+    #[test]
+    fn pressure_loops_drive_the_valves_on_the_gauges() {
+        let (plain, ctrls) = arm();
+        let (gauged, _) = gauged();
+        let JointPlant::Pma(p) = gauged.joint(1) else { panic!() };
+        let [lv, rv] = p.valves();
+        let design = |v: &crate::actuation::valve::DiscreteValve| PressureLoopParams::design(v.params(), 0.015, 1e-3).unwrap();
+        let loops = [design(lv), design(rv)];
+        assert_eq!(plain.with_pressure_loop(1, loops).unwrap_err().name, "pressure_loop (joint without pressure sensors)");
+        assert!(gauged.with_pressure_loop(0, loops).is_err(), "the motor has no gauges");
+        let mut arm = gauged;
+        for i in 1..6 {
+            arm = arm.with_pressure_loop(i, loops).unwrap();
+        }
+        let mut s = arm.initial_state(&[0.0; MAX_JOINTS], 2);
+        let sups = supervisors(&arm);
+        let mut ss = arm.supervisor_states(&s, &sups);
+        let mut cs: [JointControllerState; MAX_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.0));
+        let mut last = ArmSample::default();
+        for k in 0..3000 {
+            let r = [Reference::hold(0.3 * (k as f64 * 1e-3).min(1.0)); MAX_JOINTS];
+            last = arm.period_step(&mut s, &ctrls, &mut cs, &sups, &mut ss, &r, &Dynamics::Decoupled([0.1; MAX_JOINTS]), k as f64 * 1e-3);
+            assert!(last.mode[..6].iter().all(|m| *m == Mode::Running), "period {k}");
+        }
+        for i in 1..6 {
+            assert!((last.joint[i].angle - 0.3).abs() < 0.05, "joint {i}: {}", last.joint[i].angle);
+            for side in 0..2 {
+                assert!((last.gauges[i][side] - last.actuation[i].pressures[side]).abs() < 1e4, "joint {i}: {:?} {:?}", last.gauges[i], last.actuation[i].pressures);
+            }
+        }
+        assert!(last.gauges[0][0].is_nan(), "a motor has no gauges");
+    }
+
+    /// The pressure check on the external-dynamics arm (joints held still): a nominal second
+    /// never trips it (gauge noise 1 kPa against a 0.3 bar band); the supply lost at 0.5 s
+    /// empties the muscles, the gauges leave the band and, 5 periods (the persistence) later,
+    /// the joint's supervisor enters SafeStop with reason `pressure` in that same period (the
+    /// check reports before the supervisor steps), and every other joint the period after.
+    #[test]
+    fn the_pressure_check_stops_on_a_lost_supply() {
+        use crate::sim::fault::{Fault, FaultInjector, FaultKind};
+        let (gauged, ctrls) = gauged();
+        let mut arm = gauged;
+        for i in 1..6 {
+            let JointPlant::Pma(p) = arm.joint(i) else { panic!() };
+            let c = PressureCheckParams::for_pair(p, 0.3e5, 0.005).unwrap();
+            arm = arm.with_pressure_check(i, c).unwrap();
+        }
+        let mut s = arm.initial_state(&[0.1; MAX_JOINTS], 5);
+        let sups = supervisors(&arm);
+        let mut ss = arm.supervisor_states(&s, &sups);
+        let mut cs: [JointControllerState; MAX_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.1));
+        let q = arm.joint_states(&s);
+        let mut f = FaultInjector::new(Fault::new(FaultKind::Supply { fraction: 0.0 }, 2, 1.0, f64::INFINITY).unwrap());
+        let r = [Reference::hold(0.1); MAX_JOINTS];
+        let mut stop = None;
+        let mut first_outside = None;
+        for k in 0..1300 {
+            let t = k as f64 * 1e-3;
+            f.at(t);
+            let out = arm.period_step_with(&mut s, &ctrls, &mut cs, &sups, &mut ss, &r, &Dynamics::External(q), t, &mut f);
+            for _ in 0..3 {
+                arm.external_substep_with(&mut s, &q, &mut f);
+            }
+            if first_outside.is_none() && s.checks[2].outside == 1 {
+                first_outside = Some(k);
+            }
+            match (stop, out.transition[2]) {
+                (None, Some(tr)) if tr.to == Mode::SafeStop => stop = Some((k, tr.reason, out.mode)),
+                _ => {}
+            }
+            if k < 1000 {
+                assert_eq!(out.mode[..6], [Mode::Running; 6], "no false stop at period {k}");
+            }
+        }
+        let (k, reason, modes) = stop.expect("a stop");
+        assert!(first_outside.unwrap() >= 1000);
+        assert_eq!((k, reason), (first_outside.unwrap() + 4, Reason::Pressure));
+        assert_eq!(modes[2], Mode::SafeStop);
+        assert!(k - 1000 <= 20, "detected {} ms after the supply went", k - 1000);
     }
 }

@@ -133,6 +133,11 @@ impl PmaJointPlant {
         [&self.left, &self.right]
     }
 
+    /// Integration sub-steps per period.
+    pub fn substeps(&self) -> u32 {
+        self.substeps
+    }
+
     /// What the gauges read of the muscle pressures (each capped at what its muscle can
     /// see, as the muscle feels them), Pa, advancing their lag and noise by one period;
     /// NaN for a plant without gauges.
