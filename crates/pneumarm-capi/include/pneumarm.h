@@ -108,6 +108,10 @@
 // Reason: the control period ran late (or the time did not advance).
 #define PA_REASON_WATCHDOG 11
 
+// Reason: a pressure gauge stayed outside its band around the valve model's prediction (the
+// arm loop's pressure check; a C caller's supervisor has no gauges and never reports it).
+#define PA_REASON_PRESSURE 12
+
 // Size of [`PaValve`] in 64-bit words. Part of the ABI.
 #define PA_VALVE_WORDS 8
 
@@ -727,7 +731,7 @@ PaStatus pa_supervisor_status(const struct PaSupervisor *supervisor,
 const char *pa_mode_name(uint32_t mode);
 
 // A static, NUL-terminated name for a `PA_REASON_*` value (`"ramp_done"`, ...,
-// `"watchdog"`, as the core's logs spell them; `"unknown"` otherwise).
+// `"pressure"`, as the core's logs spell them; `"unknown"` otherwise).
 const char *pa_reason_name(uint32_t reason);
 
 // A heap-allocated, uninitialised [`PaSupervisor`] for hosts that cannot declare C

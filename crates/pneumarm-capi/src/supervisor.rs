@@ -62,6 +62,9 @@ pub const PA_REASON_ANGLE_LIMIT: u32 = 9;
 pub const PA_REASON_VELOCITY_LIMIT: u32 = 10;
 /// Reason: the control period ran late (or the time did not advance).
 pub const PA_REASON_WATCHDOG: u32 = 11;
+/// Reason: a pressure gauge stayed outside its band around the valve model's prediction (the
+/// arm loop's pressure check; a C caller's supervisor has no gauges and never reports it).
+pub const PA_REASON_PRESSURE: u32 = 12;
 
 const _: () = {
     assert!(Mode::Starting as u32 == PA_MODE_STARTING && Mode::Running as u32 == PA_MODE_RUNNING);
@@ -72,6 +75,7 @@ const _: () = {
     assert!(Reason::OutOfRange as u32 == PA_REASON_OUT_OF_RANGE && Reason::Jump as u32 == PA_REASON_JUMP);
     assert!(Reason::Frozen as u32 == PA_REASON_FROZEN && Reason::AngleLimit as u32 == PA_REASON_ANGLE_LIMIT);
     assert!(Reason::VelocityLimit as u32 == PA_REASON_VELOCITY_LIMIT && Reason::Watchdog as u32 == PA_REASON_WATCHDOG);
+    assert!(Reason::Pressure as u32 == PA_REASON_PRESSURE);
 };
 
 /// Storage for one joint's supervisor, owned by the caller; contents private, filled by
@@ -406,7 +410,7 @@ pub extern "C" fn pa_mode_name(mode: u32) -> *const c_char {
 }
 
 /// A static, NUL-terminated name for a `PA_REASON_*` value (`"ramp_done"`, ...,
-/// `"watchdog"`, as the core's logs spell them; `"unknown"` otherwise).
+/// `"pressure"`, as the core's logs spell them; `"unknown"` otherwise).
 #[no_mangle]
 pub extern "C" fn pa_reason_name(reason: u32) -> *const c_char {
     let name = match reason {
@@ -422,6 +426,7 @@ pub extern "C" fn pa_reason_name(reason: u32) -> *const c_char {
         PA_REASON_ANGLE_LIMIT => "angle_limit\0",
         PA_REASON_VELOCITY_LIMIT => "velocity_limit\0",
         PA_REASON_WATCHDOG => "watchdog\0",
+        PA_REASON_PRESSURE => "pressure\0",
         _ => "unknown\0",
     };
     name.as_ptr().cast()
@@ -467,11 +472,12 @@ mod tests {
             Reason::AngleLimit,
             Reason::VelocityLimit,
             Reason::Watchdog,
+            Reason::Pressure,
         ];
         for r in reasons {
             assert_eq!(name(pa_reason_name(r as u32)), r.name());
         }
         assert_eq!(name(pa_mode_name(4)), "unknown");
-        assert_eq!(name(pa_reason_name(12)), "unknown");
+        assert_eq!(name(pa_reason_name(13)), "unknown");
     }
 }

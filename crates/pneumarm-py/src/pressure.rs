@@ -76,6 +76,16 @@ impl PressureLoop {
     fn integral_step(&self) -> f64 {
         self.0.integral_step()
     }
+
+    /// The valve voltages (V) of one period per entry of `setpoints` and `readings` (Pa, the
+    /// gauge; any value, NaN and infinities included), from a loop settled at `initial` (Pa).
+    fn run(&self, setpoints: Vec<f64>, readings: Vec<f64>, initial: f64) -> PyResult<Vec<f64>> {
+        if setpoints.len() != readings.len() {
+            return Err(pyo3::exceptions::PyValueError::new_err("setpoints and readings need the same length"));
+        }
+        let mut s = self.0.initial_state(initial);
+        Ok(setpoints.iter().zip(&readings).map(|(r, y)| self.0.step(&mut s, *r, *y)).collect())
+    }
 }
 
 /// The supervisor's pressure-plausibility check of one pair: `PressureCheck(plant, tolerance,

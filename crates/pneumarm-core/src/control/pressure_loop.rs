@@ -132,6 +132,7 @@ impl PressureLoopParams {
 mod tests {
     use super::*;
     use crate::actuation::valve::{DiscreteValve, ValveState};
+    use proptest::prelude::*;
 
     const T: f64 = 1e-3;
 
@@ -237,5 +238,32 @@ mod tests {
         let (g, b) = (1.0 - libm::exp(-0.1), 1.0 - libm::exp(-1.0 / 30.0));
         assert!((pi.kp() - g / (b * 6e4)).abs() < 1e-15);
         assert!((pi.integral_step() - g / 6e4).abs() < 1e-15);
+    }
+
+    fn reading() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            4 => 0.0f64..6e5,
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+            1 => Just(f64::NEG_INFINITY),
+            1 => prop::num::f64::ANY,
+            1 => Just(3e5),
+        ]
+    }
+
+    proptest! {
+        /// Any readings and set-points (NaN, infinities, huge jumps, stuck values): every
+        /// voltage is finite and within [0, 10] V, and the integral stays there too.
+        #[test]
+        fn voltages_stay_finite_and_in_range(xs in prop::collection::vec((reading(), reading()), 1..300)) {
+            let valve = ValveParams::new(6e5, 10.0, 0.03, 0.005).unwrap();
+            let pi = PressureLoopParams::design(&valve, 0.015, T).unwrap();
+            let mut c = pi.initial_state(3e5);
+            for (r, y) in xs {
+                let v = pi.step(&mut c, r, y);
+                prop_assert!(v.is_finite() && (0.0..=10.0).contains(&v), "{} from {} {}", v, r, y);
+                prop_assert!((0.0..=10.0).contains(&c.integral));
+            }
+        }
     }
 }

@@ -101,6 +101,7 @@ impl PressureCheckParams {
 mod tests {
     use super::*;
     use crate::actuation::valve::ValveParams;
+    use proptest::prelude::*;
 
     fn params(tolerance: f64, persistence: u32) -> PressureCheckParams {
         let v = DiscreteValve::new(ValveParams::new(6e5, 10.0, 0.03, 0.002).unwrap(), 1e-3, 4).unwrap();
@@ -155,5 +156,35 @@ mod tests {
         let v = DiscreteValve::new(ValveParams::new(6e5, 10.0, 0.03, 0.0).unwrap(), 1e-3, 4).unwrap();
         assert_eq!(PressureCheckParams::new([v, v], 4, [6e5; 2], 0.0, 5).unwrap_err().name, "pressure_tolerance");
         assert_eq!(PressureCheckParams::new([v, v], 4, [6e5; 2], 1e4, 0).unwrap_err().name, "pressure_persistence (periods)");
+    }
+
+    fn gauge() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            4 => 2.5e5f64..3.5e5,
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+            1 => Just(f64::NEG_INFINITY),
+            1 => prop::num::f64::ANY,
+            1 => Just(3e5),
+        ]
+    }
+
+    proptest! {
+        /// Any gauge sequence (NaN, infinities, huge jumps, stuck values) with the valves
+        /// held at 3 bar: the check reports a fault exactly in the periods that end a run of
+        /// `persistence` (3) readings each not within 0.3 bar of 3 bar, one side or the other.
+        #[test]
+        fn faults_are_exactly_the_persistent_mismatches(gs in prop::collection::vec((gauge(), gauge()), 1..200)) {
+            let p = params(0.3e5, 3);
+            let mut s = p.initial_state([3e5; 2]);
+            let mut run = 0;
+            for (l, r) in gs {
+                let inside = |g: f64| (g - 3e5).abs() <= 0.3e5;
+                run = if inside(l) && inside(r) { 0 } else { run + 1 };
+                prop_assert_eq!(p.check(&mut s, [l, r]), run >= 3);
+                prop_assert!(!s.deviation.is_nan());
+                p.predict(&mut s, [5.0, 5.0]);
+            }
+        }
     }
 }
