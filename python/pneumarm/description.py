@@ -323,7 +323,7 @@ class Controllers:
     pid_derivative_filter: float
     gains: dict[str, dict[str, Any]] = field(compare=False)
     where: dict[str, str] = field(compare=False, repr=False)
-    pressure_loop: PressureLoop = PressureLoop(False, 0.015)
+    pressure_loop: PressureLoop = PressureLoop(False, 0.03)
 
     def input_gain_scale(self, kind: str, motor: bool) -> float:
         """b0 / nominal input gain of a LESO-based controller ``kind``."""
