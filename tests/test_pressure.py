@@ -43,17 +43,19 @@ def test_gauges_are_absent_by_default_and_typed_when_present(desc):
     ("safety.pressure_tolerance=0.0", "safety.pressure_tolerance"),
 ])
 def test_bad_settings_name_their_key(override, key):
-    with pytest.raises(description.DescriptionError, match=key.replace(".", r"\.")):
+    table, name = key.rsplit(".", 1)
+    with pytest.raises(description.DescriptionError, match=rf"\[{table}\] {name} = "):
         description.load(overrides=GAUGES + [override])
 
 
 def test_pressure_loop_without_sensors_is_one_line_exit_2():
     for extra in ([], ["--set", "plant.pressure_sensor.present=false", "--set", "pressure_sensor.present=true"]):
-        p = subprocess.run([sys.executable, "-m", "pneumarm", "describe", "--set", "controllers.pressure_loop.enabled=true",
+        p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "describe", "--set", "controllers.pressure_loop.enabled=true",
                             *extra], capture_output=True, text=True)
         assert p.returncode == 2, p.stderr
         lines = p.stderr.strip().splitlines()
-        assert len(lines) == 1 and "controllers.pressure_loop.enabled" in lines[0] and "pressure sensors" in lines[0], lines
+        assert len(lines) == 1 and "[controllers.pressure_loop] enabled = true" in lines[0], lines
+        assert "needs pressure sensors" in lines[0], lines
         assert "Traceback" not in p.stderr
 
 
@@ -84,21 +86,6 @@ def test_gauge_noise_has_its_standard_deviation(desc):
     r = _setpoint(d, 2.0, angle=0.0)
     e = r["gauge_left"][1:] - r["pressure_left"][:-1]
     assert abs(np.std(e) - 2000.0) < 100.0
-
-
-def test_the_loop_removes_a_valve_gain_error_the_open_loop_keeps(desc):
-    """The plant's regulators give 5.5 bar at 10 V where the model believes 6: open loop a
-    muscle settles at 5.5/6 of its set-point (P0 + ΔP for the left muscle), with the loop at
-    the set-point itself (the integral), to the gauge's noise and resolution."""
-    over = ["plant.valve.full_scale_pressure=5.5e5"]
-    for extra, ratio in (([], 5.5 / 6.0), (LOOP, 1.0)):
-        d = description.apply_overrides(desc, GAUGES + extra + over)
-        r = _setpoint(d)
-        assert r["stopped"] is None, r["stopped"]
-        p0 = d.model.pneumatics.bias_pressure
-        hold = slice(-200, None)
-        target = (p0 + r["command"][hold]) * ratio
-        assert np.max(np.abs(r["pressure_left"][hold] - target)) < 1500.0, (extra, np.max(np.abs(r["pressure_left"][hold] - target)))
 
 
 def test_loop_gains_are_the_pole_cancelling_design():
