@@ -5,6 +5,11 @@ valve plants, with the paper's open-loop valves and with pressure gauges and the
 
     python scripts/pressure_loop.py                  # run both scorecards (a few minutes)
     python scripts/pressure_loop.py --from OPEN LOOP # summarise two `pneumarm evaluate --out` folders
+    python scripts/pressure_loop.py --safety         # the actuator-fault scenarios with gauges
+
+``--safety`` runs the actuator-fault scenarios of ``pneumarm safety`` (NPSMC) on the reference
+arm with gauges (the supervisor's pressure check on) into ``results/pressure_safety.json``:
+what was detected, when, and how long the stop took.
 
 Each run is ``pneumarm evaluate --controller npsmc --cases default/<plant>`` for every plant
 below, the second with ``--set pressure_sensor.present=true --set
@@ -55,12 +60,40 @@ def rows(folder: Path) -> dict:
     return out
 
 
+FAULTS = ("supply-half", "supply-zero", "valve-open", "valve-closed", "muscle-lost")
+
+
+def fault_scenarios(out: Path) -> None:
+    from pneumarm import description
+    from pneumarm.experiments import safety
+    desc = description.load(overrides=["pressure_sensor.present=true"])
+    data = {"experiment": "actuator-fault scenarios (pneumarm safety, NPSMC, MuJoCo) with pressure gauges: "
+                          "the supervisor's pressure check", "settings": ["pressure_sensor.present=true"],
+            "pressure_tolerance": desc.safety.pressure_tolerance, "pressure_persistence": desc.safety.pressure_persistence,
+            "scenarios": {}}
+    for name in FAULTS:
+        r = safety.simulate(desc, name, "npsmc")
+        m = safety.metrics(desc, name, r)
+        first = r["safety"]["first_fault"]
+        data["scenarios"][name.replace("-", "_")] = {
+            "detected_reason": None if first is None else first["reason"],
+            "detected_by_pressure": bool(first is not None and first["reason"] == "pressure"),
+            "detection_time_s": m["detection_time"], "safe_stop": m["safe_stop"], "stop_delay_s": m["stop_delay"],
+            "passed": m["passed"], "failed_checks": sorted(c for c, ok in m["checks"].items() if not ok)}
+    out.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {out}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--from", dest="folders", nargs=2, type=Path, metavar=("OPEN", "LOOP"))
     ap.add_argument("--time-constant", type=float, default=0.03, help="the loop's closed-loop time constant, s")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "pressure_loop.json")
+    ap.add_argument("--safety", action="store_true", help="the fault scenarios with gauges instead")
     args = ap.parse_args(argv)
+    if args.safety:
+        fault_scenarios(ROOT / "results" / "pressure_safety.json")
+        return 0
     if args.folders:
         open_dir, loop_dir = args.folders
     else:
