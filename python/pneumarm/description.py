@@ -289,6 +289,27 @@ GAINS = {"npsmc": NpsmcGains, "pid": PidGains, "psmc": PsmcGains, "adrc": AdrcGa
 
 
 @dataclass(frozen=True)
+class ControllerOptions:
+    """``[controllers.options]``: the options beyond the paper for the LESO-based controllers
+    (NPSMC, ADRC; docs/options.md), each off by default. ``feedforward``: the static muscle
+    model's ΔP for the reference's torque; ``b0_schedule``: b0 from the model's ∂τ/∂ΔP at
+    the angle and pressures; ``valve_preview``: the reference previewed by the model valve's
+    delay and its lag inverted by a lead of ``lead_ratio`` τ/τ_f (1: preview only);
+    ``friction_velocity`` (rad/s) smooths Coulomb friction in the feed-forward."""
+
+    feedforward: bool = False
+    b0_schedule: bool = False
+    valve_preview: bool = False
+    lead_ratio: float = 3.0
+    friction_velocity: float = 0.01
+
+    @property
+    def any(self) -> bool:
+        """Whether any option is on."""
+        return self.feedforward or self.b0_schedule or self.valve_preview
+
+
+@dataclass(frozen=True)
 class Controllers:
     """Controller design settings and every joint's gains (``gains[kind][joint]``)."""
 
@@ -300,6 +321,7 @@ class Controllers:
     pid_derivative_filter: float
     gains: dict[str, dict[str, Any]] = field(compare=False)
     where: dict[str, str] = field(compare=False, repr=False)
+    options: ControllerOptions = ControllerOptions()
 
     def input_gain_scale(self, kind: str, motor: bool) -> float:
         """b0 / nominal input gain of a LESO-based controller ``kind``."""
@@ -950,7 +972,7 @@ def _arm(canonical: dict) -> PhysicalArm:
 
 
 def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers:
-    t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "motor", *CONTROLLERS))
+    t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "motor", "options", *CONTROLLERS))
     motor = t.table("motor", ("input_gain_scale",))
     tables = {kind: t.table(kind, ("input_gain_scale", "derivative_filter", "defaults", "gains")) for kind in CONTROLLERS}
     gains: dict[str, dict[str, Any]] = {}
@@ -982,7 +1004,13 @@ def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers
         motor.number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
         tables["npsmc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
         tables["adrc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
-        tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where)
+        tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where, _controller_options(t))
+
+
+def _controller_options(t: _Table) -> ControllerOptions:
+    o = t.table("options", ("feedforward", "b0_schedule", "valve_preview", "lead_ratio", "friction_velocity"))
+    return ControllerOptions(o.boolean("feedforward"), o.boolean("b0_schedule"), o.boolean("valve_preview"),
+                             o.number("lead_ratio", lo=1.0, hi=20.0), o.number("friction_velocity", lo=0.0, hi=10.0, lo_open=True))
 
 
 def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -> Experiments:

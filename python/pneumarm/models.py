@@ -317,7 +317,30 @@ def controller(desc: Description, kind: str, joint_name: str, coupled: bool = Fa
     """
     args = controller_args(desc, kind, joint_name, coupled, joint_gains)
     with located(desc, desc.controllers.where.get(f"{kind}.{joint_name}", f"controllers.{kind}")):
-        return getattr(JointController, kind)(**args)
+        built = getattr(JointController, kind)(**args)
+    options = control_options(desc, kind, joint_name)
+    if options is None:
+        return built
+    with located(desc, "controllers.options"):
+        return built.with_options(**options)
+
+
+def control_options(desc: Description, kind: str, joint_name: str) -> dict | None:
+    """The keyword arguments of ``JointController.with_options`` for ``kind`` on
+    ``joint_name`` from ``[controllers.options]`` (docs/options.md), or None where none
+    apply: all off, PID or PSMC (no observer to leave the residual to), or a motor joint
+    (the options are muscle-pair and valve models)."""
+    o = desc.controllers.options
+    if not o.any or kind not in ("npsmc", "adrc") or desc.model.joint(joint_name).is_motor:
+        return None
+    j = desc.model.joint(joint_name)
+    out = dict(model=pma_joint(desc, joint_name, desc.model), feedforward=o.feedforward,
+               b0_schedule=o.b0_schedule, friction_velocity=o.friction_velocity)
+    if o.valve_preview:
+        valves = (j.left.valve, j.right.valve)
+        out.update(valve_time_constant=sum(v.time_constant for v in valves) / 2,
+                   valve_transport_delay=sum(v.transport_delay for v in valves) / 2, lead_ratio=o.lead_ratio)
+    return out
 
 
 def supervisor(desc: Description, joint_name: str) -> Supervisor:

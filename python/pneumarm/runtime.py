@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from pneumarm import kinematics, models, trajectory
-from pneumarm.description import Description
+from pneumarm.description import Description, _error
 
 #: Spec format the binary reads (``pneumarm_rt::spec::SPEC_VERSION``).
 SPEC_VERSION = 1
@@ -99,8 +99,13 @@ def safety_spec(desc: Description) -> dict:
 
 def joint_spec(desc: Description, controller: str, coupled: bool) -> list[dict]:
     """What the runtime knows of each joint (the model): encoder, the model joint (for the
-    supervisor and the pressure-to-voltage map), limits and controller."""
+    supervisor and the pressure-to-voltage map), limits and controller. The runtime does not
+    carry ``[controllers.options]`` (docs/options.md): with one on it refuses, naming it."""
     arm = desc.model
+    on = [k for k in ("feedforward", "b0_schedule", "valve_preview") if getattr(desc.controllers.options, k)]
+    if on:
+        raise _error(desc.layers, f"controllers.options.{on[0]}", True,
+                     "the real-time runtime runs the paper's controllers only: set it false for `pneumarm run`")
     return [{"counts_per_revolution": arm.encoder.counts_per_revolution, "limits": list(limits), "model": model,
              "controller": {"kind": controller, **models.controller_args(desc, controller, j.name, coupled)}}
             for j, limits, model in zip(arm.joints, models.joint_limits(arm), plant_spec(desc, arm))]

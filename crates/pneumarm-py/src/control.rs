@@ -19,8 +19,12 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::actuation::AntagonisticJoint;
 use crate::err;
 use crate::finite;
+use pneumarm_core::control::feedforward::PairModel;
+use pneumarm_core::control::options::ControlOptions;
+use pneumarm_core::control::valve_compensation::ValveCompensation;
 
 /// Discrete LESO (ZOH current observer) with its state.
 #[pyclass(module = "pneumarm._core")]
@@ -185,6 +189,39 @@ impl JointController {
         let leso = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation)?;
         let p = AdrcParams::new(closed_loop_bandwidth, leso, limits(output_min, output_max)?).map_err(err)?;
         Ok(JointController::of(CoreController::Adrc(p)))
+    }
+
+    /// The same NPSMC or ADRC with the options beyond the paper (core `control/options.rs`):
+    /// `feedforward` and `b0_schedule` from `model` (the model's muscle pair and load, with
+    /// `friction_velocity` v_s, rad/s), valve compensation when `valve_time_constant` (s) is
+    /// given: preview by `valve_transport_delay` (s) and a lead of `lead_ratio` τ / τ_f.
+    #[pyo3(signature = (model=None, feedforward=false, b0_schedule=false, friction_velocity=0.01, valve_time_constant=None, valve_transport_delay=0.0, lead_ratio=1.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn with_options(&self, model: Option<PyRef<'_, AntagonisticJoint>>, feedforward: bool, b0_schedule: bool, friction_velocity: f64,
+                    valve_time_constant: Option<f64>, valve_transport_delay: f64, lead_ratio: f64) -> PyResult<Self> {
+        let model = model.map(|m| PairModel::new(m.0, friction_velocity)).transpose().map_err(err)?;
+        let period = match &self.params {
+            CoreController::Npsmc(c) => c.leso().period(),
+            CoreController::Adrc(c) => c.leso().period(),
+            other => return Err(PyValueError::new_err(format!("{}: the control options need a LESO-based controller (npsmc, adrc)", other.name()))),
+        };
+        let valve = valve_time_constant
+            .map(|tau| ValveCompensation::new(tau, valve_transport_delay, lead_ratio, period))
+            .transpose()
+            .map_err(err)?;
+        let options = ControlOptions::new(model, feedforward, b0_schedule, valve).map_err(err)?;
+        let params = match self.params {
+            CoreController::Npsmc(c) => CoreController::Npsmc(c.with_options(options)),
+            CoreController::Adrc(c) => CoreController::Adrc(c.with_options(options)),
+            other => other,
+        };
+        Ok(JointController::of(params))
+    }
+
+    /// Samples of reference preview the loop gives this controller (valve compensation).
+    #[getter]
+    fn preview_samples(&self) -> usize {
+        self.params.preview_samples()
     }
 
     /// The controller's name: "pid", "psmc", "npsmc" or "adrc".

@@ -152,6 +152,8 @@ pub(crate) struct ArmLoop {
     names: Vec<String>,
     /// The fault injected, if any (`faults.rs`).
     fault: Option<FaultInjector>,
+    /// Samples of reference preview per joint (a controller's valve compensation).
+    preview: [usize; MAX_JOINTS],
 }
 
 impl ArmLoop {
@@ -182,6 +184,13 @@ impl ArmLoop {
         }
         self.log.push(s);
         self.stopped.is_none()
+    }
+
+    /// The references the controllers get at period `k`: each joint's `preview` samples
+    /// ahead, held at the last sample (the errors stay measured against `reference[k]`).
+    fn controller_reference(&self, k: usize) -> [Reference; MAX_JOINTS] {
+        let last = self.reference.len() - 1;
+        core::array::from_fn(|i| self.reference[(k + self.preview[i]).min(last)][i])
     }
 }
 
@@ -291,6 +300,7 @@ impl ArmLoop {
             stopped: None,
             names,
             fault,
+            preview: core::array::from_fn(|i| if i < n { ctrls[i].preview_samples() } else { 0 }),
         })
     }
 
@@ -337,13 +347,15 @@ impl ArmLoop {
         };
         let t = k as f64 * self.plant.period();
         let d = Dynamics::External(states);
-        let s = match &mut self.fault {
+        let r = self.controller_reference(k);
+        let mut s = match &mut self.fault {
             Some(f) => {
                 f.at(t);
-                self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &d, t, f)
+                self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &d, t, f)
             }
-            None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &d, t),
+            None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &d, t),
         };
+        s.reference = self.reference[k];
         out.copy_from_slice(&s.torque[..out.len()]);
         if !self.record(s) {
             out.fill(0.0);
@@ -392,13 +404,15 @@ impl ArmLoop {
                 }
                 let t = k as f64 * self.plant.period();
                 let dynamics = Dynamics::Decoupled(d[k]);
-                let s = match &mut self.fault {
+                let r = self.controller_reference(k);
+                let mut s = match &mut self.fault {
                     Some(f) => {
                         f.at(t);
-                        self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &dynamics, t, f)
+                        self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &dynamics, t, f)
                     }
-                    None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &dynamics, t),
+                    None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &dynamics, t),
                 };
+                s.reference = self.reference[k];
                 self.record(s);
             }
         });

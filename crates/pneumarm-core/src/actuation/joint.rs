@@ -113,6 +113,16 @@ impl JointLoad {
         self.gravity_torque
     }
 
+    /// Coulomb friction torque τ_c, N m.
+    pub fn coulomb_friction(&self) -> f64 {
+        self.coulomb_friction
+    }
+
+    /// Viscous friction b, N m s/rad.
+    pub fn viscous_friction(&self) -> f64 {
+        self.viscous_friction
+    }
+
     /// Gravity torque `-G sin(θ + φ)` at `angle`, N m.
     #[inline]
     pub fn gravity(&self, angle: f64) -> f64 {

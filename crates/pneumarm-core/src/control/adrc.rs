@@ -16,6 +16,7 @@
 use crate::control::controller::{inputs_ok, Controller, OutputLimits, Reference, Terms};
 use crate::error::{positive, ParamError};
 use crate::control::observer::{LesoParams, LesoState};
+use crate::control::options::{ControlOptions, OptionsState};
 
 /// Linear ADRC: closed-loop bandwidth and observer.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,6 +24,8 @@ pub struct AdrcParams {
     closed_loop_bandwidth: f64,
     leso: LesoParams,
     limits: OutputLimits,
+    /// Feed-forward, b0 scheduling and valve compensation (options.rs); none: the plain ADRC.
+    options: ControlOptions,
 }
 
 /// ADRC data.
@@ -32,6 +35,8 @@ pub struct AdrcState {
     pub leso: LesoState,
     /// Last command, the LESO's next input.
     pub command: f64,
+    /// The options' data (options.rs).
+    pub options: OptionsState,
 }
 
 impl AdrcParams {
@@ -41,7 +46,23 @@ impl AdrcParams {
             closed_loop_bandwidth: positive("closed_loop_bandwidth", closed_loop_bandwidth)?,
             leso,
             limits,
+            options: ControlOptions::NONE,
         })
+    }
+
+    /// The same controller with `options` (options.rs).
+    pub fn with_options(self, options: ControlOptions) -> Self {
+        AdrcParams { options, ..self }
+    }
+
+    /// The options it carries.
+    pub fn options(&self) -> &ControlOptions {
+        &self.options
+    }
+
+    /// The observer design.
+    pub fn leso(&self) -> &LesoParams {
+        &self.leso
     }
 }
 
@@ -49,7 +70,7 @@ impl Controller for AdrcParams {
     type State = AdrcState;
 
     fn initial_state(&self, measurement: f64) -> AdrcState {
-        AdrcState { leso: LesoState::at(measurement), command: 0.0 }
+        AdrcState { leso: LesoState::at(measurement), command: 0.0, options: self.options.initial_state() }
     }
 
     #[inline]
@@ -58,18 +79,23 @@ impl Controller for AdrcParams {
             return self.limits.neutral();
         }
         let mut leso = s.leso;
-        self.leso.update(&mut leso, measurement, s.command);
+        self.leso.update(&mut leso, measurement, self.options.observer_input(&s.options, s.command));
         let w = self.closed_loop_bandwidth;
-        let u = (r.acceleration + 2.0 * w * (r.velocity - leso.velocity)
+        let (b0, spring) = (self.leso.input_gain(), self.leso.spring_command(&leso));
+        let sh = self.options.shape(r, measurement, s.command, b0, self.leso.spring_compensation());
+        let u = (sh.acceleration + 2.0 * w * (r.velocity - leso.velocity)
             + w * w * (r.position - leso.position)
             - leso.disturbance)
-            / self.leso.input_gain()
-            + self.leso.spring_command(&leso);
-        if !(u.is_finite() && leso.disturbance.is_finite()) {
+            / sh.input_gain
+            + spring
+            + sh.feedforward;
+        let (command, options) = self.options.finish(&s.options, u, &sh, spring, b0, &self.limits);
+        if !(u.is_finite() && leso.disturbance.is_finite() && options.is_finite()) {
             return self.limits.neutral();
         }
         s.leso = leso;
-        s.command = self.limits.saturate(u);
+        s.command = command;
+        s.options = options;
         s.command
     }
 

@@ -54,6 +54,16 @@ impl JointController {
             JointController::Adrc(_) => "adrc",
         }
     }
+
+    /// Samples of reference preview the loop should give this controller (valve compensation
+    /// of NPSMC or ADRC, options.rs); 0 for the others.
+    pub fn preview_samples(&self) -> usize {
+        match self {
+            JointController::Npsmc(c) => c.options().preview_samples(),
+            JointController::Adrc(c) => c.options().preview_samples(),
+            _ => 0,
+        }
+    }
 }
 
 impl Controller for JointController {

@@ -8,3 +8,6 @@ pub mod psmc;
 pub mod npsmc;
 pub mod adrc;
 pub mod joint_controller;
+pub mod feedforward;
+pub mod valve_compensation;
+pub mod options;

@@ -36,6 +36,7 @@
 use crate::control::controller::{inputs_ok, Controller, OutputLimits, Reference, Terms};
 use crate::error::{non_negative, positive, ParamError};
 use crate::control::observer::{LesoParams, LesoState};
+use crate::control::options::{ControlOptions, OptionsState};
 
 /// NPSMC gains and its observer.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,6 +51,8 @@ pub struct NpsmcParams {
     stiffness: f64,
     /// `stiffness / (1 + λ_H T)`: the coupling force per unit free sliding variable.
     sliding_gain: f64,
+    /// Feed-forward, b0 scheduling and valve compensation (options.rs); none: the paper's.
+    options: ControlOptions,
 }
 
 /// NPSMC data: the observer, the proxy and the terms of the last step.
@@ -69,6 +72,8 @@ pub struct NpsmcState {
     pub coupling: f64,
     /// Last command (after output limits), also the input the LESO sees next step.
     pub command: f64,
+    /// The options' data (options.rs).
+    pub options: OptionsState,
 }
 
 impl NpsmcParams {
@@ -95,7 +100,18 @@ impl NpsmcParams {
             limits,
             stiffness,
             sliding_gain: stiffness / (1.0 + lambda * leso.period()),
+            options: ControlOptions::NONE,
         })
+    }
+
+    /// The same controller with `options` (options.rs).
+    pub fn with_options(self, options: ControlOptions) -> Self {
+        NpsmcParams { options, ..self }
+    }
+
+    /// The options it carries.
+    pub fn options(&self) -> &ControlOptions {
+        &self.options
     }
 
     /// The observer design.
@@ -108,7 +124,7 @@ impl Controller for NpsmcParams {
     type State = NpsmcState;
 
     fn initial_state(&self, measurement: f64) -> NpsmcState {
-        NpsmcState { leso: LesoState::at(measurement), proxy: measurement, ..NpsmcState::default() }
+        NpsmcState { leso: LesoState::at(measurement), proxy: measurement, options: self.options.initial_state(), ..NpsmcState::default() }
     }
 
     #[inline]
@@ -117,7 +133,7 @@ impl Controller for NpsmcParams {
             return self.limits.neutral();
         }
         let mut leso = s.leso;
-        self.leso.update(&mut leso, measurement, s.command);
+        self.leso.update(&mut leso, measurement, self.options.observer_input(&s.options, s.command));
         let t = self.leso.period();
         let (x1, x2, x3) = (leso.position, leso.velocity, leso.disturbance);
         let free_coupling = self.kp * (s.proxy - x1) - self.kd * x2;
@@ -126,9 +142,11 @@ impl Controller for NpsmcParams {
             .clamp(-self.coupling_limit, self.coupling_limit);
         let proxy_velocity = (f - free_coupling) / self.stiffness;
         let proxy = s.proxy + t * proxy_velocity;
-        let u = (r.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / self.leso.input_gain()
-            + self.leso.spring_command(&leso);
-        if !(u.is_finite() && proxy.is_finite() && leso.disturbance.is_finite()) {
+        let (b0, spring) = (self.leso.input_gain(), self.leso.spring_command(&leso));
+        let sh = self.options.shape(r, measurement, s.command, b0, self.leso.spring_compensation());
+        let u = (sh.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / sh.input_gain + spring + sh.feedforward;
+        let (command, options) = self.options.finish(&s.options, u, &sh, spring, b0, &self.limits);
+        if !(u.is_finite() && proxy.is_finite() && leso.disturbance.is_finite() && options.is_finite()) {
             return self.limits.neutral();
         }
         s.leso = leso;
@@ -137,7 +155,8 @@ impl Controller for NpsmcParams {
         s.sliding_proxy = r.velocity - proxy_velocity + self.lambda * (r.position - proxy);
         s.sliding_joint = r.velocity - x2 + self.lambda * (r.position - x1);
         s.coupling = f;
-        s.command = self.limits.saturate(u);
+        s.command = command;
+        s.options = options;
         s.command
     }
 

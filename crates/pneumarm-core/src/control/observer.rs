@@ -119,6 +119,11 @@ impl LesoParams {
         self.spring_compensation * state.position
     }
 
+    /// Spring compensation `g_s`, command units per rad (0: none).
+    pub fn spring_compensation(&self) -> f64 {
+        self.spring_compensation
+    }
+
     /// Input-model delay in whole periods.
     pub fn input_delay(&self) -> usize {
         self.input_delay
