@@ -1,8 +1,8 @@
 """The Rust core's criterion benchmarks: controller steps, the joint's and the arm's closed
 loops, and the closed-form kinematics, in one ``cargo bench`` run.
 
-Run: ``python benchmarks/core.py [--markdown] [--smoke]``. Runs the ``joint``, ``arm`` and
-``kinematics`` benches of ``pneumarm-core`` (1 s warm-up, 3 s measurement each), reads
+Run: ``python benchmarks/core.py [--markdown] [--smoke]``. Runs the ``joint``, ``arm``,
+``kinematics`` and ``options`` benches of ``pneumarm-core`` (1 s warm-up, 3 s measurement each), reads
 criterion's median estimates from ``target/criterion``, writes ``benchmarks/results/core.json``
 and prints a Markdown table; ``--markdown`` rewrites BENCHMARKS.md's ``core`` section.
 """
@@ -23,12 +23,17 @@ BENCHES = [
     ("forward", "`Arm::forward`, one pose", 1, "pose", 60.0),
     ("batch/forward_4096_one_core", "`Arm::forward` over 4096 poses, one core", 4096, "pose", None),
     ("batch/inverse_4096_all_branches", "`Arm::inverse` over 4096 poses, every branch", 4096, "pose", None),
+    ("npsmc_options/none", "NPSMC step with input model and spring compensation, no options (options bench)", 1, "step", None),
+    ("npsmc_options/feedforward", "the same with the model feed-forward (docs/options.md)", 1, "step", None),
+    ("npsmc_options/b0_schedule", "the same with b0 scheduling", 1, "step", None),
+    ("npsmc_options/valve_preview", "the same with the valve lead (preview is the loop's)", 1, "step", None),
+    ("npsmc_options/all", "the same with all three options (target: at most 30 ns over `none`)", 1, "step", None),
 ]
 
 
 def main() -> None:
     args = arguments(__doc__, "core")
-    criterion(["joint", "arm", "kinematics"], args.smoke)
+    criterion(["joint", "arm", "kinematics", "options"], args.smoke)
     rows = []
     for bench, what, items, item, target in BENCHES:
         ns = criterion_median_ns(bench)
@@ -41,7 +46,12 @@ def main() -> None:
         met = "" if r["target_ns"] is None else ("yes" if r["ns_per_item"] <= r["target_ns"] else "no")
         lines.append(f"| `{r['bench']}` | {r['what']} | {median} | {r['ns_per_item']:.1f} ns/{r['item']} "
                      f"({1e3 / r['ns_per_item']:.2f} M/s) | {target} | {met} |")
-    publish("core", {"rows": rows}, "\n".join(lines),
+    ns = {r["bench"]: r["ns_per_item"] for r in rows}
+    overhead = {k: ns[f"npsmc_options/{k}"] - ns["npsmc_options/none"] for k in ("feedforward", "b0_schedule", "valve_preview", "all")}
+    lines += ["", "Control options (docs/options.md) over the same step without them: "
+              + ", ".join(f"{k} {v:+.1f} ns" for k, v in overhead.items())
+              + f"; all three {'within' if overhead['all'] <= 30.0 else 'over'} the 30 ns target."]
+    publish("core", {"rows": rows, "options_overhead_ns": overhead}, "\n".join(lines),
             "`python benchmarks/core.py --markdown` (criterion medians, one `cargo bench` run)", args.markdown, args.smoke)
 
 

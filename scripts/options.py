@@ -1,8 +1,8 @@
 """The controller options on the scorecard (docs/options.md): NPSMC and ADRC without options,
-with each option of ``[controllers.options]`` alone, and with all of them, each variant over
-the same battery (``pneumarm evaluate``'s, the whole of it unless ``--quick``/``--cases``).
+with each option of ``[controllers.options]`` alone (the valve preview also with a lead of
+ratio 1.5), feed-forward with preview, and all three, each variant over the same battery (``pneumarm evaluate``'s, the whole of it unless ``--quick``/``--cases``).
 
-    python scripts/options.py --out out/options               # the whole battery, 5 variants
+    python scripts/options.py --out out/options               # the whole battery, every variant
     python scripts/options.py --quick --out out/options-quick # four cases: a first look
     python scripts/options.py --out out/options --publish     # also results/reference/options.json
 
@@ -22,6 +22,9 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+# This folder holds numbers.py, which would shadow the standard library's `numbers` (numpy needs it).
+if sys.path and Path(sys.path[0]).resolve() == ROOT / "scripts":
+    sys.path.pop(0)
 
 #: Variant name -> the ``--set`` overrides that make it.
 VARIANTS = {
@@ -29,6 +32,8 @@ VARIANTS = {
     "feedforward": ["controllers.options.feedforward=true"],
     "b0_schedule": ["controllers.options.b0_schedule=true"],
     "valve_preview": ["controllers.options.valve_preview=true"],
+    "valve_lead": ["controllers.options.valve_preview=true", "controllers.options.lead_ratio=1.5"],
+    "feedforward_preview": ["controllers.options.feedforward=true", "controllers.options.valve_preview=true"],
     "all": ["controllers.options.feedforward=true", "controllers.options.b0_schedule=true",
             "controllers.options.valve_preview=true"],
 }
@@ -83,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=Path("out/options"), help="output folder")
     ap.add_argument("--controller", action="append", choices=("npsmc", "adrc"), help="default: both")
-    ap.add_argument("--variant", action="append", choices=tuple(VARIANTS), help="default: all five")
+    ap.add_argument("--variant", action="append", choices=tuple(VARIANTS), help="default: all of them")
     ap.add_argument("--quick", action="store_true", help="the scorecard's four-case battery")
     ap.add_argument("--cases", action="append", default=[], metavar="PATH/PLANT", help="as pneumarm evaluate's")
     ap.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")

@@ -52,7 +52,7 @@ def test_options_reach_the_lesos_of_muscle_pairs_only(desc):
     motor = next(j.name for j in on.model.joints if j.is_motor)
     args = models.control_options(on, "npsmc", pma)
     valve = on.model.joint(pma).left.valve
-    assert args["feedforward"] and args["b0_schedule"] and args["lead_ratio"] == 3.0
+    assert args["feedforward"] and args["b0_schedule"] and args["lead_ratio"] == 1.0
     assert args["valve_time_constant"] == valve.time_constant and args["valve_transport_delay"] == valve.transport_delay
     for kind in ("npsmc", "adrc"):
         assert models.controller(on, kind, pma).preview_samples == round(valve.transport_delay / on.control.period)

@@ -300,7 +300,7 @@ class ControllerOptions:
     feedforward: bool = False
     b0_schedule: bool = False
     valve_preview: bool = False
-    lead_ratio: float = 3.0
+    lead_ratio: float = 1.0
     friction_velocity: float = 0.01
 
     @property

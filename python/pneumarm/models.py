@@ -334,10 +334,11 @@ def control_options(desc: Description, kind: str, joint_name: str) -> dict | Non
     if not o.any or kind not in ("npsmc", "adrc") or desc.model.joint(joint_name).is_motor:
         return None
     j = desc.model.joint(joint_name)
+    valves = (j.left.valve, j.right.valve)
     out = dict(model=pma_joint(desc, joint_name, desc.model), feedforward=o.feedforward,
-               b0_schedule=o.b0_schedule, friction_velocity=o.friction_velocity)
+               b0_schedule=o.b0_schedule, friction_velocity=o.friction_velocity,
+               valve_lag=sum(v.time_constant for v in valves) / 2)
     if o.valve_preview:
-        valves = (j.left.valve, j.right.valve)
         out.update(valve_time_constant=sum(v.time_constant for v in valves) / 2,
                    valve_transport_delay=sum(v.transport_delay for v in valves) / 2, lead_ratio=o.lead_ratio)
     return out

@@ -23,10 +23,10 @@ fn steps(c: &mut Criterion) {
     let base = NpsmcParams::new(1259.0, 107.0, 22.0, 10.7, leso, OutputLimits::symmetric(3.0e5).unwrap()).unwrap();
     let variants = [
         ("none", ControlOptions::NONE),
-        ("feedforward", ControlOptions::new(Some(model), true, false, None).unwrap()),
-        ("b0_schedule", ControlOptions::new(Some(model), false, true, None).unwrap()),
-        ("valve_preview", ControlOptions::new(None, false, false, Some(valve)).unwrap()),
-        ("all", ControlOptions::new(Some(model), true, true, Some(valve)).unwrap()),
+        ("feedforward", ControlOptions::new(Some(model), true, false, None, 0.03, 1e-3).unwrap()),
+        ("b0_schedule", ControlOptions::new(Some(model), false, true, None, 0.03, 1e-3).unwrap()),
+        ("valve_preview", ControlOptions::new(None, false, false, Some(valve), 0.03, 1e-3).unwrap()),
+        ("all", ControlOptions::new(Some(model), true, true, Some(valve), 0.03, 1e-3).unwrap()),
     ];
     let mut group = c.benchmark_group("npsmc_options");
     for (name, options) in variants {

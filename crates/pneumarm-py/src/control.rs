@@ -194,11 +194,12 @@ impl JointController {
     /// The same NPSMC or ADRC with the options beyond the paper (core `control/options.rs`):
     /// `feedforward` and `b0_schedule` from `model` (the model's muscle pair and load, with
     /// `friction_velocity` v_s, rad/s), valve compensation when `valve_time_constant` (s) is
-    /// given: preview by `valve_transport_delay` (s) and a lead of `lead_ratio` τ / τ_f.
-    #[pyo3(signature = (model=None, feedforward=false, b0_schedule=false, friction_velocity=0.01, valve_time_constant=None, valve_transport_delay=0.0, lead_ratio=1.0))]
+    /// given: preview by `valve_transport_delay` (s) and a lead of `lead_ratio` τ / τ_f;
+    /// `valve_lag` (s), the model valve's time constant, for b0 scheduling's pressure estimate.
+    #[pyo3(signature = (model=None, feedforward=false, b0_schedule=false, friction_velocity=0.01, valve_time_constant=None, valve_transport_delay=0.0, lead_ratio=1.0, valve_lag=0.03))]
     #[allow(clippy::too_many_arguments)]
     fn with_options(&self, model: Option<PyRef<'_, AntagonisticJoint>>, feedforward: bool, b0_schedule: bool, friction_velocity: f64,
-                    valve_time_constant: Option<f64>, valve_transport_delay: f64, lead_ratio: f64) -> PyResult<Self> {
+                    valve_time_constant: Option<f64>, valve_transport_delay: f64, lead_ratio: f64, valve_lag: f64) -> PyResult<Self> {
         let model = model.map(|m| PairModel::new(m.0, friction_velocity)).transpose().map_err(err)?;
         let period = match &self.params {
             CoreController::Npsmc(c) => c.leso().period(),
@@ -209,7 +210,7 @@ impl JointController {
             .map(|tau| ValveCompensation::new(tau, valve_transport_delay, lead_ratio, period))
             .transpose()
             .map_err(err)?;
-        let options = ControlOptions::new(model, feedforward, b0_schedule, valve).map_err(err)?;
+        let options = ControlOptions::new(model, feedforward, b0_schedule, valve, valve_lag, period).map_err(err)?;
         let params = match self.params {
             CoreController::Npsmc(c) => CoreController::Npsmc(c.with_options(options)),
             CoreController::Adrc(c) => CoreController::Adrc(c.with_options(options)),

@@ -82,7 +82,7 @@ impl Controller for AdrcParams {
         self.leso.update(&mut leso, measurement, self.options.observer_input(&s.options, s.command));
         let w = self.closed_loop_bandwidth;
         let (b0, spring) = (self.leso.input_gain(), self.leso.spring_command(&leso));
-        let sh = self.options.shape(r, measurement, s.command, b0, self.leso.spring_compensation());
+        let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
         let u = (sh.acceleration + 2.0 * w * (r.velocity - leso.velocity)
             + w * w * (r.position - leso.position)
             - leso.disturbance)

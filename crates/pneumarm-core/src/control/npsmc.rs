@@ -143,7 +143,7 @@ impl Controller for NpsmcParams {
         let proxy_velocity = (f - free_coupling) / self.stiffness;
         let proxy = s.proxy + t * proxy_velocity;
         let (b0, spring) = (self.leso.input_gain(), self.leso.spring_command(&leso));
-        let sh = self.options.shape(r, measurement, s.command, b0, self.leso.spring_compensation());
+        let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
         let u = (sh.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / sh.input_gain + spring + sh.feedforward;
         let (command, options) = self.options.finish(&s.options, u, &sh, spring, b0, &self.limits);
         if !(u.is_finite() && proxy.is_finite() && leso.disturbance.is_finite() && options.is_finite()) {

@@ -11,7 +11,8 @@
 //!   part of the command buys θ̈_d: it models `b u_fb + θ̈_d`, and `F̂` holds only the residual
 //!   (the model's errors, coupling, load).
 //! - **b0 scheduling**: `b = b0 ρ(θ, ΔP)` with ρ = [`PairModel::input_gain_ratio`] at the
-//!   reading and the last command; the observer models `b u_fb` the same way.
+//!   reading and the ΔP the valves hold (estimated: the commands through the model valve's
+//!   lag); the observer models `b u_fb` the same way.
 //! - **valve compensation**: the whole command passes the lead (the valve then acts on it
 //!   `τ / τ_f` times faster) and the loop previews the reference
 //!   ([`ControlOptions::preview_samples`]).
@@ -38,6 +39,8 @@ pub struct ControlOptions {
     feedforward: bool,
     b0_schedule: bool,
     valve: Option<ValveCompensation>,
+    /// `1 - e^{-T/τ}` of the model valve's lag: the pressure estimate's step.
+    pressure_factor: f64,
 }
 
 /// The options' data: the observer's next input and the lead filters' low-passes.
@@ -49,6 +52,8 @@ pub struct OptionsState {
     pub feedforward: f64,
     /// b0 ratio ρ of the last step.
     pub input_gain_ratio: f64,
+    /// The ΔP the valves hold now, estimated: the commands through the model valve's lag.
+    pub pressure_difference: f64,
     lead_command: f64,
     lead_known: f64,
 }
@@ -68,18 +73,24 @@ pub struct Shaping {
 
 impl ControlOptions {
     /// No options: the paper's controller.
-    pub const NONE: ControlOptions = ControlOptions { model: None, feedforward: false, b0_schedule: false, valve: None };
+    pub const NONE: ControlOptions = ControlOptions { model: None, feedforward: false, b0_schedule: false, valve: None, pressure_factor: 1.0 };
 
     /// `model` of the muscle pair (needed by `feedforward` and `b0_schedule`; a motor joint
-    /// has none), and valve compensation, if any. A missing model is reported as the
-    /// parameter `feedforward` or `b0_schedule` (value 1 = on, valid range `[0, 0]`).
-    pub fn new(model: Option<PairModel>, feedforward: bool, b0_schedule: bool, valve: Option<ValveCompensation>) -> Result<Self, ParamError> {
+    /// has none), valve compensation, if any, and the model valve's `valve_lag` τ (s, in
+    /// `(0, 10]`) with the controller `period` T (s, > 0), with which b0 scheduling estimates
+    /// the pressures the valves hold (the commands through the lag: a chattering command does
+    /// not make b0 chatter). A missing model is reported as the parameter `feedforward` or
+    /// `b0_schedule` (value 1 = on, valid range `[0, 0]`).
+    pub fn new(model: Option<PairModel>, feedforward: bool, b0_schedule: bool, valve: Option<ValveCompensation>,
+               valve_lag: f64, period: f64) -> Result<Self, ParamError> {
         for (name, on) in [("feedforward", feedforward), ("b0_schedule", b0_schedule)] {
             if on && model.is_none() {
                 return Err(ParamError { name, value: 1.0, min: 0.0, max: 0.0, min_open: false, max_open: false });
             }
         }
-        Ok(ControlOptions { model, feedforward, b0_schedule, valve })
+        let t = crate::error::positive("period", period)?;
+        let lag = crate::error::check("valve_lag", valve_lag, 0.0, crate::actuation::valve::TIME_BOUND, true, false)?;
+        Ok(ControlOptions { model, feedforward, b0_schedule, valve, pressure_factor: 1.0 - libm::exp(-t / lag) })
     }
 
     /// Whether any option is on.
@@ -108,14 +119,14 @@ impl ControlOptions {
         }
     }
 
-    /// The law's changes for reference `r`, reading `measurement`, last command
-    /// `last_command`, nominal `b0` and spring compensation `g_s` (command per rad).
+    /// The law's changes for reference `r`, reading `measurement`, the options' state `s`,
+    /// nominal `b0` and spring compensation `g_s` (command per rad).
     #[inline]
-    pub fn shape(&self, r: &Reference, measurement: f64, last_command: f64, b0: f64, spring: f64) -> Shaping {
+    pub fn shape(&self, r: &Reference, measurement: f64, s: &OptionsState, b0: f64, spring: f64) -> Shaping {
         let mut out = Shaping { acceleration: r.acceleration, input_gain: b0, feedforward: 0.0, ratio: 1.0, known_acceleration: 0.0 };
         if let Some(m) = &self.model {
             if self.b0_schedule {
-                out.ratio = m.input_gain_ratio(measurement, last_command);
+                out.ratio = m.input_gain_ratio(measurement, s.pressure_difference);
                 out.input_gain = b0 * out.ratio;
             }
             if self.feedforward {
@@ -138,6 +149,7 @@ impl ControlOptions {
             None => (u, known),
         };
         let command = limits.saturate(compensated);
+        next.pressure_difference += (command - next.pressure_difference) * self.pressure_factor;
         next.observer_input = spring_command + shaping.ratio * (command - spring_command) - known;
         next.feedforward = shaping.feedforward;
         next.input_gain_ratio = shaping.ratio;
@@ -150,6 +162,7 @@ impl OptionsState {
     #[inline]
     pub fn is_finite(&self) -> bool {
         self.observer_input.is_finite() && self.lead_command.is_finite() && self.lead_known.is_finite()
+            && self.pressure_difference.is_finite()
     }
 }
 
@@ -209,7 +222,7 @@ mod tests {
         let b0 = j.input_gain(0.0);
         let leso = LesoParams::new(150.0, b0, T).unwrap();
         let limits = OutputLimits::new(j.pressure_difference_range().0, j.pressure_difference_range().1).unwrap();
-        let ff = ControlOptions::new(Some(model), true, false, None).unwrap();
+        let ff = ControlOptions::new(Some(model), true, false, None, 0.03, T).unwrap();
         let adrc = AdrcParams::new(15.0, leso, limits).unwrap();
         let (e_plain, d_plain) = run(&adrc, |s| s.leso.disturbance);
         let (e_ff, d_ff) = run(&adrc.with_options(ff), |s| s.leso.disturbance);
@@ -231,7 +244,7 @@ mod tests {
         let b0 = 2.0e-4;
         let leso = LesoParams::new(150.0, b0, T).unwrap();
         let c = AdrcParams::new(15.0, leso, OutputLimits::symmetric(3e5).unwrap()).unwrap()
-            .with_options(ControlOptions::new(Some(model), false, true, None).unwrap());
+            .with_options(ControlOptions::new(Some(model), false, true, None, 0.03, T).unwrap());
         let mut s = c.initial_state(0.4);
         let u = c.step(&mut s, &Reference::hold(0.5), 0.4);
         let rho = j.input_gain(0.4) / j.input_gain(0.0);
@@ -246,7 +259,7 @@ mod tests {
         let j = elbow();
         let model = PairModel::new(j, 0.01).unwrap();
         let valve = ValveCompensation::new(0.03, 0.005, 3.0, T).unwrap();
-        let all = ControlOptions::new(Some(model), true, true, Some(valve)).unwrap();
+        let all = ControlOptions::new(Some(model), true, true, Some(valve), 0.03, T).unwrap();
         assert_eq!(all.preview_samples(), 5);
         let leso = LesoParams::new(150.0, j.input_gain(0.0), T).unwrap();
         let c = NpsmcParams::new(200.0, 25.0, 10.0, 50.0, leso, OutputLimits::symmetric(3e5).unwrap()).unwrap().with_options(all);
@@ -260,7 +273,8 @@ mod tests {
             assert_eq!(u, c.step(&mut fresh, &r, 0.001 * k as f64));
             assert!(u.abs() <= 3e5);
         }
-        assert_eq!(ControlOptions::new(None, true, false, None).unwrap_err().name, "feedforward");
-        assert_eq!(ControlOptions::new(None, false, true, None).unwrap_err().name, "b0_schedule");
+        assert_eq!(ControlOptions::new(None, true, false, None, 0.03, T).unwrap_err().name, "feedforward");
+        assert_eq!(ControlOptions::new(None, false, true, None, 0.03, T).unwrap_err().name, "b0_schedule");
+        assert_eq!(ControlOptions::new(None, false, false, None, 0.0, T).unwrap_err().name, "valve_lag");
     }
 }
