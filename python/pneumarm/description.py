@@ -312,6 +312,27 @@ class PressureLoop:
 
 
 @dataclass(frozen=True)
+class ControllerOptions:
+    """``[controllers.options]``: the options beyond the paper for the LESO-based controllers
+    (NPSMC, ADRC; docs/options.md), each off by default. ``feedforward``: the static muscle
+    model's ΔP for the reference's torque; ``b0_schedule``: b0 from the model's ∂τ/∂ΔP at
+    the angle and pressures; ``valve_preview``: the reference previewed by the model valve's
+    delay and its lag inverted by a lead of ``lead_ratio`` τ/τ_f (1: preview only);
+    ``friction_velocity`` (rad/s) smooths Coulomb friction in the feed-forward."""
+
+    feedforward: bool = False
+    b0_schedule: bool = False
+    valve_preview: bool = False
+    lead_ratio: float = 1.0
+    friction_velocity: float = 0.01
+
+    @property
+    def any(self) -> bool:
+        """Whether any option is on."""
+        return self.feedforward or self.b0_schedule or self.valve_preview
+
+
+@dataclass(frozen=True)
 class Controllers:
     """Controller design settings and every joint's gains (``gains[kind][joint]``)."""
 
@@ -325,6 +346,7 @@ class Controllers:
     where: dict[str, str] = field(compare=False, repr=False)
     observer_anti_windup: bool = False   # the LESO's conditional integration (observer.rs)
     pressure_loop: PressureLoop = PressureLoop(False, 0.03)
+    options: ControllerOptions = ControllerOptions()
 
     def input_gain_scale(self, kind: str, motor: bool) -> float:
         """b0 / nominal input gain of a LESO-based controller ``kind``."""
@@ -988,7 +1010,7 @@ def _arm(canonical: dict) -> PhysicalArm:
 
 def _controllers(layers: _Layers, data: dict, model: PhysicalArm, plant: PhysicalArm) -> Controllers:
     t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "observer_anti_windup", "motor",
-                                             *CONTROLLERS, "pressure_loop"))
+                                             "options", *CONTROLLERS, "pressure_loop"))
     motor = t.table("motor", ("input_gain_scale",))
     tables = {kind: t.table(kind, ("input_gain_scale", "derivative_filter", "defaults", "gains")) for kind in CONTROLLERS}
     gains: dict[str, dict[str, Any]] = {}
@@ -1022,7 +1044,8 @@ def _controllers(layers: _Layers, data: dict, model: PhysicalArm, plant: Physica
         tables["adrc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
         tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where,
         observer_anti_windup=t.boolean("observer_anti_windup"),
-        pressure_loop=_pressure_loop(t.table("pressure_loop", ("enabled", "time_constant")), model, plant))
+        pressure_loop=_pressure_loop(t.table("pressure_loop", ("enabled", "time_constant")), model, plant),
+        options=_controller_options(t))
 
 
 def _pressure_loop(t: _Table, model: PhysicalArm, plant: PhysicalArm) -> PressureLoop:
@@ -1032,6 +1055,12 @@ def _pressure_loop(t: _Table, model: PhysicalArm, plant: PhysicalArm) -> Pressur
         raise t.error("enabled", "the pressure loop needs pressure sensors: set pressure_sensor.present = true "
                                  "(the model and the plant)")
     return loop
+
+
+def _controller_options(t: _Table) -> ControllerOptions:
+    o = t.table("options", ("feedforward", "b0_schedule", "valve_preview", "lead_ratio", "friction_velocity"))
+    return ControllerOptions(o.boolean("feedforward"), o.boolean("b0_schedule"), o.boolean("valve_preview"),
+                             o.number("lead_ratio", lo=1.0, hi=20.0), o.number("friction_velocity", lo=0.0, hi=10.0, lo_open=True))
 
 
 def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -> Experiments:
