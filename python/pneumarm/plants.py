@@ -13,6 +13,11 @@ given as a disturbance), fast enough for sweeps.
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import os
+from pathlib import Path
+
 import numpy as np
 from tqdm import tqdm
 
@@ -45,25 +50,31 @@ def arm_loop(desc: Description, controller: str, reference: np.ndarray, seed: in
                    seed, abort_error=abort, names=list(desc.names))
 
 
-def run_mujoco(loop: ArmLoop, model, data, periods: int, substeps: int, progress=None) -> None:
-    """Up to ``periods`` control periods of ``loop`` on MuJoCo's ``model``/``data`` (timestep
-    T / ``substeps``): the controllers and the first sub-step's torques, then ``substeps - 1``
-    more sub-steps, one ``mj_step`` each. Stops when the loop does; ``progress(1000)`` every
-    1000 periods."""
+@functools.cache
+def mj_step_address() -> int:
+    """The address of ``mj_step`` in the MuJoCo library the ``mujoco`` wheel has loaded
+    (``libmujoco`` beside ``mujoco/__init__.py``), for :meth:`ArmLoop.run_mujoco`.
+
+    Opened with ``RTLD_NOLOAD``: the copy already in the process or an error, never a second
+    one (its globals, callbacks and allocator would be another library's)."""
     import mujoco
 
-    step, run, sub = mujoco.mj_step, loop.step_external, loop.substep_external
-    qpos, qvel, torque = data.qpos, data.qvel, data.qfrc_applied
-    extra = range(substeps - 1)
-    for k in range(periods):
-        if not run(qpos, qvel, torque):
-            break
-        step(model, data)
-        for _ in extra:
-            sub(qpos, qvel, torque)
-            step(model, data)
-        if progress is not None and k % 1000 == 999:
-            progress(1000)
+    folder = Path(mujoco.__file__).parent
+    names = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
+    if not names:
+        raise RuntimeError(f"no libmujoco beside {folder / '__init__.py'}: the native MuJoCo loop needs the mujoco wheel's library")
+    lib = ctypes.CDLL(str(names[0]), mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+    return ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+
+
+def run_mujoco(loop: ArmLoop, model, data, periods: int, substeps: int, progress=None) -> int:
+    """Up to ``periods`` control periods of ``loop`` on MuJoCo's ``model``/``data`` (timestep
+    T / ``substeps``): the controllers and the first sub-step's torques, then ``substeps - 1``
+    more sub-steps, one ``mj_step`` each. The whole loop runs in Rust with the GIL released
+    (:meth:`ArmLoop.run_mujoco`, MuJoCo's own ``mj_step``), in chunks of 1000 periods between
+    which Ctrl-C is seen and ``progress(periods_done)`` called. Stops when the loop does;
+    returns the periods run."""
+    return loop.run_mujoco(model, data, periods, substeps, mj_step_address(), progress)
 
 
 def simulate(desc: Description, plant: str, controller: str, reference: np.ndarray,

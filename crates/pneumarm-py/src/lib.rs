@@ -19,6 +19,7 @@ mod kinematics;
 mod faults;
 mod safety;
 mod sim;
+mod mujoco;
 
 pub(crate) fn err(e: ParamError) -> PyErr {
     PyValueError::new_err(e.to_string())

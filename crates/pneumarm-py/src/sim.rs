@@ -223,9 +223,69 @@ fn external_io<'a>(q: &[f64], v: &[f64], out: &'a mut [f64], n: usize) -> PyResu
     if q.len() < n || v.len() < n || out.len() < n {
         return Err(PyValueError::new_err(format!("qpos, qvel and torque need {n} entries each")));
     }
+    Ok((joint_states(q, v, n), &mut out[..n]))
+}
+
+/// The first `n` joint states of `qpos`, `qvel` (at least `n` entries each), or None if any is
+/// not finite.
+pub(crate) fn joint_states(q: &[f64], v: &[f64], n: usize) -> Option<[JointState; MAX_JOINTS]> {
     let finite = q[..n].iter().chain(&v[..n]).all(|x| x.is_finite());
-    let states = finite.then(|| core::array::from_fn(|i| if i < n { JointState { angle: q[i], velocity: v[i] } } else { JointState::default() }));
-    Ok((states, &mut out[..n]))
+    finite.then(|| core::array::from_fn(|i| if i < n { JointState { angle: q[i], velocity: v[i] } } else { JointState::default() }))
+}
+
+impl ArmLoop {
+    /// Number of joints.
+    pub(crate) fn joints(&self) -> usize {
+        self.plant.joints()
+    }
+
+    /// Controller period T, s.
+    pub(crate) fn period(&self) -> f64 {
+        self.plant.period()
+    }
+
+    /// One period at the simulator's joint `states` (None: not finite), the torques into
+    /// `out` (one per joint); what `step_external` does after reading its arrays.
+    pub(crate) fn external_period(&mut self, states: Option<[JointState; MAX_JOINTS]>, out: &mut [f64]) -> bool {
+        let k = self.log.len();
+        if states.is_none() && self.stopped.is_none() {
+            self.stopped = Some(format!("simulator state not finite at period {k}"));
+        }
+        let running = k < self.reference.len() && self.stopped.is_none();
+        let Some(states) = states.filter(|_| running) else {
+            out.fill(0.0);
+            return false;
+        };
+        let t = k as f64 * self.plant.period();
+        let d = Dynamics::External(states);
+        let s = match &mut self.fault {
+            Some(f) => {
+                f.at(t);
+                self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &d, t, f)
+            }
+            None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &d, t),
+        };
+        out.copy_from_slice(&s.torque[..out.len()]);
+        if !self.record(s) {
+            out.fill(0.0);
+        }
+        true
+    }
+
+    /// One further sub-step at the simulator's joint `states`, the torques into `out`; what
+    /// `substep_external` does after reading its arrays.
+    pub(crate) fn external_substep_at(&mut self, states: Option<[JointState; MAX_JOINTS]>, out: &mut [f64]) {
+        match (states, &self.stopped) {
+            (Some(states), None) => {
+                let t = match &mut self.fault {
+                    Some(f) => self.plant.external_substep_with(&mut self.state, &states, f),
+                    None => self.plant.external_substep(&mut self.state, &states),
+                };
+                out.copy_from_slice(&t[..out.len()])
+            }
+            _ => out.fill(0.0),
+        }
+    }
 }
 
 #[pymethods]
@@ -326,29 +386,7 @@ impl ArmLoop {
     /// the run has been stopped (see `stopped`).
     fn step_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<bool> {
         let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?, self.plant.joints())?;
-        let k = self.log.len();
-        if states.is_none() && self.stopped.is_none() {
-            self.stopped = Some(format!("simulator state not finite at period {k}"));
-        }
-        let running = k < self.reference.len() && self.stopped.is_none();
-        let Some(states) = states.filter(|_| running) else {
-            out.fill(0.0);
-            return Ok(false);
-        };
-        let t = k as f64 * self.plant.period();
-        let d = Dynamics::External(states);
-        let s = match &mut self.fault {
-            Some(f) => {
-                f.at(t);
-                self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &d, t, f)
-            }
-            None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &d, t),
-        };
-        out.copy_from_slice(&s.torque[..out.len()]);
-        if !self.record(s) {
-            out.fill(0.0);
-        }
-        Ok(true)
+        Ok(self.external_period(states, out))
     }
 
     /// One further sub-step of the current period against the external simulator (call it
@@ -356,17 +394,22 @@ impl ArmLoop {
     /// `period / substeps`): writes the actuator torques at `qpos`, `qvel` into `torque`.
     fn substep_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<()> {
         let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?, self.plant.joints())?;
-        match (states, &self.stopped) {
-            (Some(states), None) => {
-                let t = match &mut self.fault {
-                    Some(f) => self.plant.external_substep_with(&mut self.state, &states, f),
-                    None => self.plant.external_substep(&mut self.state, &states),
-                };
-                out.copy_from_slice(&t[..out.len()])
-            }
-            _ => out.fill(0.0),
-        }
+        self.external_substep_at(states, out);
         Ok(())
+    }
+
+    /// Up to `periods` periods on MuJoCo's `model`, `data` (`mujoco.MjModel`, `mujoco.MjData`,
+    /// timestep T / `substeps`) in Rust with the GIL released, calling the `mj_step` at address
+    /// `mj_step` (the wheel's own `libmujoco`, see `pneumarm.plants.mj_step_address`): per period
+    /// `step_external` and a step, then `substeps - 1` times `substep_external` and a step.
+    /// Stops when the loop does; between chunks of 1000 periods checks for Ctrl-C and calls
+    /// `progress(periods_done)`. Returns the periods run in all. `mj_step` must be that
+    /// function's address (a wrong one crashes the interpreter).
+    #[pyo3(signature = (model, data, periods, substeps, mj_step, progress=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn run_mujoco(&mut self, py: Python<'_>, model: &Bound<'_, PyAny>, data: &Bound<'_, PyAny>, periods: usize, substeps: usize, mj_step: usize, progress: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+        crate::mujoco::run(self, py, model, data, periods, substeps, mj_step, progress)?;
+        Ok(self.log.len())
     }
 
     /// The remaining periods on the decoupled plant with `disturbance` (N, n) torques (N m)

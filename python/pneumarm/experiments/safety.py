@@ -241,27 +241,30 @@ def simulate(desc: Description, scenario: str, controller: str) -> dict:
                 total += f6[0]
         return total
 
-    if obstacle is not None:   # out of the way during the approach
-        model.geom_contype[plate] = model.geom_conaffinity[plate] = 0
-    for k in range(periods):
-        if k == begin and obstacle is not None:   # the obstacle is put in place
-            model.geom_contype[plate] = model.geom_conaffinity[plate] = 2
-        if k == event and obstacle is not None:   # the obstacle is taken away
-            model.geom_contype[plate] = model.geom_conaffinity[plate] = 0
-        if k == event and light is not None:      # the payload falls off
+    if obstacle is None:   # nothing read per sub-step: the native loop, split where the model changes
+        first = event if light is not None else periods
+        plants.run_mujoco(loop, model, data, first, substeps)
+        if light is not None:   # the payload falls off
             model.body_mass[last], model.body_ipos[last], model.body_iquat[last], model.body_inertia[last] = light
-        if not loop.step_external(qpos, qvel, torque):
-            break
-        mujoco.mj_step(model, data)
-        peak = plate_force() if obstacle else 0.0
-        for _ in range(substeps - 1):
-            loop.substep_external(qpos, qvel, torque)
+            plants.run_mujoco(loop, model, data, periods - first, substeps)
+    else:   # the plate's contact force is read after every sub-step: MuJoCo stepped from Python
+        model.geom_contype[plate] = model.geom_conaffinity[plate] = 0   # out of the way during the approach
+        for k in range(periods):
+            if k == begin:   # the obstacle is put in place
+                model.geom_contype[plate] = model.geom_conaffinity[plate] = 2
+            if k == event:   # the obstacle is taken away
+                model.geom_contype[plate] = model.geom_conaffinity[plate] = 0
+            if not loop.step_external(qpos, qvel, torque):
+                break
             mujoco.mj_step(model, data)
-            if obstacle:
+            peak = plate_force()
+            for _ in range(substeps - 1):
+                loop.substep_external(qpos, qvel, torque)
+                mujoco.mj_step(model, data)
                 peak = max(peak, plate_force())
-        force[k] = peak
-        if scenario == "contact-soft":
-            spring[k] = data.qpos[n]
+            force[k] = peak
+            if scenario == "contact-soft":
+                spring[k] = data.qpos[n]
     out = loop.results()
     done = loop.steps
     out["time"] = np.arange(done) * desc.control.period - origin(desc)
