@@ -153,3 +153,35 @@ def test_mj_step_is_in_the_one_loaded_libmujoco():
     assert len({m[-1] for m in maps}) == 1   # one copy of the library mapped, no second
     ranges = [tuple(int(x, 16) for x in m[0].split("-")) for m in maps]
     assert any(lo <= address < hi for lo, hi in ranges)
+
+
+def oracle_run_mujoco(loop, model, data, periods, substeps, progress=None):
+    """``plants.run_mujoco`` as it was: the Python loop."""
+    python_loop(loop, model, data, periods, substeps)
+    return loop.steps
+
+
+@pytest.mark.parametrize("scenario", ["payload-drop", "valve-open", "hold-release"])
+def test_safety_scenarios_match_the_python_loop(monkeypatch, scenario):
+    # The payload falls mid-run (a model change between two native calls), a valve fault goes
+    # through the injector's hooks, a hold is the fault's torque on the joint.
+    from pneumarm.experiments import safety
+    desc = description.load()
+    native = safety.simulate(desc, scenario, "npsmc")
+    monkeypatch.setattr(plants, "run_mujoco", oracle_run_mujoco)
+    oracle = safety.simulate(desc, scenario, "npsmc")
+    assert native["stopped"] == oracle["stopped"]
+    assert native["safety"] == oracle["safety"]
+    assert len(native["time"]) == len(oracle["time"]) > 0
+    for k in [k for k in oracle if isinstance(oracle[k], np.ndarray)]:
+        np.testing.assert_allclose(native[k], oracle[k], rtol=0, atol=1e-12, err_msg=k)
+
+
+def test_tracking_matches_the_python_loop(monkeypatch, desc, reference):
+    # plants.simulate as tracking, evaluate, robustness and tuning call it.
+    native = plants.simulate(desc, "mujoco", "adrc", reference[:800], seed=5, progress=False)
+    monkeypatch.setattr(plants, "run_mujoco", oracle_run_mujoco)
+    oracle = plants.simulate(desc, "mujoco", "adrc", reference[:800], seed=5, progress=False)
+    assert native["completed"] == oracle["completed"] == 800 and native["stable"] == oracle["stable"]
+    for k in [k for k in oracle if isinstance(oracle[k], np.ndarray)]:
+        np.testing.assert_allclose(native[k], oracle[k], rtol=0, atol=1e-12, err_msg=k)
