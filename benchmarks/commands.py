@@ -11,6 +11,8 @@ and measures nothing.
 
 from __future__ import annotations
 
+import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -30,15 +32,18 @@ SMOKE = ["experiments.tracking.laps=1", "experiments.tracking.lap_time=1.0", "ex
 TARGETS = {"track": 3.0, "reproduce": 15.0}
 
 
-def wall(args: list[str]) -> float:
-    """Seconds of one ``pneumarm ARGS`` run (it must succeed)."""
+def wall(args: list[str]) -> tuple[float, float]:
+    """Wall and CPU seconds (user + system, the process and its workers) of one
+    ``pneumarm ARGS`` run (it must succeed)."""
     exe = Path(sys.executable).with_name("pneumarm")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     p = subprocess.run([str(exe), *args], capture_output=True, text=True)
     elapsed = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
         sys.exit(f"pneumarm {' '.join(args)} failed ({p.returncode}): {p.stderr[-2000:]}")
-    return elapsed
+    return elapsed, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> None:
@@ -49,13 +54,22 @@ def main() -> None:
                  for i in range(1 if args.smoke else 3)]
         reproduce = wall(["reproduce", "--quiet", "--out", f"{tmp}/reproduce", *extra,
                           *(["--plant", "decoupled"] if args.smoke else [])])
-    t = {"track": statistics.median(track), "reproduce": reproduce}
-    lines = ["| command | wall s | target s | met |", "|---|---|---|---|",
-             f"| `pneumarm track --quiet` (4 controllers, MuJoCo arm, no render; median of {len(track)}) | "
-             f"{t['track']:.2f} | {TARGETS['track']:.0f} | {'yes' if t['track'] <= TARGETS['track'] else 'no'} |",
-             f"| `pneumarm reproduce --quiet` (every experiment, renders, report; one run) | {t['reproduce']:.2f} | "
-             f"{TARGETS['reproduce']:.0f} | {'yes' if t['reproduce'] <= TARGETS['reproduce'] else 'no'} |"]
-    publish("commands", {"wall_s": t, "track_runs_s": track, "targets_s": TARGETS}, "\n".join(lines),
+    t = {"track": statistics.median(w for w, _ in track), "reproduce": reproduce[0]}
+    cpu = {"track": statistics.median(c for _, c in track), "reproduce": reproduce[1]}
+    cores = os.cpu_count() or 1
+
+    def row(what, k):
+        return (f"| {what} | {t[k]:.2f} | {cpu[k]:.2f} | {cpu[k] / cores:.2f} | {TARGETS[k]:.0f} | "
+                f"{'yes' if t[k] <= TARGETS[k] else 'no'} |")
+
+    lines = [f"| command | wall s | CPU s (all processes) | CPU s / {cores} cores (the wall time on an idle machine, "
+             f"at best) | target wall s | met |", "|---|---|---|---|---|---|",
+             row(f"`pneumarm track --quiet` (4 controllers, MuJoCo arm, no render; median of {len(track)})", "track"),
+             row("`pneumarm reproduce --quiet` (every experiment, renders, report; one run)", "reproduce"),
+             "", "On a machine shared with other work the wall time is mostly waiting for a core; the CPU time "
+                 "is what the command itself costs."]
+    publish("commands", {"wall_s": t, "cpu_s": cpu, "track_runs_s": [list(r) for r in track], "targets_s": TARGETS},
+            "\n".join(lines),
             "`python benchmarks/commands.py --markdown`", args.markdown, args.smoke)
 
 
