@@ -132,8 +132,8 @@ impl ArmPlant {
 /// Every joint's `Supervisor` stands between its controller and its actuator (see
 /// `docs/safety.md`); its mode is logged every period and its transitions kept.
 /// `reference` is (N, n, 3) of (θ_d, θ̇_d, θ̈_d) per period and joint (n joints). Either call
-/// `step_external` once per period from a multibody simulator, or `run_decoupled` for the
-/// whole run on the decoupled plant. `results()` gives every logged period.
+/// `step_external` once per period from a multibody simulator, `run_mujoco` for the whole run
+/// on MuJoCo in one native call, or `run_decoupled` for the whole run on the decoupled plant. `results()` gives every logged period.
 #[pyclass(module = "pneumarm._core")]
 pub(crate) struct ArmLoop {
     plant: CoreArmPlant,
