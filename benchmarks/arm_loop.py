@@ -119,8 +119,9 @@ def main() -> None:
                  f"(substeps = {substeps}). Target: the MuJoCo closed loop at most 1.15× a bare `mj_step` of "
                  f"the same model: {'met' if t_closed / t_bare <= 1.15 else 'not met'} ({t_closed / t_bare:.2f}×; the Python "
                  f"loop it replaced {t_py / t_bare:.2f}×). Against MuJoCo stepping the same motion alone "
-                 f"{t_closed / t_same:.2f}×: the rest, {(t_closed - t_same) * 1e6:.1f} µs a period, is the loop's own "
-                 f"Rust work (the decoupled row, without its Eq. 2 integration, is most of it)."]
+                 f"{t_closed / t_same:.2f}×, the rest being the loop's own work in Rust (encoders, controllers, "
+                 f"supervisors, valves, muscles, motor, logging). The rows are medians of interleaved repeats on a "
+                 f"shared machine: compare ratios within one run, and expect a few per cent of noise."]
     publish("arm_loop", {"periods": n, "substeps": substeps, "repeats": repeats,
                          "us_per_period": {"bare": t_bare * 1e6, "c_loop": t_c * 1e6, "closed": t_closed * 1e6,
                                            "python_loop": t_py * 1e6, "decoupled": t_dec * 1e6,
