@@ -20,6 +20,7 @@ mod faults;
 mod pressure;
 mod safety;
 mod sim;
+mod mujoco;
 
 pub(crate) fn err(e: ParamError) -> PyErr {
     PyValueError::new_err(e.to_string())
