@@ -95,6 +95,44 @@ def test_muscle_hysteresis_degrades_the_fit():
     assert errors["coulomb_friction"] > 0.05 and errors["viscous_friction"] > 0.3
 
 
+def test_hysteresis_width_identified_with_the_joint(tmp_path):
+    """The same plant with the loop in the fit (its stroke known, 4 mm): the half-width
+    comes out as the plant's 15 N and J, G, φ, b0 and both frictions as without a loop."""
+    desc = _desc("elbow", hysteresis=15.0)
+    columns = ij.simulate_log(desc, "elbow", ij.excitation(desc, "elbow"), seed=3)
+    path = ij.write_csv(columns, tmp_path / "elbow.csv")
+    result = ij.run(path, desc, "elbow", tmp_path / "fit")
+    assert result["hysteresis"]["identified"]
+    assert result["hysteresis"]["value_n"] == pytest.approx(15.0, rel=0.02)
+    assert result["description"]["muscles"]["mas20_300"]["hysteresis_half_width"] == result["hysteresis"]["value_n"]
+    found = {k: v["value"] for k, v in result["identified"].items()}
+    for key, value in _truth(desc, "elbow").items():
+        assert found[key] == pytest.approx(value, rel=0.05 if "friction" in key else 0.02), key
+
+
+def test_no_hysteresis_found_where_the_plant_has_none(elbow_run, tmp_path):
+    """A plant without a loop: the fitted half-width is zero within its interval (and
+    written as zero: not refused as unidentifiable)."""
+    desc, _, path = elbow_run
+    assert desc.plant.joint("elbow").left.muscle.hysteresis_half_width == 0.0
+    result = ij.run(path, desc, "elbow", tmp_path)
+    h = result["hysteresis"]
+    assert h["identified"] and abs(h["value_n"]) <= h["ci95_n"] + 0.5 and h["ci95_n"] < ij.HYSTERESIS_RESOLUTION
+
+
+def test_hysteresis_unidentifiable_within_its_stroke():
+    """Swinging by ±0.02 rad (±0.6 mm of muscle travel, inside the loop's 4 mm) the elements
+    never slip: the loop is a spring there, which the gravity terms also span. Reported as
+    not separable with its condition number; the fit without it is still returned."""
+    desc = _desc("elbow", hysteresis=15.0)
+    columns = ij.simulate_log(desc, "elbow", ij.excitation(desc, "elbow", duration=30.0, amplitude=0.02), seed=3)
+    log = ij.JointLog("small", *(columns[c] for c in (*ij.COLUMNS, "external_torque_nm")))
+    fit = ij.fit_joint(log, models.pma_joint(desc, "elbow", desc.model), hysteresis_stroke=0.004)
+    assert not fit.hysteresis["identified"]
+    assert "condition number" in fit.hysteresis["reason"] and "not separable" in fit.hysteresis["reason"]
+    assert fit.inertia == pytest.approx(_truth(desc, "elbow")["inertia"], rel=0.05)
+
+
 def _write(path, rows: list[str]) -> str:
     path.write_text("\n".join(rows) + "\n")
     return str(path)
@@ -157,5 +195,9 @@ def test_excitation_stays_off_the_stops(desc):
     assert peak == pytest.approx(ij.EXCITATION_FRACTION * (hi - lo) / 2, rel=1e-9)
     with pytest.raises(ValueError, match="half range"):
         ij.excitation(desc, "shoulder", amplitude=0.9 * (hi - lo) / 2)
-    with pytest.raises(ValueError, match="PMA joint"):
-        ij.excitation(desc, "base")
+    with pytest.raises(ValueError, match="unknown joint 'nope'"):
+        ij.excitation(desc, "nope")
+    # A motor joint's excitation spans its own limits the same way.
+    lo, hi = models.joint_limits(desc.model)[desc.names.index("base")]
+    base = ij.excitation(desc, "base", duration=20.0)
+    assert np.abs(base[:, 0] - (lo + hi) / 2).max() == pytest.approx(ij.EXCITATION_FRACTION * (hi - lo) / 2, rel=1e-9)

@@ -8,10 +8,12 @@ import pytest
 
 from pneumarm import description, models
 from pneumarm.cli import main
+from pneumarm.identify import joint as joint_id
 
 HIDDEN = ["plant.valve.time_constant=0.042", "plant.valve.transport_delay=0.007",
           "plant.joints.elbow.coulomb_friction=0.45", "plant.payload.mass=0.35",
-          "plant.muscles.mas20_300.force_scale=1.1", "plant.muscles.mas20_300.hysteresis_half_width=0.0"]
+          "plant.muscles.mas20_300.force_scale=1.1", "plant.muscles.mas20_300.hysteresis_half_width=0.0",
+          "plant.joints.base.coulomb_friction=0.2"]
 
 
 @pytest.fixture(scope="module")
@@ -19,10 +21,11 @@ def identified(tmp_path_factory):
     logs, out = tmp_path_factory.mktemp("logs"), tmp_path_factory.mktemp("identified")
     sets = [a for s in HIDDEN for a in ("--set", s)]
     assert main(["identify", "excite", "--joint", "elbow", "--duration", "30", "--out", str(logs), "--quiet", *sets]) == 0
+    assert main(["identify", "excite", "--joint", "base", "--duration", "30", "--out", str(logs), "--quiet", *sets]) == 0
     assert main(["identify", "excite", "--muscle", "mas20_300", "--out", str(logs), "--quiet", *sets]) == 0
     assert main(["identify", "all", "--quiet", "--muscle", f"mas20_300={logs / 'muscle_mas20_300.csv'}",
                  "--valve", f"default={logs / 'valve_elbow_left.csv'}", "--joint", f"elbow={logs / 'joint_elbow.csv'}",
-                 "--out", str(out)]) == 0
+                 "--joint", f"base={logs / 'joint_base.csv'}", "--out", str(out)]) == 0
     return description.load(out / "model.toml"), description.load(None, HIDDEN)
 
 
@@ -32,7 +35,13 @@ def test_the_written_model_carries_the_hidden_plant(identified):
     assert elbow.left.valve.time_constant == pytest.approx(0.042, rel=0.02)
     assert elbow.left.valve.transport_delay == pytest.approx(0.007, abs=1e-9)
     assert elbow.coulomb_friction == pytest.approx(0.45, rel=0.05)
-    assert model.payload.mass == pytest.approx(0.35, rel=0.02)
+    assert model.payload.mass == pytest.approx(0.35, rel=0.02)   # the elbow's J and G and the base's J agree
+    # The motor joint: its friction, and b0 from the identified model is the plant's.
+    assert model.joint("base").coulomb_friction == pytest.approx(0.2, rel=0.02)
+    b_motor = models.nominal_input_gain(identified[0], "base")
+    assert b_motor == pytest.approx(models.motor_plant(truth, "base").input_gain, rel=0.02)
+    # The plant's muscles have no loop; the elbow's fit found none and wrote so.
+    assert elbow.left.muscle.hysteresis_half_width == pytest.approx(0.0, abs=joint_id.HYSTERESIS_RESOLUTION)
     fitted, real = models.muscle(elbow.left.muscle), models.muscle(truth.plant.joint("elbow").left.muscle)
     for eps in np.linspace(0.0, 0.2, 9):
         for p in (2e5, 4e5, 6e5):

@@ -265,16 +265,19 @@ def _parser() -> argparse.ArgumentParser:
     _common(im)
     iv = ids.add_parser("valve", help="first-order lag and transport delay from a pressure log",
                         description="CSV columns: time_s, command_pa (commanded pressure), pressure_pa (measured).")
-    iv.add_argument("csv", type=Path, help="log")
+    iv.add_argument("csv", type=Path, help="log: CSV, or the runtime's log.mcap (or its run folder) with --joint/--side")
+    iv.add_argument("--joint", help="in a runtime log: the pair whose valve to fit")
+    iv.add_argument("--side", default="left", choices=["left", "right"], help="in a runtime log: which valve (default: left)")
     iv.add_argument("--name", default="identified", help="valve type name in the written table")
     iv.add_argument("--max-delay", type=_number, default=0.1, help="longest delay scanned, s (default: 0.1)")
     iv.add_argument("--out", default=Path("out/identify/valve"), type=Path, help="output folder")
     _common(iv)
     ij = ids.add_parser("joint", help="inertia, friction, gravity and b0 of a pair from a logged run",
                         description="CSV columns: time_s, angle_rad (encoder), pressure_left_pa, "
-                                    "pressure_right_pa, optional external_torque_nm; the description's model "
-                                    "gives the muscles.")
-    ij.add_argument("csv", type=Path, help="log")
+                                    "pressure_right_pa (a motor: voltage_v), optional external_torque_nm; or "
+                                    "the runtime's log.mcap. The description's model gives the muscles (a "
+                                    "motor: its gain).")
+    ij.add_argument("csv", type=Path, help="log: CSV, or the runtime's log.mcap (or its run folder)")
     ij.add_argument("--joint", required=True, help="the joint's name in the description")
     ij.add_argument("--out", default=Path("out/identify/joint"), type=Path, help="output folder")
     _common(ij)
@@ -287,6 +290,8 @@ def _parser() -> argparse.ArgumentParser:
     which.add_argument("--muscle", help="a muscle type's name")
     ie.add_argument("--duration", type=_number, default=60.0, help="joint excitation length, s (default: 60)")
     ie.add_argument("--seed", type=_count(0, 2**32 - 1), default=0, help="noise seed (default: 0)")
+    ie.add_argument("--io", help="--joint through the real-time runtime instead: sim (in-process) or udp://HOST:PORT; "
+                                 "writes log.mcap")
     ie.add_argument("--out", default=Path("out/identify/logs"), type=Path, help="output folder")
     _common(ie)
     ia = ids.add_parser("all", help="fit every log given and write the model layer (model.toml)",
@@ -446,7 +451,7 @@ def _identify(args: argparse.Namespace, desc: description.Description) -> None:
         print(f"muscle {args.name}: rms residual {r['rms_residual_n']:.3g} N over {r['points']} points")
     elif args.part == "valve":
         from pneumarm.identify import valve
-        r = valve.run(args.csv, args.out, args.name, args.max_delay)
+        r = valve.run(args.csv, args.out, args.name, args.max_delay, joint=args.joint, side=args.side)
         print(f"valve {args.name}: time constant {r['time_constant_s'] * 1e3:.2f} ms, "
               f"transport delay {r['transport_delay_s'] * 1e3:.1f} ms")
     elif args.part == "joint":
@@ -454,15 +459,23 @@ def _identify(args: argparse.Namespace, desc: description.Description) -> None:
         desc.model.joint(args.joint)
         r = joint.run(args.csv, desc, args.joint, args.out)
         print(f"joint {args.joint}: " + ", ".join(f"{k} {v['value']:.4g} {v['unit']}" for k, v in r["identified"].items()))
+        if "hysteresis" in r:
+            h = r["hysteresis"]
+            print(f"hysteresis half-width {h['value_n']:.4g} N" if h["identified"] else f"hysteresis: {h['reason']}")
     elif args.part == "excite":
         from pneumarm.identify import loop
         if args.joint is not None:
             desc.model.joint(args.joint)
             if not 1.0 <= args.duration <= 3600.0:
                 raise ValueError(f"--duration {args.duration:g}: must be in [1, 3600] s")
+            if args.io is not None:
+                print(f"log: {loop.excite_runtime(desc, args.joint, args.out, args.io, args.duration, args.seed)}")
+                return
             paths = loop.excite_joint(desc, args.joint, args.out, args.duration, args.seed)
             print("logs: " + ", ".join(str(p) for p in paths.values()))
         else:
+            if args.io is not None:
+                raise ValueError(f"--io {args.io}: only for --joint (a muscle's sweep is a bench's, not the runtime's)")
             print(f"log: {loop.excite_muscle(desc, args.muscle, args.out, args.seed)}")
         return
     else:

@@ -7,6 +7,8 @@ use pneumarm_core::actuation::joint::PairSide as CorePairSide;
 use pneumarm_core::actuation::muscle::MuscleCoefficients;
 use pneumarm_core::actuation::muscle::MuscleParams;
 use pneumarm_core::actuation::valve::ValveParams;
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -150,6 +152,26 @@ impl AntagonisticJoint {
     fn torque_along(&self, angles: Vec<f64>, left: f64, right: f64) -> Vec<f64> {
         let mut h = self.0.initial_hysteresis(angles.first().copied().unwrap_or(0.0));
         angles.iter().map(|a| self.0.pair_torque(&mut h, *a, left, right)).collect()
+    }
+
+    /// Pair torque with hysteresis along a logged run (N m per sample): `angles` (rad) with
+    /// each sample's gauge pressures `left`, `right` (Pa), the Maxwell-slip elements relaxed
+    /// at the first angle. The joint fit's muscle torque and its hysteresis regressor.
+    fn torque_log<'py>(
+        &self,
+        py: Python<'py>,
+        angles: PyReadonlyArray1<'py, f64>,
+        left: PyReadonlyArray1<'py, f64>,
+        right: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (a, l, r) = (angles.as_slice()?, left.as_slice()?, right.as_slice()?);
+        if l.len() != a.len() || r.len() != a.len() {
+            return Err(PyValueError::new_err(format!(
+                "torque_log: {} angles, {} left and {} right pressures: must be equal", a.len(), l.len(), r.len())));
+        }
+        let mut h = self.0.initial_hysteresis(a.first().copied().unwrap_or(0.0));
+        let out: Vec<f64> = (0..a.len()).map(|k| self.0.pair_torque(&mut h, a[k], l[k], r[k])).collect();
+        Ok(out.into_pyarray(py))
     }
 
     /// Pair torque F_L r_L - F_R r_R (N m) at `angle` with gauge pressures `left`, `right` (Pa).

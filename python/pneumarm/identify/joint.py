@@ -35,7 +35,7 @@ from scipy.signal import savgol_coeffs
 from scipy.stats import norm
 
 from pneumarm import description, models, plants, plots
-from pneumarm._core import AntagonisticJoint
+from pneumarm._core import AntagonisticJoint, PairSide
 from pneumarm.description import Description
 from pneumarm.results import write_json
 
@@ -186,6 +186,7 @@ class JointFit:
     time: np.ndarray
     torque: np.ndarray
     predicted: np.ndarray
+    hysteresis: dict | None = None
 
     PARAMETERS = ("inertia", "gravity_torque", "gravity_angle", "coulomb_friction", "viscous_friction",
                   "input_gain")
@@ -220,17 +221,60 @@ def _newey_west(regressor: np.ndarray, residual: np.ndarray, lags: int) -> np.nd
     return bread @ meat @ bread
 
 
-def fit_joint(log: JointLog, joint: AntagonisticJoint, window: float = WINDOW, order: int = ORDER,
-              min_speed: float = MIN_SPEED, without: tuple[str, ...] = ()) -> JointFit:
-    """Fits Eq. 2's J, G, φ, τ_c and b to ``log`` with ``joint``'s muscle torque (its load is
-    not used), by least squares over the samples that move (:data:`MIN_SPEED`); ``without``
-    leaves out terms of :data:`TERMS` the joint does not have. Refuses (``ValueError``) a fit
-    that cannot separate its parameters: a condition number above :data:`MAX_CONDITION`, or
-    a fitted J, G, τ_c or b whose 95 % interval is wider than the value itself."""
+def _solve(where: str, columns: dict[str, np.ndarray], target: np.ndarray, used: np.ndarray,
+           lags: int, what: str) -> tuple[dict[str, float], dict[str, float], float, np.ndarray]:
+    """Least squares of ``target`` on ``columns`` over the ``used`` samples, with Newey-West
+    95 % half-widths over ``lags`` samples: the estimates and half-widths by column name
+    (``gravity_sin``/``gravity_cos`` also as ``gravity_torque`` and ``gravity_angle``), the
+    condition number of the unit-norm regressor, and the prediction per sample. Refuses a
+    condition number above :data:`MAX_CONDITION`; ``what`` names the parameters in that message."""
+    names = list(columns)
+    regressor = np.column_stack(list(columns.values()))
+    regressor[~used] = 0.0
+    target = np.where(used, target, 0.0)
+    condition = float(np.linalg.cond(regressor[used] / np.linalg.norm(regressor[used], axis=0)))
+    if not condition <= MAX_CONDITION:
+        raise ValueError(f"{where}: regressor condition number {condition:.3g} exceeds {MAX_CONDITION:g}: "
+                         f"{what} are not separable in this log, excite the joint more widely")
+    solution, *_ = np.linalg.lstsq(regressor, target, rcond=None)
+    predicted = regressor @ solution
+    covariance = _newey_west(regressor, target - predicted, lags)
+    x = dict(zip(names, (float(v) for v in solution)))
+    half = dict(zip(names, (float(v) for v in _Z95 * np.sqrt(np.diag(covariance)))))
+    if "gravity_sin" in x:
+        a, c = x["gravity_sin"], x["gravity_cos"]
+        gravity, phase = math.hypot(a, c), math.atan2(c, a)
+        i, j = names.index("gravity_sin"), names.index("gravity_cos")
+        sub = covariance[np.ix_([i, j], [i, j])]
+        for name, grad in (("gravity_torque", np.array([a, c]) / gravity),
+                           ("gravity_angle", np.array([-c, a]) / gravity**2)):
+            half[name] = _Z95 * math.sqrt(grad @ sub @ grad)
+        x["gravity_torque"], x["gravity_angle"] = gravity, phase
+    return x, half, condition, predicted
+
+
+def _check_values(where: str, x: dict[str, float], half: dict[str, float], checked: tuple[str, ...],
+                  what: str) -> None:
+    """Refuses estimates among ``checked`` whose 95 % interval is wider than the value, or
+    that are negative."""
+    checked = [k for k in checked if k in x]
+    vague = [k for k in checked if half[k] >= abs(x[k])]
+    if vague:
+        raise ValueError(f"{where}: not identifiable: the 95 % interval of "
+                         + ", ".join(f"{k} = {x[k]:.4g} ± {half[k]:.3g}" for k in vague)
+                         + f" is wider than the value: excite the joint more, or leave out a term it does not have")
+    negative = [k for k in checked if x[k] < 0]
+    if negative:
+        raise ValueError(f"{where}: fitted " + ", ".join(f"{k} = {x[k]:.4g}" for k in negative)
+                         + f" is negative: {what}")
+
+
+def filters_and_motion(log, window: float, order: int, min_speed: float):
+    """The shared preprocessing of every joint fit: the θ'' kernel and the smoothing kernel
+    (:func:`_filters`), θ'', the smoothed speed and the samples that move (:data:`MIN_SPEED`
+    over a whole window, away from the ends). ``log`` has ``source``, ``time``, ``angle``
+    and ``period``; refuses bad settings and a log that hardly moves."""
     where = log.source
-    unknown = [t for t in without if t not in TERMS]
-    if unknown:
-        raise ValueError(f"{where}: unknown term(s) {', '.join(unknown)} to leave out: valid are {', '.join(TERMS)}")
     if order < 2 or order > 6:
         raise ValueError(f"{where}: filter order {order}: must be 2 to 6 (θ'' needs at least 2)")
     if not 0 < min_speed < math.inf:
@@ -241,21 +285,51 @@ def fit_joint(log: JointLog, joint: AntagonisticJoint, window: float = WINDOW, o
     if len(second) <= order + 1 or 4 * len(second) > n:
         raise ValueError(f"{where}: filter window {window} s is {len(second)} samples at {1 / period:.6g} Hz: "
                          f"it must exceed order + 1 = {order + 1} and be at most a quarter of the log ({n})")
-
-    def filtered(x: np.ndarray) -> np.ndarray:
-        return np.convolve(x, smooth, mode="same")
-
-    angle = log.angle
-    acceleration = np.convolve(angle, second, mode="same")
-    velocity = filtered(np.gradient(angle, period))
-    torque = np.fromiter((joint.muscle_torque(a, pl, pr) for a, pl, pr in
-                          zip(angle, log.pressure_left, log.pressure_right)), float, n)
-    torque = filtered(torque + log.external_torque)
+    acceleration = np.convolve(log.angle, second, mode="same")
+    velocity = np.convolve(np.gradient(log.angle, period), smooth, mode="same")
     used = minimum_filter1d((np.abs(velocity) > min_speed).astype(np.uint8), len(second)).astype(bool)
     used[: len(second)] = used[-len(second):] = False
     if used.sum() < 10 * len(second):
         raise ValueError(f"{where}: the joint moved faster than {min_speed} rad/s for only "
                          f"{used.sum() * period:.3g} s: not identifiable, excite it (see excitation())")
+    return second, smooth, acceleration, velocity, used
+
+
+def _bare(joint: AntagonisticJoint, half_width: float = 0.0, stroke: float = 0.004) -> AntagonisticJoint:
+    """``joint``'s pair and load with the hysteresis of both muscles replaced by ``half_width``
+    (N at each muscle's rated pressure) over ``stroke`` (m)."""
+    sides = [PairSide(s.muscle, s.pulley_radius, s.pre_contraction, half_width, stroke)
+             for s in (joint.left, joint.right)]
+    return AntagonisticJoint(*sides, joint.bias_pressure, joint.supply_pressure, inertia=joint.inertia)
+
+
+def fit_joint(log: JointLog, joint: AntagonisticJoint, window: float = WINDOW, order: int = ORDER,
+              min_speed: float = MIN_SPEED, without: tuple[str, ...] = (),
+              hysteresis_stroke: float | None = None) -> JointFit:
+    """Fits Eq. 2's J, G, φ, τ_c and b to ``log`` with ``joint``'s muscle torque (its load and
+    hysteresis are not used), by least squares over the samples that move (:data:`MIN_SPEED`);
+    ``without`` leaves out terms of :data:`TERMS` the joint does not have. With
+    ``hysteresis_stroke`` (m, the muscles' Maxwell-slip saturation stroke) it also fits the
+    loop's half-width (N at the rated pressure, the same in both muscles): the regressor is
+    the torque of a unit loop run along the logged angles and pressures. Where the data
+    cannot tell it apart (:func:`_hysteresis_verdict`) the fit without it is returned and
+    ``hysteresis`` says why. Refuses (``ValueError``) a fit that cannot separate its
+    parameters: a condition number above :data:`MAX_CONDITION`, or a fitted J, G, τ_c or b
+    whose 95 % interval is wider than the value itself."""
+    where = log.source
+    unknown = [t for t in without if t not in TERMS]
+    if unknown:
+        raise ValueError(f"{where}: unknown term(s) {', '.join(unknown)} to leave out: valid are {', '.join(TERMS)}")
+    second, smooth, acceleration, velocity, used = filters_and_motion(log, window, order, min_speed)
+
+    def filtered(x: np.ndarray) -> np.ndarray:
+        return np.convolve(x, smooth, mode="same")
+
+    angle = log.angle
+    pressures = (np.ascontiguousarray(log.pressure_left, dtype=float), np.ascontiguousarray(log.pressure_right, dtype=float))
+    angles = np.ascontiguousarray(angle, dtype=float)
+    bare = _bare(joint).torque_log(angles, *pressures)
+    torque = filtered(bare + log.external_torque)
     columns = {"inertia": acceleration}
     if "gravity" not in without:
         columns["gravity_sin"] = filtered(np.sin(angle))
@@ -264,55 +338,62 @@ def fit_joint(log: JointLog, joint: AntagonisticJoint, window: float = WINDOW, o
         columns["coulomb_friction"] = np.sign(velocity)   # constant over each used window
     if "viscous" not in without:
         columns["viscous_friction"] = velocity
-    names = list(columns)
-    regressor = np.column_stack(list(columns.values()))
-    regressor[~used] = 0.0
-    target = np.where(used, torque, 0.0)
-    condition = float(np.linalg.cond(regressor[used] / np.linalg.norm(regressor[used], axis=0)))
-    if not condition <= MAX_CONDITION:
-        raise ValueError(f"{where}: regressor condition number {condition:.3g} exceeds {MAX_CONDITION:g}: "
-                         f"J, gravity and friction are not separable in this log, excite the joint more widely")
-    solution, *_ = np.linalg.lstsq(regressor, target, rcond=None)
-    residual = target - regressor @ solution
-    covariance = _newey_west(regressor, residual, 2 * len(second))
-    x = dict(zip(names, solution))
-    half = dict(zip(names, _Z95 * np.sqrt(np.diag(covariance))))
-    if "gravity_sin" in x:
-        a, c = x["gravity_sin"], x["gravity_cos"]
-        gravity, phase = math.hypot(a, c), math.atan2(c, a)
-        i, j = names.index("gravity_sin"), names.index("gravity_cos")
-        sub = covariance[np.ix_([i, j], [i, j])]
-        for name, grad in (("gravity_torque", np.array([a, c]) / gravity),
-                           ("gravity_angle", np.array([-c, a]) / gravity**2)):
-            half[name] = _Z95 * math.sqrt(grad @ sub @ grad)
-        x["gravity_torque"], x["gravity_angle"] = gravity, phase
+    lags = 2 * len(second)
+    what = "J, gravity and friction"
+    hysteresis = None
+    if hysteresis_stroke is not None:
+        unit = _bare(joint, 1.0, hysteresis_stroke).torque_log(angles, *pressures) - bare
+        try:
+            x, half, condition, predicted = _solve(where, {**columns, "hysteresis": -filtered(unit)}, torque, used,
+                                                   lags, what + " and the muscles' hysteresis")
+            hysteresis = _hysteresis_verdict(x["hysteresis"], half["hysteresis"], condition)
+        except ValueError as exc:
+            hysteresis = {"identified": False, "reason": str(exc).removeprefix(f"{where}: ")}
+        if not hysteresis["identified"]:
+            x = None
+    if hysteresis is None or x is None:
+        x, half, condition, predicted = _solve(where, columns, torque, used, lags, what)
     values = {k: float(x.get(k, 0.0)) for k in ("inertia", "gravity_torque", "gravity_angle",
                                                  "coulomb_friction", "viscous_friction")}
     confidence = {k: float(half.get(k, 0.0)) for k in values}
-    checked = [k for k in ("inertia", "gravity_torque", "coulomb_friction", "viscous_friction") if k in x]
-    vague = [k for k in checked if confidence[k] >= abs(values[k])]
-    if vague:
-        raise ValueError(f"{where}: not identifiable: the 95 % interval of "
-                         + ", ".join(f"{k} = {values[k]:.4g} ± {confidence[k]:.3g}" for k in vague)
-                         + " is wider than the value: excite the joint more, or leave out a term it does not have")
-    negative = [k for k in checked if values[k] < 0]
-    if negative:
-        raise ValueError(f"{where}: fitted " + ", ".join(f"{k} = {values[k]:.4g}" for k in negative)
-                         + " is negative: the muscle model or the logged pressures do not match this joint")
+    _check_values(where, x, half, ("inertia", "gravity_torque", "coulomb_friction", "viscous_friction"),
+                  "the muscle model or the logged pressures do not match this joint")
     fitted = AntagonisticJoint(joint.left, joint.right, joint.bias_pressure, joint.supply_pressure,
                                **values)
     gain = fitted.input_gain(0.0)
     confidence["input_gain"] = gain * confidence["inertia"] / values["inertia"]
-    predicted = regressor @ solution
+    residual = np.where(used, torque, 0.0) - predicted
     nan = np.where(used, 1.0, math.nan)
     return JointFit(**values, confidence=confidence, input_gain=gain,
                     rms_residual=float(np.sqrt(np.mean(residual[used] ** 2))), condition_number=condition,
                     samples_used=int(used.sum()), joint=fitted, time=log.time, torque=torque * nan,
-                    predicted=predicted * nan)
+                    predicted=predicted * nan, hysteresis=hysteresis)
+
+
+#: The loop's half-width counts as identified when its 95 % interval is at most this wide
+#: (N at the rated pressure: a tenth of a percent of a 20 mm muscle's rated force) and the
+#: fit with it is well conditioned; a narrow interval about zero is a finding (no loop).
+HYSTERESIS_RESOLUTION = 2.0
+
+
+def _hysteresis_verdict(value: float, half: float, condition: float) -> dict:
+    """Whether a fitted hysteresis half-width is usable, as the report states it."""
+    out = {"value_n": value, "ci95_n": half, "condition_number": condition}
+    if half > HYSTERESIS_RESOLUTION:
+        return {**out, "identified": False,
+                "reason": f"hysteresis half-width {value:.3g} ± {half:.3g} N: the 95 % interval is wider than "
+                          f"{HYSTERESIS_RESOLUTION:g} N, the log cannot tell the loop from Coulomb friction "
+                          f"(regressor condition number {condition:.3g}); sweep the joint up and down over more "
+                          f"than the loop's stroke"}
+    if value < -max(half, HYSTERESIS_RESOLUTION):
+        return {**out, "identified": False,
+                "reason": f"hysteresis half-width {value:.3g} ± {half:.3g} N is negative: the muscle model does "
+                          f"not match this joint (condition number {condition:.3g})"}
+    return {**out, "identified": True, "value_n": max(value, 0.0)}
 
 
 def _limits(desc: Description, joint_name: str) -> tuple[float, float]:
-    models.pma_joint(desc, joint_name, desc.model)   # a pair, or a one-line error naming the pairs
+    desc.model.joint(joint_name)   # a joint, or a one-line error naming the joints
     return models.joint_limits(desc.model)[desc.model.names.index(joint_name)]
 
 
@@ -351,7 +432,9 @@ def simulate_log(desc: Description, joint_name: str, reference: np.ndarray, seed
     ``external_torque_nm``, all sampled at the start of each period (the encoder's reading
     and the pressures there), the valves' commanded pressures ``command_left_pa`` and
     ``command_right_pa`` (for identifying the valves from the same run), and
-    ``true_angle_rad``, the plant's true angle, which no lab has. The joint runs behind its
+    ``true_angle_rad``, the plant's true angle, which no lab has. For a motor joint the
+    columns are those of :data:`pneumarm.identify.motor.COLUMNS` (the voltage applied over
+    each period) with ``external_torque_nm`` and ``true_angle_rad``. The joint runs behind its
     safety supervisor; an excitation it holds or stops is refused (``ValueError``)."""
     reference = np.asarray(reference, dtype=float)
     if reference.ndim != 2 or reference.shape[1] != 3 or len(reference) < 2:
@@ -365,6 +448,9 @@ def simulate_log(desc: Description, joint_name: str, reference: np.ndarray, seed
     if run["safety"]["first_fault"] is not None:
         raise ValueError(f"the excitation of joint {joint_name!r} was stopped: {run['stopped']}; "
                          "lower its amplitude or frequency, or check [safety]")
+    if desc.plant.joint(joint_name).is_motor:   # row k: the angle at period k's start, the voltage over it
+        return {"time_s": run["time"], "angle_rad": run["measured"], "voltage_v": run["voltage_left"],
+                "external_torque_nm": load, "true_angle_rad": run["angle"]}
     # The plant reports each period's pressures at its end: shift them to its start.
     p0 = desc.plant.pneumatics.bias_pressure
     j = desc.plant.joint(joint_name)
@@ -387,10 +473,12 @@ def write_csv(columns: dict[str, np.ndarray], path: str | Path) -> Path:
     return path
 
 
-def payload_equivalent(desc: Description, joint_name: str, fit: JointFit) -> dict[str, float | None]:
+def payload_equivalent(desc: Description, joint_name: str, fit: JointFit | models.JointLoad,
+                       gravity: bool = True) -> dict[str, float | None]:
     """The payload mass (kg, at the tool point, every other mass as the model's) with which
-    the model's MuJoCo load would equal the fitted J, and the one for the fitted gravity
-    (both are linear in the payload mass); ``None`` where the payload does not move it."""
+    the model's MuJoCo load would equal the fitted J (of the link alone), and the one for
+    the fitted gravity (both are linear in the payload mass); ``None`` where the payload does
+    not move it, or for gravity when the fit left it out (not ``gravity``)."""
     i = desc.model.names.index(joint_name)
     base = desc.model.payload.mass
     loads = [models.joint_loads(d, d.model)[i]
@@ -404,36 +492,47 @@ def payload_equivalent(desc: Description, joint_name: str, fit: JointFit) -> dic
     out["from_inertia"] = float(base + (fit.inertia - loads[0].inertia) / slope) if slope > 1e-9 else None
     g0, g1 = components(loads[0]), components(loads[1]) - components(loads[0])
     fitted = components(models.JointLoad(fit.inertia, fit.gravity_torque, fit.gravity_angle))
-    out["from_gravity"] = base + float(g1 @ (fitted - g0) / (g1 @ g1)) if g1 @ g1 > 1e-12 else None
+    out["from_gravity"] = base + float(g1 @ (fitted - g0) / (g1 @ g1)) if gravity and g1 @ g1 > 1e-12 else None
     return out
 
 
-def run(csv_path: str | Path, desc: Description, joint_name: str, out_dir: str | Path,
+def run(log_path: str | Path, desc: Description, joint_name: str, out_dir: str | Path,
         without: tuple[str, ...] = ()) -> dict:
-    """Identifies ``joint_name`` from the log ``csv_path`` with the description's model
-    muscles; writes ``joint_fit.json`` and ``joint_fit.png`` (measured and predicted torque,
-    residual) to ``out_dir`` and returns what the JSON holds, including ``description``:
-    the friction keys of the joint's table and, when the two payload equivalents agree
-    within 10 %, the payload mass that reproduces the fitted J and G."""
+    """Identifies ``joint_name`` from the log ``log_path`` (a CSV file, or the runtime's MCAP
+    log: :mod:`pneumarm.identify.logs`) with the description's model muscles, the muscles'
+    hysteresis half-width included where both sides share a hysteresis stroke (reported
+    unidentifiable where the log cannot tell it apart); a motor joint by
+    :func:`pneumarm.identify.motor.run`. Writes ``joint_fit.json`` and ``joint_fit.png``
+    (measured and predicted torque, residual) to ``out_dir`` and returns what the JSON holds,
+    including ``description``: the friction keys of the joint's table, the muscle type's
+    hysteresis half-width when identified and both sides are one type, and, when the two
+    payload equivalents agree within 10 %, the payload mass that reproduces the fitted J and G."""
+    from pneumarm.identify import logs, motor
     out_dir = Path(out_dir)
+    log = logs.read_joint(log_path, desc, joint_name)
+    if desc.model.joint(joint_name).is_motor:
+        return motor.run(log, desc, joint_name, out_dir)
     joint = models.pma_joint(desc, joint_name, desc.model)
-    encoder = desc.model.encoder
-    log = read_joint_csv(csv_path, min_angle_range=5 * 2 * math.pi / encoder.counts_per_revolution)
-    fit = fit_joint(log, joint, without=without)
     j = desc.model.joint(joint_name)
+    strokes = {j.left.muscle.hysteresis_stroke, j.right.muscle.hysteresis_stroke}
+    fit = fit_joint(log, joint, without=without, hysteresis_stroke=strokes.pop() if len(strokes) == 1 else None)
     load = models.joint_loads(desc, desc.model)[desc.model.names.index(joint_name)]
     payload = payload_equivalent(desc, joint_name, fit)
     table = {"joints": {joint_name: {"coulomb_friction": fit.coulomb_friction,
                                      "viscous_friction": fit.viscous_friction}}}
+    hysteresis = fit.hysteresis or {"identified": False, "reason": "the pair's two muscles have different "
+                                                                   "hysteresis strokes: not fitted"}
+    if hysteresis["identified"] and j.left.muscle.name == j.right.muscle.name:
+        table["muscles"] = {j.left.muscle.name: {"hysteresis_half_width": hysteresis["value_n"]}}
     masses = [m for m in payload.values() if m is not None]
     if len(masses) == 2 and abs(masses[0] - masses[1]) <= 0.1 * max(abs(m) for m in masses) and min(masses) >= 0:
         table["payload"] = {"mass": sum(masses) / 2}
     result = {
-        "joint": joint_name, "log": str(csv_path), "samples": len(log.time), "rate_hz": 1 / log.period,
-        "identified": fit.parameters(),
+        "joint": joint_name, "actuator": "pair", "log": log.source, "samples": len(log.time), "rate_hz": 1 / log.period,
+        "identified": fit.parameters(), "hysteresis": hysteresis,
         "model": {"inertia": load.inertia, "gravity_torque": load.gravity_torque, "gravity_angle": load.gravity_angle,
                   "coulomb_friction": j.coulomb_friction, "viscous_friction": j.viscous_friction,
-                  "input_gain": joint.input_gain(0.0)},
+                  "input_gain": joint.input_gain(0.0), "hysteresis_half_width": j.left.muscle.hysteresis_half_width},
         "rms_residual_nm": fit.rms_residual, "condition_number": fit.condition_number,
         "samples_used": fit.samples_used, "left_out": list(without),
         "settings": {"window_s": WINDOW, "order": ORDER, "min_speed_rad_s": MIN_SPEED},
@@ -441,5 +540,5 @@ def run(csv_path: str | Path, desc: Description, joint_name: str, out_dir: str |
     }
     write_json(out_dir / "joint_fit.json", result)
     plots.joint_fit_figure(fit.time, fit.torque, fit.predicted, out_dir / "joint_fit.png",
-                           f"Joint {joint_name}: identified from {Path(csv_path).name}")
+                           f"Joint {joint_name}: identified from {Path(log.source.split(' (')[0]).name}")
     return result

@@ -12,6 +12,7 @@ description (``--config ARM --config model.toml``).
 from __future__ import annotations
 
 import csv
+import re
 import tempfile
 from pathlib import Path
 
@@ -32,15 +33,49 @@ BENCH_NOISE = 3.0
 
 
 def excite_joint(desc: Description, joint_name: str, out: Path, duration: float = 60.0, seed: int = 0) -> dict:
-    """Runs the joint's designed excitation on the plant; writes ``joint_<name>.csv`` and
-    ``valve_<name>_left.csv`` / ``_right.csv``; returns their paths."""
+    """Runs the joint's designed excitation on the plant; writes ``joint_<name>.csv`` and,
+    for a pair, ``valve_<name>_left.csv`` / ``_right.csv``; returns their paths."""
     run = joint_id.simulate_log(desc, joint_name, joint_id.excitation(desc, joint_name, duration, seed=seed), seed)
     paths = {"joint": joint_id.write_csv({k: v for k, v in run.items() if k != "true_angle_rad"},
                                          out / f"joint_{joint_name}.csv")}
+    if desc.plant.joint(joint_name).is_motor:
+        return paths
     for side in ("left", "right"):   # row k: period k's command and the pressure at its start
         log = {"time_s": run["time_s"], "command_pa": run[f"command_{side}_pa"], "pressure_pa": run[f"pressure_{side}_pa"]}
         paths[f"valve_{side}"] = valve_id.write_valve_csv(out / f"valve_{joint_name}_{side}.csv", log)
     return paths
+
+
+def excite_runtime(desc: Description, joint_name: str, out: Path, io: str = "sim", duration: float = 60.0,
+                   seed: int = 0) -> Path:
+    """Runs the joint's designed excitation through the real-time runtime (``pneumarm-rt``
+    on ``io``: ``sim``, the simulated arm in-process, or ``udp://HOST:PORT``, an I/O server or
+    a rig), every other joint holding its operating angle; the runtime writes ``log.mcap``
+    (with ``spec.json`` and ``timing.json``) into ``out``. Returns the log's path; an
+    excitation the runtime stopped is refused."""
+    from pneumarm import results, runtime
+    if not (io == "sim" or io.startswith("udp://")):
+        raise ValueError(f"--io {io}: unknown I/O; expected sim or udp://HOST:PORT")
+    excitation = joint_id.excitation(desc, joint_name, duration, seed=seed)
+    hold = models.operating_angles(desc, desc.model)
+    reference = np.zeros((len(excitation), len(desc.names), 3))
+    reference[:, :, 0] = hold
+    reference[:, desc.names.index(joint_name)] = excitation
+    spec = runtime.write_spec(out / "spec.json", runtime.spec(desc, joint_id.EXCITATION_CONTROLLER, reference,
+                                                              seed=seed))
+    code = runtime.call(["run", "--spec", str(spec), "--io", io, "--out", str(out), "--priority", "0"])
+    log = out / "log.mcap"
+    for name in ("log.mcap", "timing.json"):
+        if (out / name).is_file():
+            results.record(out / name)
+    if code != 0 or not log.is_file():
+        raise ValueError(f"the excitation of joint {joint_name!r} through the runtime failed (pneumarm-rt exit "
+                         f"code {code})")
+    stops = [e["text"] for e in runtime.read_log(log)["events"] if e["text"].startswith("safe stop")]
+    if stops:
+        raise ValueError(f"the excitation of joint {joint_name!r} was stopped by the runtime: {stops[0]}; "
+                         "lower its amplitude or check [safety]")
+    return log
 
 
 def excite_muscle(desc: Description, muscle_name: str, out: Path, seed: int = 0) -> Path:
@@ -106,6 +141,7 @@ def identify_all(configs: list, muscles: list[str], valves: list[str], joints: l
             fitted = description.load([*configs, layer]) if parts else desc
             for name, path in joint_logs.items():
                 summary["joints"][name] = joint_id.run(path, fitted, name, out / "joints" / name)
+        parts = _with_hysteresis(parts, summary, desc)
         parts.append(_joint_tables(summary["joints"]))
     text = "# Identified by `pneumarm identify all`: the model layer of the description, to be given\n" \
            "# after the arm's own (--config ARM --config model.toml). Sources and 95 % intervals as comments.\n\n"
@@ -115,15 +151,43 @@ def identify_all(configs: list, muscles: list[str], valves: list[str], joints: l
     return summary
 
 
+def _with_hysteresis(parts: list[str], summary: dict, desc: Description) -> list[str]:
+    """The muscle tables with each type's hysteresis half-width from the joints' fits that
+    identified one (their mean, when they agree within 10 %): put into the bench's table when
+    the bench had no up/down sweeps, a table of its own when the type had no bench log."""
+    found: dict[str, list[tuple[str, float, float]]] = {}
+    for joint, r in summary["joints"].items():
+        h = r.get("hysteresis") or {}
+        for muscle_type, value in r["description"].get("muscles", {}).items():
+            found.setdefault(muscle_type, []).append((joint, value["hysteresis_half_width"], h.get("ci95_n", 0.0)))
+    out = list(parts)
+    for muscle_type, fits in found.items():
+        values = [v for _, v, _ in fits]
+        if max(values) - min(values) > 0.1 * max(max(values), joint_id.HYSTERESIS_RESOLUTION):
+            continue   # the joints disagree: the reports say so, nothing is written
+        value = float(np.mean(values))
+        note = (f"N at max_pressure, from joint(s) {', '.join(j for j, _, _ in fits)} "
+                f"(95 % ± {max(c for _, _, c in fits):.3g})")
+        bench = summary["muscles"].get(muscle_type)
+        line = f"hysteresis_half_width = {value!r}".ljust(30) + f"  # {note}"
+        if bench is None:
+            out.append(f"[muscles.{muscle_type}]\n{line}\n")
+        elif bench.get("hysteresis_half_width_95_half_width_n") is None:
+            i = next(k for k, p in enumerate(out) if f"[muscles.{muscle_type}]" in p)
+            out[i] = re.sub(r"^hysteresis_half_width = .*$", lambda _: line, out[i], count=1, flags=re.M)
+    return out
+
+
 def _joint_tables(fits: dict[str, dict]) -> str:
     lines = []
     payloads = []
     for name, r in fits.items():
-        ident = r["identified"]
+        ident, table = r["identified"], r["description"]["joints"][name]
+        viscous = "N m s/rad" + (", the total less the datasheet's back-EMF damping" if r.get("actuator") == "motor" else "")
         lines += [f"[joints.{name}]                  # from {Path(r['log']).name}, rms torque residual "
                   f"{r['rms_residual_nm']:.3g} N m",
-                  f"coulomb_friction = {ident['coulomb_friction']['value']!r}   # N m, 95 % ± {ident['coulomb_friction']['ci95']:.3g}",
-                  f"viscous_friction = {ident['viscous_friction']['value']!r}   # N m s/rad, 95 % ± {ident['viscous_friction']['ci95']:.3g}",
+                  f"coulomb_friction = {table['coulomb_friction']!r}   # N m, 95 % ± {ident['coulomb_friction']['ci95']:.3g}",
+                  f"viscous_friction = {table['viscous_friction']!r}   # {viscous}, 95 % ± {ident['viscous_friction']['ci95']:.3g}",
                   ""]
         if "payload" in r["description"]:
             payloads.append(r["description"]["payload"]["mass"])

@@ -182,10 +182,31 @@ def valve_toml(fit: ValveFit, name: str, source: str) -> str:
     ]) + "\n"
 
 
-def run(csv_path: str | Path, out_dir: str | Path, name: str = "identified", max_delay: float = MAX_DELAY) -> dict:
-    """Reads ``csv_path``, fits, and writes ``valve_fit.json``, ``valve.toml`` and
-    ``valve_fit.png`` into ``out_dir``; returns the summary."""
-    log = read_valve_csv(csv_path)
+def read_valve(path: str | Path, joint: str | None = None, side: str = "left") -> ValveLog:
+    """The valve log ``path``: a CSV file (:func:`read_valve_csv`), or the runtime's MCAP log
+    (a ``.mcap`` file or run folder) with the pair ``joint`` and its ``side`` named
+    (:func:`pneumarm.identify.logs.valve_columns`), checked alike."""
+    from pneumarm.identify import logs
+    if not logs.is_mcap(path):
+        if joint is not None:
+            raise ValueError(f"--joint {joint}: only for a runtime log (.mcap); {path} is read as CSV")
+        return read_valve_csv(path)
+    if joint is None:
+        raise ValueError(f"{path}: a runtime log holds every valve: name the pair with --joint (and --side)")
+    where, cols = logs.valve_columns(path, joint, side)
+    if cols["time_s"].size < MIN_SAMPLES:
+        raise ValueError(f"{where}: {cols['time_s'].size} samples: the fit needs at least {MIN_SAMPLES}")
+    if np.ptp(cols["command_pa"]) < MIN_STEP:
+        raise ValueError(f"{where}: command_pa moves by {np.ptp(cols['command_pa']):g} Pa only: the log needs steps "
+                         f"in the command (at least {MIN_STEP:g} Pa)")
+    return ValveLog(where, cols["time_s"], cols["command_pa"], cols["pressure_pa"])
+
+
+def run(csv_path: str | Path, out_dir: str | Path, name: str = "identified", max_delay: float = MAX_DELAY,
+        joint: str | None = None, side: str = "left") -> dict:
+    """Reads ``csv_path`` (:func:`read_valve`), fits, and writes ``valve_fit.json``,
+    ``valve.toml`` and ``valve_fit.png`` into ``out_dir``; returns the summary."""
+    log = read_valve(csv_path, joint, side)
     fit = fit_valve(log, max_delay)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
