@@ -201,7 +201,8 @@ def read_log(path: str | Path) -> dict:
     out["log_time_ns"] = np.array([m["log_time"] for m in cycles], dtype=np.int64)
     out["k"] = np.array([m["k"] for m in cycles], dtype=np.int64)
     out["mode"] = np.array([m["mode"] for m in cycles], dtype=object)
-    out["supervisor"] = np.array([m["supervisor"] for m in cycles], dtype=object).reshape(len(cycles), -1)
+    out["supervisor"] = (np.array([m["supervisor"] for m in cycles], dtype=object).reshape(len(cycles), -1)
+                         if cycles else np.empty((0, 0), dtype=object))   # not a log: no cycle to shape
     out["fresh"] = np.array([m["fresh"] for m in cycles], dtype=bool)
     return out
 
