@@ -93,6 +93,8 @@ def _worst(stat: dict | None) -> float:
 
 
 def main() -> int:
+    """The command line: identifies, runs the scorecard for both models, writes the JSON;
+    exit 1 if the two descriptions' plants are not one."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cases", nargs="*", help="scorecard cases (PATH/PLANT patterns); default: the --quick battery")
     ap.add_argument("--controller", action="append", choices=models.CONTROLLERS, help="default: all four")
