@@ -3,10 +3,31 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 
 import numpy as np
+
+
+def fast_numeric(text: str, header: list[str], wanted: list[str]) -> np.ndarray | None:
+    """The ``wanted`` columns of a CSV ``text`` (its first line the ``header``) as a float
+    array (rows × wanted) by numpy's C parser, or None when the slow, cell-by-cell reading
+    must name a problem: a blank line, a ragged row, a cell that is not a finite number."""
+    if "\n\n" in text.replace("\r", "").rstrip("\n") or not wanted:
+        return None
+    try:
+        data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, usecols=[header.index(h) for h in wanted],
+                          ndmin=2, dtype=float, comments=None)
+    except ValueError:
+        return None
+    lines = text.rstrip("\n").count("\n")
+    if data.shape[0] != lines or not np.isfinite(data).all():
+        return None
+    commas = text.count(",")
+    if commas != (len(header) - 1) * (lines + 1):   # a row with more or fewer cells than the header
+        return None
+    return data
 
 
 def read_columns(path: str | Path, numeric: tuple[str, ...], text: tuple[str, ...] = (),
@@ -19,6 +40,17 @@ def read_columns(path: str | Path, numeric: tuple[str, ...], text: tuple[str, ..
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
+    try:
+        whole = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a UTF-8 text file") from None
+    first = whole.split("\n", 1)[0]
+    header = [h.strip() for h in next(csv.reader([first]))] if first.strip() else []
+    if not text and header and all(any(h in header for h in group) for group in required):
+        wanted = [h for h in numeric if h in header]
+        fast = fast_numeric(whole, header, wanted)
+        if fast is not None:   # else the cell-by-cell reading below names the problem
+            return {h: fast[:, k].copy() for k, h in enumerate(wanted)}, np.arange(2, fast.shape[0] + 2)
     try:
         with path.open(newline="", encoding="utf-8") as fh:
             reader = csv.reader(fh)

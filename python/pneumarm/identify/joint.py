@@ -25,6 +25,7 @@ A log is a CSV file sampled at a uniform rate (:data:`COLUMNS`); :func:`excitati
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +38,7 @@ from scipy.stats import norm
 from pneumarm import description, models, plants, plots
 from pneumarm._core import AntagonisticJoint, PairSide
 from pneumarm.description import Description
+from pneumarm.identify._csv import fast_numeric
 from pneumarm.results import write_json
 
 #: Required CSV columns (SI) and the optional one; other columns are ignored.
@@ -106,10 +108,14 @@ def read_joint_csv(path: str | Path, min_angle_range: float = MIN_ANGLE_RANGE) -
     uniform rate, at least 1 s of samples, the angle spanning ``min_angle_range`` (rad)."""
     path = Path(path)
     try:
-        with path.open(newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: cannot read the joint log: {exc}") from None
+    # numpy's parser reads a clean log; the csv module's rows are only parsed to name a problem.
+    first = [h.strip() for h in next(csv.reader([text.split("\n", 1)[0]]), [])]
+    wanted = [c for c in (*COLUMNS, *OPTIONAL_COLUMNS) if c in first]
+    fast = fast_numeric(text, first, wanted) if all(c in first for c in COLUMNS) else None
+    rows = [first] if fast is not None else list(csv.reader(io.StringIO(text, newline="")))
     if not rows:
         raise ValueError(f"{path}: empty file: a joint log needs a header {', '.join(COLUMNS)}")
     header = [h.strip() for h in rows[0]]
@@ -119,9 +125,9 @@ def read_joint_csv(path: str | Path, min_angle_range: float = MIN_ANGLE_RANGE) -
                          f"{', '.join(COLUMNS)} (and optionally {', '.join(OPTIONAL_COLUMNS)})")
     wanted = [c for c in (*COLUMNS, *OPTIONAL_COLUMNS) if c in header]
     index = [header.index(c) for c in wanted]
-    data = np.empty((len(rows) - 1, len(wanted)))
-    n = 0
-    for line, row in enumerate(rows[1:], start=2):
+    data = np.empty((len(rows) - 1, len(wanted))) if fast is None else fast
+    n = 0 if fast is None else len(fast)
+    for line, row in enumerate(rows[1:] if fast is None else [], start=2):
         if not any(cell.strip() for cell in row):
             continue
         if len(row) != len(header):
