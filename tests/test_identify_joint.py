@@ -165,6 +165,19 @@ def test_bad_logs_refused_in_one_line(tmp_path, edit, message):
     assert "\n" not in text and text.startswith(path) and message in text, text
 
 
+def test_the_fast_reader_reads_what_the_cell_by_cell_one_does(elbow_run, tmp_path):
+    """A clean log goes through numpy's parser; the same log with a blank line (which only
+    the cell-by-cell reading accepts) must give the same arrays."""
+    _, _, path = elbow_run
+    lines = path.read_text().splitlines()
+    blank = tmp_path / "blank.csv"
+    blank.write_text("\n".join(lines[:100] + [""] + lines[100:]) + "\n")
+    fast, slow = ij.read_joint_csv(path), ij.read_joint_csv(blank)
+    for field in ("time", "angle", "pressure_left", "pressure_right", "external_torque"):
+        assert (getattr(fast, field) == getattr(slow, field)).all(), field
+    assert len(fast.time) == len(lines) - 1
+
+
 def test_a_joint_at_rest_is_refused(desc, tmp_path):
     # Held still (after the controller's first second of catching it), the encoder moves by
     # a count or so: refused at reading.
