@@ -109,6 +109,41 @@ def test_two_processes_over_loopback_udp(short, tmp_path):
     assert timing["link"]["round_trips"] > 0 and timing["timing"]["round_trip_ns"]["median"] > 0
 
 
+def test_two_processes_over_a_pseudo_terminal(short, tmp_path):
+    """`pneumarm hil-server --serial pty` (a board emulator on a pseudo-terminal pair's
+    master side) and `pneumarm run --io serial://PTY` as two processes: COBS frames over a
+    real tty. The run ends safely (completed here at most loads; tests/serial.rs says why
+    a loaded machine's pty can delay bytes into a safe stop), the server saw the runtime's
+    stop, nothing arrived corrupt, and while tracking every joint's worst error is within 5°
+    of the in-process simulation's (the measured spread: tests/serial.rs)."""
+    desc, ref = short
+    hold = ["--set", "runtime.hold_cycles=100"]
+    server = subprocess.Popen([sys.executable, "-m", "pneumarm.cli", "hil-server", "--serial", "pty",
+                               "--exit-on-stop", "--duration", "30", "--out", str(tmp_path / "hil"), *SETS, *hold],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        line = server.stdout.readline()
+        assert line.startswith("listening on serial:///dev/"), line
+        tty = line.split("serial://", 1)[1].strip()
+        assert cli.main(["run", "--io", f"serial://{tty}", "--out", str(tmp_path / "run"), *SETS, *hold]) == 0
+        assert server.wait(timeout=30) == 0
+    finally:
+        server.kill()
+    timing = json.loads((tmp_path / "run" / "timing.json").read_text())
+    log = runtime.read_log(tmp_path / "run" / "log.mcap")
+    end = len(ref.reference) if timing["outcome"] == "completed" else timing["safe_stop_cycle"]
+    assert end > ref.path_start + 1000, timing["outcome"]
+    sim = plants.simulate(desc, "decoupled", "npsmc", ref.reference, seed=desc.experiments.tracking.seed,
+                          progress=False)
+    ours = np.degrees(np.abs(log["measured"][ref.path_start:end] - log["reference"][ref.path_start:end])).max(axis=0)
+    theirs = np.degrees(np.abs(sim["measured"][ref.path_start:end] - sim["reference"][ref.path_start:end])).max(axis=0)
+    assert np.all(ours <= theirs + 5.0), (ours, theirs)
+    stats = json.loads((tmp_path / "hil" / "hil_stats.json").read_text())
+    assert stats["stops"] == 1 and stats["link"]["corrupt"] == 0
+    assert timing["link"]["corrupt"] == 0 and timing["link"]["round_trips"] > 500
+    assert timing["io"].startswith("serial:///dev/")
+
+
 def _spec(tmp_path: Path, desc, ref) -> Path:
     return runtime.write_spec(tmp_path / "spec.json", runtime.spec(desc, "npsmc", ref.reference,
                                                                    path_start=ref.path_start))
@@ -169,7 +204,10 @@ def test_sigterm_brings_a_safe_stop_and_the_log_says_so(tmp_path):
 
 
 @pytest.mark.parametrize("args, where", [
-    (["run", "--io", "serial:///dev/ttyS0"], "--io serial:///dev/ttyS0: unknown I/O"),
+    (["run", "--io", "ftp://x"], "--io ftp://x: unknown I/O"),
+    (["run", "--io", "serial:///dev/nonexistent-tty"], "--io serial:///dev/nonexistent-tty: cannot open the device"),
+    (["run", "--io", "serial:///dev/null"], "--io serial:///dev/null: not a serial device"),
+    (["run", "--io", "serial:///dev/null?baud=115200"], "baud 115200: a 6-joint arm's"),
     (["run", "--io", "udp://localhost"], "--io udp://localhost: expected udp://HOST:PORT"),
     (["hil-server", "--drop", "2"], "argument --drop: 2.0 is outside [0, 1]"),
     (["run", "--set", "runtime.hold_cycles=-1"], "[runtime] hold_cycles = -1"),
@@ -190,6 +228,10 @@ def test_bad_cli_input_is_one_line_exit_2(tmp_path, args, where):
     (["hil-server", "--spec", "SPEC", "--corrupt", "-1"], "--corrupt -1: expected a number in [0, 1]"),
     (["hil-server", "--spec", "SPEC", "--bind", "nowhere"], "--bind nowhere"),
     (["run", "--spec", "SPEC", "--bogus", "1"], "unknown option --bogus"),
+    (["run", "--spec", "SPEC", "--io", "serial:///dev/ttyX?baud=12345"], "baud 12345: expected one of 9600"),
+    (["run", "--spec", "SPEC", "--io", "serial:///dev/ttyX?parity=even"], "unknown option \"parity=even\""),
+    (["hil-server", "--spec", "SPEC", "--serial", "ttyX"], "--serial ttyX: expected a device path"),
+    (["hil-server", "--spec", "SPEC", "--serial", "/dev/nonexistent-tty"], "cannot open the device"),
     (["fly"], "unknown command \"fly\""),
     (["run", "--spec", "BADSPEC"], "plant[1]: invalid pulley_radius = -1"),
 ])

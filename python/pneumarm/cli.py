@@ -305,8 +305,9 @@ def _parser() -> argparse.ArgumentParser:
                                     "(the Rust binary pneumarm-rt) along the description's tracking path; writes "
                                     "log.mcap (every cycle), timing.json and spec.json (docs/runtime.md). Ctrl-C or "
                                     "SIGTERM brings the arm to a safe stop before exit.")
-    rn.add_argument("--io", default="sim", help="sim (the simulated arm in-process) or udp://HOST:PORT (an I/O "
-                                               "server such as pneumarm hil-server)")
+    rn.add_argument("--io", default="sim", help="sim (the simulated arm in-process), udp://HOST:PORT (an I/O "
+                                               "server such as pneumarm hil-server) or serial:///dev/ttyX[?baud=N] "
+                                               "(a microcontroller I/O board; default 2000000 baud)")
     rn.add_argument("--controller", default="npsmc", choices=models.CONTROLLERS, help="controller (default: npsmc)")
     rn.add_argument("--path", choices=description.PATHS, help="tracking path (default: experiments.tracking.path)")
     rn.add_argument("--priority", type=_count(0, 99), default=0,
@@ -320,6 +321,9 @@ def _parser() -> argparse.ArgumentParser:
                                     "ramps to the safe state when commands stop, and a lossy mode for tests.")
     hs.add_argument("--plant", default="decoupled", choices=["decoupled"], help="arm plant (default: decoupled)")
     hs.add_argument("--bind", default="127.0.0.1:47800", help="IP:PORT to listen on (default: 127.0.0.1:47800)")
+    hs.add_argument("--serial", metavar="DEVICE", help="serve on a serial line instead of UDP: a device path, or pty "
+                                                       "for a new pseudo-terminal pair (its path is printed)")
+    hs.add_argument("--baud", type=_count(1, 4_000_000), default=2_000_000, help="the serial line's baud rate")
     hs.add_argument("--path", choices=description.PATHS, help="the path the runtime will track (sets the start pose)")
     for name, what in (("drop", "dropped"), ("delay", "delayed"), ("duplicate", "sent twice"), ("corrupt", "corrupted")):
         hs.add_argument(f"--{name}", type=_rate, default=0.0, help=f"fraction of datagrams {what} (0-1)")
@@ -657,8 +661,8 @@ def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
                               runtime.spec(desc, controller, ref.reference, path_start=ref.path_start))
     if args.command == "run":
         io = args.io
-        if not (io == "sim" or io.startswith("udp://")):
-            raise ValueError(f"--io {io}: unknown I/O; expected sim or udp://HOST:PORT")
+        if not (io == "sim" or io.startswith(("udp://", "serial://"))):
+            raise ValueError(f"--io {io}: unknown I/O; expected sim, udp://HOST:PORT or serial:///dev/ttyX[?baud=N]")
         code = runtime.call(["run", "--spec", str(spec), "--io", io, "--out", str(args.out),
                              "--priority", str(args.priority)])
         for name in ("log.mcap", "timing.json"):
@@ -666,7 +670,8 @@ def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
                 results.record(args.out / name)
     else:
         stats = args.out / "hil_stats.json"
-        cmd = ["hil-server", "--spec", str(spec), "--bind", args.bind, "--stats", str(stats),
+        link = ["--serial", args.serial, "--baud", str(args.baud)] if args.serial else ["--bind", args.bind]
+        cmd = ["hil-server", "--spec", str(spec), *link, "--stats", str(stats),
                "--drop", str(args.drop), "--delay", str(args.delay), "--duplicate", str(args.duplicate),
                "--corrupt", str(args.corrupt), "--delay-periods", str(args.delay_periods),
                "--cut-after", str(args.cut_after), "--duration", str(args.duration),

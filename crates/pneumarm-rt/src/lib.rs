@@ -10,7 +10,9 @@
 //! | [`spec`] | the resolved arm (JSON written by the Python side) into core objects |
 //! | [`hal`] | the [`Hardware`](hal::Hardware) trait and the in-process simulated arm |
 //! | [`protocol`] | the versioned, CRC-32-checked UDP messages |
-//! | [`udp`] | the UDP backend and the HIL server with its watchdog and lossy mode |
+//! | [`link`] | the protocol over any message link: backend, HIL server, watchdog, lossy mode |
+//! | [`udp`] | that link over UDP datagrams |
+//! | [`serial`] | that link over a serial line (COBS frames), and pseudo-terminals for tests |
 //! | [`rt`] | the cycle, the command guard, timing statistics |
 //! | [`log`] | the MCAP log |
 //! | [`clock`] | monotonic clock, absolute sleeps, SCHED_FIFO, mlockall, signals |
@@ -20,8 +22,10 @@
 
 pub mod clock;
 pub mod hal;
+pub mod link;
 pub mod log;
 pub mod protocol;
 pub mod rt;
+pub mod serial;
 pub mod spec;
 pub mod udp;

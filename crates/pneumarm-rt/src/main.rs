@@ -4,6 +4,8 @@
 use pneumarm_rt::clock::install_stop_handlers;
 use pneumarm_rt::hal::{Hardware, SimIo};
 use pneumarm_rt::rt::{self, Options, Outcome};
+use pneumarm_rt::protocol::{command_len, measurement_len};
+use pneumarm_rt::serial::{self, SerialIo, DEFAULT_BAUD};
 use pneumarm_rt::udp::{self, Lossy, ServerOptions, UdpIo};
 use pneumarm_rt::{log, spec};
 use std::collections::BTreeMap;
@@ -11,8 +13,8 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-const USAGE: &str = "usage: pneumarm-rt run --spec FILE [--io sim|udp://HOST:PORT] [--out DIR] [--priority N]\n       \
-pneumarm-rt hil-server --spec FILE [--bind HOST:PORT] [--duration S] [--exit-on-stop] [--stats FILE] [--seed N]\n         \
+const USAGE: &str = "usage: pneumarm-rt run --spec FILE [--io sim|udp://HOST:PORT|serial:///dev/ttyX[?baud=N]] [--out DIR] [--priority N]\n       \
+pneumarm-rt hil-server --spec FILE [--bind HOST:PORT | --serial DEVICE|pty [--baud N]] [--duration S] [--exit-on-stop] [--stats FILE] [--seed N]\n         \
 [--drop P] [--delay P] [--delay-periods N] [--duplicate P] [--corrupt P] [--cut-after S]";
 
 /// Bad input: the line to print, exit 2.
@@ -50,10 +52,34 @@ fn load_spec(m: &BTreeMap<String, String>) -> Result<spec::Arm, Usage> {
     spec::load(path).map_err(|e| Usage(e.0))
 }
 
-/// `sim`, or `udp://HOST:PORT`.
+/// `sim`, `udp://HOST:PORT` or `serial://PATH[?baud=N]`.
 enum Io {
     Sim,
     Udp(String),
+    Serial(String, u32),
+}
+
+/// A baud rate in `text`, one of the standard ones; `what` names the argument.
+fn parse_baud(what: &str, text: &str) -> Result<u32, Usage> {
+    let bad = || Usage(format!("{what}: baud {text}: expected one of {}", serial::valid_bauds()));
+    let baud = text.parse::<u32>().map_err(|_| bad())?;
+    serial::baud_code(baud).map_err(|_| bad())?;
+    Ok(baud)
+}
+
+/// Whether a line at `baud` carries the arm's longer message (framed, 10 bits a byte with
+/// start and stop bits) within one period; the line to print if not.
+fn check_line_budget(what: &str, baud: u32, joints: usize, period: f64) -> Result<(), Usage> {
+    let bytes = measurement_len(joints).max(command_len(joints));
+    let frame = bytes + bytes.div_ceil(254) + 1;
+    let need = (10 * frame) as f64 / period;
+    if f64::from(baud) < need {
+        return Err(Usage(format!(
+            "{what}: baud {baud}: a {joints}-joint arm's {frame}-byte frames every {:.3} ms need at least {need:.0} baud",
+            period * 1e3
+        )));
+    }
+    Ok(())
 }
 
 fn parse_io(s: &str) -> Result<Io, Usage> {
@@ -67,7 +93,21 @@ fn parse_io(s: &str) -> Result<Io, Usage> {
         }
         return Err(Usage(format!("--io {s}: expected udp://HOST:PORT with a port in [1, 65535]")));
     }
-    Err(Usage(format!("--io {s}: unknown I/O; expected sim or udp://HOST:PORT")))
+    if let Some(rest) = s.strip_prefix("serial://") {
+        let (path, query) = rest.split_once('?').unwrap_or((rest, ""));
+        if !path.starts_with('/') {
+            return Err(Usage(format!("--io {s}: expected serial:///dev/ttyX[?baud=N] with an absolute device path")));
+        }
+        let baud = match query {
+            "" => DEFAULT_BAUD,
+            q => match q.strip_prefix("baud=") {
+                Some(b) => parse_baud(&format!("--io {s}"), b)?,
+                None => return Err(Usage(format!("--io {s}: unknown option {q:?}; expected ?baud=N"))),
+            },
+        };
+        return Ok(Io::Serial(path.to_string(), baud));
+    }
+    Err(Usage(format!("--io {s}: unknown I/O; expected sim, udp://HOST:PORT or serial:///dev/ttyX[?baud=N]")))
 }
 
 fn run(args: &[String]) -> Result<ExitCode, Usage> {
@@ -84,6 +124,10 @@ fn run(args: &[String]) -> Result<ExitCode, Usage> {
     let (mut hw, name): (Box<dyn Hardware>, String) = match &io {
         Io::Sim => (Box::new(SimIo::new(arm.plant, &arm.initial_angles, arm.seed)), "sim".into()),
         Io::Udp(a) => (Box::new(UdpIo::new(a, arm.n).map_err(|e| Usage(e.0))?), format!("udp://{a}")),
+        Io::Serial(path, baud) => {
+            check_line_budget(&format!("--io serial://{path}"), *baud, arm.n, arm.period)?;
+            (Box::new(SerialIo::open(path, *baud, arm.n).map_err(|e| Usage(e.0))?), format!("serial://{path}?baud={baud}"))
+        }
     };
     let mut meta = BTreeMap::new();
     meta.insert("names".to_string(), arm.names.join(","));
@@ -130,7 +174,7 @@ fn hil_server(args: &[String]) -> Result<ExitCode, Usage> {
     let m = pairs(
         args,
         &["exit-on-stop"],
-        &["spec", "bind", "duration", "stats", "seed", "drop", "delay", "delay-periods", "duplicate", "corrupt", "cut-after"],
+        &["spec", "bind", "serial", "baud", "duration", "stats", "seed", "drop", "delay", "delay-periods", "duplicate", "corrupt", "cut-after"],
     )?;
     let arm = load_spec(&m)?;
     let p = |k: &str| number(&m, k, 0.0, 0.0, 1.0);
@@ -155,12 +199,28 @@ fn hil_server(args: &[String]) -> Result<ExitCode, Usage> {
     if opts.bind.parse::<std::net::SocketAddr>().is_err() {
         return Err(Usage(format!("--bind {}: expected IP:PORT, e.g. 127.0.0.1:47800", opts.bind)));
     }
+    if m.contains_key("serial") && m.contains_key("bind") {
+        return Err(Usage("--serial and --bind: give one (a serial line or a UDP address)".into()));
+    }
+    let baud = m.get("baud").map_or(Ok(DEFAULT_BAUD), |b| parse_baud("--baud", b))?;
+    if let Some(dev) = m.get("serial") {
+        if dev != "pty" && !dev.starts_with('/') {
+            return Err(Usage(format!("--serial {dev}: expected a device path (/dev/ttyX) or pty")));
+        }
+        check_line_budget(&format!("--serial {dev}"), baud, arm.n, arm.period)?;
+    }
     install_stop_handlers();
     let io = SimIo::new(arm.plant, &arm.initial_angles, arm.seed);
-    let stats = udp::serve(io, &opts, |addr| {
-        println!("listening on {addr}");
-        let _ = std::io::stdout().flush();
-    });
+    let stats = match m.get("serial") {
+        Some(dev) => serial::serve(io, &opts, dev, baud, |path| {
+            println!("listening on serial://{path}");
+            let _ = std::io::stdout().flush();
+        }),
+        None => udp::serve(io, &opts, |addr| {
+            println!("listening on {addr}");
+            let _ = std::io::stdout().flush();
+        }),
+    };
     match stats {
         Ok(s) => {
             let json = serde_json::to_string_pretty(&s).expect("stats serialise");

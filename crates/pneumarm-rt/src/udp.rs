@@ -1,499 +1,105 @@
-//! The UDP backend ([`UdpIo`]) and the hardware-in-the-loop I/O server ([`serve`]) that puts
-//! the simulated arm behind the protocol, with its watchdog and a lossy mode for tests.
+//! The protocol over UDP, one message per datagram: the runtime's backend [`UdpIo`] and the
+//! hardware-in-the-loop I/O server [`serve`]. What they count, hold and stop is
+//! [`crate::link`]'s, shared with the serial line.
 
-use crate::clock::{now_ns, sleep_until, stop_requested};
-use crate::hal::{Hardware, HwError, Inputs, LinkStats, Outputs, SimIo};
-use crate::protocol::{self, Command, DecodeError, Header, Measurement, FLAG_SAFE, FLAG_STOP, MAX_MESSAGE};
-use pneumarm_core::sim::arm::JointPlant;
-use pneumarm_core::MAX_JOINTS;
+use crate::hal::{HwError, SimIo};
+use crate::link::{self, LinkIo, Transport};
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
-use std::time::Duration;
+use std::os::fd::AsRawFd;
 
-/// Send times of our recent commands by sequence, for round-trip latency.
-const SENT_RING: usize = 1024;
-/// Round-trip samples kept.
-const RTT_KEEP: usize = 1 << 17;
+pub use crate::link::{safe_voltages, Lossy, ServerOptions, ServerStats};
 
-/// Counts one decode outcome into `stats`.
-fn count_error(stats: &mut LinkStats, e: DecodeError) {
-    match e {
-        DecodeError::Length(_) | DecodeError::Magic | DecodeError::Checksum => stats.corrupt += 1,
-        DecodeError::Version(_) => stats.version_mismatch += 1,
-        DecodeError::Kind(_) | DecodeError::Joints(_) => stats.malformed += 1,
-    }
-}
-
-/// Tracks a peer's sequence numbers: newest accepted, gaps counted as lost, older ones late.
-#[derive(Debug, Clone, Copy, Default)]
-struct Sequence {
-    last: Option<u32>,
-}
-
-impl Sequence {
-    /// Whether `seq` is newer than all before; counts duplicates, late ones and gaps.
-    fn accept(&mut self, seq: u32, stats: &mut LinkStats) -> bool {
-        match self.last {
-            Some(l) if seq == l => {
-                stats.duplicate += 1;
-                false
-            }
-            Some(l) if seq < l => {
-                stats.late += 1;
-                // A late one fills a gap counted as lost.
-                stats.lost = stats.lost.saturating_sub(1);
-                false
-            }
-            Some(l) => {
-                stats.lost += u64::from(seq - l - 1);
-                self.last = Some(seq);
-                true
-            }
-            None => {
-                self.last = Some(seq);
-                true
-            }
-        }
-    }
-}
-
-/// UDP to an I/O server (`pneumarm hil-server` or a lab's board): one command per `write`,
-/// the newest valid measurement per `read`.
-pub struct UdpIo {
+/// The runtime's side: a socket connected to the I/O server.
+pub struct UdpClient {
     server: SocketAddr,
-    joints: usize,
     socket: Option<UdpSocket>,
-    buf: [u8; MAX_MESSAGE + 64],
-    last: Inputs,
-    seq: Sequence,
-    sent_seq: u32,
-    last_measurement_seq: u32,
-    sent_at: [u64; SENT_RING],
-    rtt: Vec<u64>,
-    stats: LinkStats,
-    /// How long `activate` waits for the server's first measurement.
-    pub connect_timeout: Duration,
-    /// How long `read` waits for a measurement not yet there, ns (default 300 µs).
-    pub read_wait_ns: u64,
 }
 
-impl UdpIo {
-    /// A backend for `joints` joints talking to `server` ("host:port").
-    pub fn new(server: &str, joints: usize) -> Result<Self, HwError> {
-        let server = server
-            .to_socket_addrs()
-            .map_err(|e| HwError(format!("--io udp://{server}: {e}")))?
-            .next()
-            .ok_or_else(|| HwError(format!("--io udp://{server}: no address")))?;
-        Ok(UdpIo {
-            server,
-            joints,
-            socket: None,
-            buf: [0; MAX_MESSAGE + 64],
-            last: Inputs::default(),
-            seq: Sequence::default(),
-            sent_seq: 0,
-            last_measurement_seq: 0,
-            sent_at: [0; SENT_RING],
-            rtt: Vec::new(),
-            stats: LinkStats::default(),
-            connect_timeout: Duration::from_secs(3),
-            read_wait_ns: 300_000,
-        })
-    }
-
-    fn send(&mut self, now: u64, voltages: &[[f64; 2]; MAX_JOINTS], flags: u8) -> Result<(), HwError> {
-        self.sent_seq = self.sent_seq.wrapping_add(1);
-        let c = Command {
-            header: Header { joints: self.joints as u8, flags, sequence: self.sent_seq, echo: self.last_measurement_seq, timestamp_ns: now },
-            voltages: *voltages,
-        };
-        let mut out = [0u8; MAX_MESSAGE];
-        let len = protocol::encode_command(&c, &mut out);
-        self.sent_at[self.sent_seq as usize % SENT_RING] = now;
-        let socket = self.socket.as_ref().ok_or_else(|| HwError("udp: not configured".into()))?;
-        // A full or refused socket is a lost packet to the link, not an error of the runtime.
-        if socket.send(&out[..len]).is_ok() {
-            self.stats.sent += 1;
+impl Transport for UdpClient {
+    fn open(&mut self) -> Result<(), HwError> {
+        if self.socket.is_some() {
+            return Ok(());
         }
-        Ok(())
-    }
-
-    /// Drains the socket; the newest valid measurement goes into `self.last`. Returns whether
-    /// one came, or the version a peer spoke if it was not ours.
-    fn drain(&mut self, now: u64) -> (bool, Option<u8>) {
-        let Some(socket) = self.socket.as_ref() else { return (false, None) };
-        let mut fresh = false;
-        let mut version = None;
-        while let Ok(len) = socket.recv(&mut self.buf) {
-            self.stats.received += 1;
-            match protocol::decode_measurement(&self.buf[..len], self.joints) {
-                Ok(m) => {
-                    if !self.seq.accept(m.header.sequence, &mut self.stats) {
-                        continue;
-                    }
-                    self.stats.accepted += 1;
-                    self.last_measurement_seq = m.header.sequence;
-                    self.last.counts = m.counts;
-                    self.last.pressures = m.pressures;
-                    self.last.io_safe = m.header.flags & FLAG_SAFE != 0;
-                    fresh = true;
-                    let echo = m.header.echo;
-                    let sent = self.sent_at[echo as usize % SENT_RING];
-                    if echo != 0 && echo <= self.sent_seq && self.sent_seq - echo < SENT_RING as u32 && sent > 0 && self.rtt.len() < self.rtt.capacity() {
-                        self.rtt.push(now.saturating_sub(sent));
-                        self.stats.round_trips += 1;
-                    }
-                }
-                Err(e) => {
-                    if let DecodeError::Version(v) = e {
-                        version = Some(v);
-                    }
-                    count_error(&mut self.stats, e);
-                }
-            }
-        }
-        (fresh, version)
-    }
-}
-
-impl Hardware for UdpIo {
-    fn configure(&mut self) -> Result<(), HwError> {
         let bind = if self.server.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" };
         let s = UdpSocket::bind(bind).map_err(|e| HwError(format!("udp: cannot bind: {e}")))?;
         s.connect(self.server).map_err(|e| HwError(format!("udp: cannot reach {}: {e}", self.server)))?;
         s.set_nonblocking(true).map_err(|e| HwError(format!("udp: {e}")))?;
         self.socket = Some(s);
-        self.rtt = Vec::with_capacity(RTT_KEEP);
         Ok(())
     }
 
-    /// Sends stop-flagged neutral commands (the server stays safe) until the server's first
-    /// measurement comes; refuses a server of another protocol version.
-    fn activate(&mut self) -> Result<(), HwError> {
-        let t0 = now_ns();
-        let zero = [[0.0; 2]; MAX_JOINTS];
-        loop {
-            let now = now_ns();
-            self.send(now, &zero, FLAG_STOP)?;
-            std::thread::sleep(Duration::from_millis(2));
-            let (fresh, version) = self.drain(now_ns());
-            if let Some(v) = version {
-                return Err(HwError(format!(
-                    "udp://{}: the I/O server speaks protocol version {v}, this runtime version {}: refused",
-                    self.server,
-                    protocol::VERSION
-                )));
-            }
-            if fresh {
-                return Ok(());
-            }
-            if now - t0 > self.connect_timeout.as_nanos() as u64 {
-                return Err(HwError(format!("udp://{}: no measurement from the I/O server within {:?}", self.server, self.connect_timeout)));
-            }
-            if stop_requested() {
-                return Err(HwError("stopped before the I/O server answered".into()));
-            }
-        }
+    fn recv(&mut self, buf: &mut [u8]) -> Option<usize> {
+        self.socket.as_ref()?.recv(buf).ok()
     }
 
-    /// Waits up to [`read_wait_ns`](Self::read_wait_ns) for a measurement when none is
-    /// there yet: the server's period runs on its own clock, so a reading due now may be a
-    /// little late.
-    fn read(&mut self, now_ns: u64, inputs: &mut Inputs) -> Result<(), HwError> {
-        let (mut fresh, _) = self.drain(now_ns);
-        if !fresh && self.read_wait_ns > 0 {
-            if let Some(s) = &self.socket {
-                use std::os::fd::AsRawFd;
-                let mut fd = libc::pollfd { fd: s.as_raw_fd(), events: libc::POLLIN, revents: 0 };
-                let ts = libc::timespec { tv_sec: 0, tv_nsec: self.read_wait_ns as libc::c_long };
-                // SAFETY: one valid pollfd, a valid timeout, no signal mask.
-                if unsafe { libc::ppoll(&mut fd, 1, &ts, core::ptr::null()) } > 0 {
-                    fresh = self.drain(crate::clock::now_ns()).0;
-                }
-            }
-        }
-        if !fresh {
-            self.stats.stale_cycles += 1;
-        }
-        *inputs = Inputs { fresh, ..self.last };
+    fn send(&mut self, msg: &[u8]) -> bool {
+        self.socket.as_ref().is_some_and(|s| s.send(msg).is_ok())
+    }
+
+    fn wait(&mut self, ns: u64) -> bool {
+        self.socket.as_ref().is_some_and(|s| link::wait_readable(s.as_raw_fd(), ns))
+    }
+
+    fn name(&self) -> String {
+        format!("udp://{}", self.server)
+    }
+}
+
+/// UDP to an I/O server (`pneumarm hil-server` or a lab's board).
+pub type UdpIo = LinkIo<UdpClient>;
+
+impl UdpIo {
+    /// A backend for `joints` joints talking to `server` ("host:port").
+    pub fn new(server: &str, joints: usize) -> Result<Self, HwError> {
+        let addr = server
+            .to_socket_addrs()
+            .map_err(|e| HwError(format!("--io udp://{server}: {e}")))?
+            .next()
+            .ok_or_else(|| HwError(format!("--io udp://{server}: no address")))?;
+        Ok(LinkIo::over(UdpClient { server: addr, socket: None }, joints))
+    }
+}
+
+/// The server's side: a bound socket answering whoever sent the last valid command.
+struct UdpServer {
+    socket: UdpSocket,
+    last_from: Option<SocketAddr>,
+    peer: Option<SocketAddr>,
+}
+
+impl Transport for UdpServer {
+    fn open(&mut self) -> Result<(), HwError> {
         Ok(())
     }
 
-    fn write(&mut self, now_ns: u64, outputs: &Outputs) -> Result<(), HwError> {
-        self.send(now_ns, &outputs.voltages, if outputs.stop { FLAG_STOP } else { 0 })
+    fn recv(&mut self, buf: &mut [u8]) -> Option<usize> {
+        let (len, from) = self.socket.recv_from(buf).ok()?;
+        self.last_from = Some(from);
+        Some(len)
     }
 
-    fn deactivate(&mut self) -> Result<(), HwError> {
-        let zero = [[0.0; 2]; MAX_JOINTS];
-        for _ in 0..3 {
-            self.send(now_ns(), &zero, FLAG_STOP)?;
-        }
-        Ok(())
+    fn send(&mut self, msg: &[u8]) -> bool {
+        self.peer.is_some_and(|to| self.socket.send_to(msg, to).is_ok())
     }
 
-    fn round_trips(&self, out: &mut [u64]) -> usize {
-        let n = out.len().min(self.rtt.len());
-        out[..n].copy_from_slice(&self.rtt[..n]);
-        n
+    fn wait(&mut self, ns: u64) -> bool {
+        link::wait_readable(self.socket.as_raw_fd(), ns)
     }
 
-    fn link(&self) -> LinkStats {
-        self.stats
+    fn answer_last_sender(&mut self) {
+        self.peer = self.last_from;
     }
-}
 
-/// Fault injection of the HIL server, each a probability per datagram in [0, 1].
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
-pub struct Lossy {
-    /// Datagram dropped.
-    pub drop: f64,
-    /// Datagram held back `delay_periods` periods.
-    pub delay: f64,
-    /// Datagram sent twice.
-    pub duplicate: f64,
-    /// One byte of the datagram flipped.
-    pub corrupt: f64,
-    /// How long a delayed datagram is held, periods.
-    pub delay_periods: u32,
-    /// Stop answering altogether after this many seconds (link cut); 0 never.
-    pub cut_after: f64,
-}
-
-/// xorshift64*: a small deterministic generator for fault injection.
-#[derive(Debug, Clone, Copy)]
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    fn name(&self) -> String {
+        self.socket.local_addr().map_or_else(|_| "udp".into(), |a| format!("udp://{a}"))
     }
 }
 
-/// What the server counted.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
-pub struct ServerStats {
-    /// Periods run.
-    pub periods: u64,
-    /// Periods at or past the next deadline when done.
-    pub overruns: u64,
-    /// Commands received and their faults.
-    pub link: LinkStats,
-    /// Datagrams the lossy mode dropped, delayed, duplicated, corrupted.
-    pub injected_drop: u64,
-    /// See `injected_drop`.
-    pub injected_delay: u64,
-    /// See `injected_drop`.
-    pub injected_duplicate: u64,
-    /// See `injected_drop`.
-    pub injected_corrupt: u64,
-    /// Times the watchdog sent the arm to its safe state.
-    pub watchdog_trips: u64,
-    /// Periods spent in the safe state after the arm had started.
-    pub safe_periods: u64,
-    /// Stop commands received.
-    pub stops: u64,
-}
-
-/// The HIL server's settings.
-#[derive(Debug, Clone)]
-pub struct ServerOptions {
-    /// Address to listen on.
-    pub bind: String,
-    /// Period, s.
-    pub period: f64,
-    /// Watchdog: safe state after this long without a valid command, s.
-    pub watchdog: f64,
-    /// Ramp to the safe voltages over this long, s.
-    pub ramp_time: f64,
-    /// Fault injection.
-    pub lossy: Lossy,
-    /// Seed of the fault injection.
-    pub seed: u64,
-    /// Stop after this long, s (0: until SIGINT/SIGTERM).
-    pub duration: f64,
-    /// Stop once a runtime has sent its stop and the arm is safe.
-    pub exit_on_stop: bool,
-}
-
-/// Voltages of each joint's safe state: both valves at the pressure P0 (ΔP = 0), motors 0 V.
-pub fn safe_voltages(io: &SimIo) -> [[f64; 2]; MAX_JOINTS] {
-    core::array::from_fn(|i| {
-        if i >= io.plant().joints() {
-            return [0.0; 2];
-        }
-        match io.plant().joint(i) {
-            JointPlant::Pma(p) => p.voltages(0.0),
-            JointPlant::Motor(_) => [0.0; 2],
-        }
-    })
-}
-
-/// A datagram held back by the lossy mode.
-#[derive(Clone, Copy)]
-struct Held {
-    due: u64,
-    len: usize,
-    bytes: [u8; MAX_MESSAGE],
-}
-
-/// Runs the simulated arm `io` behind the protocol at `opts.period` on absolute deadlines until
-/// the duration ends, a signal arrives or (with `exit_on_stop`) the runtime stops. Before the
-/// first command the arm is held still (as on its brakes); without a valid command for
-/// `watchdog` it ramps to [`safe_voltages`]. Calls `ready` with the bound address.
-pub fn serve(mut io: SimIo, opts: &ServerOptions, ready: impl FnOnce(SocketAddr)) -> Result<ServerStats, HwError> {
+/// Runs the simulated arm `io` behind the protocol on UDP at `opts.bind`
+/// ([`link::serve_link`]); calls `ready` with the bound address.
+pub fn serve(io: SimIo, opts: &ServerOptions, ready: impl FnOnce(SocketAddr)) -> Result<ServerStats, HwError> {
     let socket = UdpSocket::bind(&opts.bind).map_err(|e| HwError(format!("--bind {}: {e}", opts.bind)))?;
     socket.set_nonblocking(true).map_err(|e| HwError(format!("udp: {e}")))?;
     ready(socket.local_addr().map_err(|e| HwError(format!("udp: {e}")))?);
-    let n = io.plant().joints();
-    let period_ns = (opts.period * 1e9) as u64;
-    let watchdog_ns = (opts.watchdog * 1e9) as u64;
-    let ramp_step = 1.0 / (opts.ramp_time / opts.period).max(1.0);
-    let safe = safe_voltages(&io);
-    let mut stats = ServerStats::default();
-    let mut rng = Rng(opts.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
-    let mut buf = [0u8; MAX_MESSAGE + 64];
-    let mut inputs = Inputs::default();
-    let mut peer: Option<SocketAddr> = None;
-    let mut seq = Sequence::default();
-    let mut command = safe;
-    let mut applied = safe;
-    let mut from = safe;
-    let mut progress = 1.0;
-    let mut last_valid = 0u64;
-    let mut started = false;
-    let mut safe_state = true;
-    let mut stopped_by_peer = false;
-    let mut out_seq = 0u32;
-    let mut last_cmd_seq = 0u32;
-    let mut held: Vec<Held> = Vec::with_capacity(64);
-    let t0 = now_ns();
-    let mut next = t0 + period_ns;
-    let cut_ns = (opts.lossy.cut_after * 1e9) as u64;
-    loop {
-        sleep_until(next);
-        let now = now_ns();
-        let cut = cut_ns > 0 && started && now - t0 > cut_ns;
-        while let Ok((len, from)) = socket.recv_from(&mut buf) {
-            if cut || rng.uniform() < opts.lossy.drop {
-                stats.injected_drop += u64::from(!cut);
-                continue;
-            }
-            stats.link.received += 1;
-            match protocol::decode_command(&buf[..len], n) {
-                Ok(c) => {
-                    if !seq.accept(c.header.sequence, &mut stats.link) {
-                        continue;
-                    }
-                    stats.link.accepted += 1;
-                    peer = Some(from);
-                    last_cmd_seq = c.header.sequence;
-                    last_valid = now;
-                    if c.header.flags & FLAG_STOP != 0 {
-                        if started && !safe_state {
-                            stats.stops += 1;
-                        }
-                        stopped_by_peer = started;
-                        safe_state = true;
-                        command = safe;
-                    } else if c.voltages[..n].iter().flatten().all(|v| v.is_finite()) {
-                        started = true;
-                        safe_state = false;
-                        stopped_by_peer = false;
-                        command = c.voltages;
-                    } else {
-                        stats.link.malformed += 1;
-                    }
-                }
-                Err(DecodeError::Version(_)) => {
-                    stats.link.version_mismatch += 1;
-                    // Answer with our version so the runtime can refuse with a clear message.
-                    peer = Some(from);
-                }
-                Err(e) => count_error(&mut stats.link, e),
-            }
-        }
-        if started && !safe_state && now.saturating_sub(last_valid) > watchdog_ns {
-            safe_state = true;
-            stats.watchdog_trips += 1;
-        }
-        if safe_state {
-            // A linear ramp from where the trip found the voltages, never a jump.
-            if progress == 0.0 {
-                from = applied;
-            }
-            progress = (progress + ramp_step).min(1.0);
-            for i in 0..n {
-                for s in 0..2 {
-                    applied[i][s] = from[i][s] + (safe[i][s] - from[i][s]) * progress;
-                }
-            }
-            if started {
-                stats.safe_periods += 1;
-            }
-        } else {
-            progress = 0.0;
-            applied = command;
-        }
-        if started {
-            io.drive(&applied);
-        }
-        io.sense(&mut inputs);
-        stats.periods += 1;
-        if let Some(to) = peer.filter(|_| !cut) {
-            out_seq = out_seq.wrapping_add(1);
-            let m = Measurement {
-                header: Header { joints: n as u8, flags: if safe_state { FLAG_SAFE } else { 0 }, sequence: out_seq, echo: last_cmd_seq, timestamp_ns: now },
-                counts: inputs.counts,
-                pressures: inputs.pressures,
-            };
-            let mut out = [0u8; MAX_MESSAGE];
-            let len = protocol::encode_measurement(&m, &mut out);
-            let l = &opts.lossy;
-            if rng.uniform() < l.drop {
-                stats.injected_drop += 1;
-            } else {
-                if rng.uniform() < l.corrupt {
-                    let at = (rng.uniform() * len as f64) as usize % len;
-                    out[at] ^= 1 << ((rng.uniform() * 8.0) as u32 % 8);
-                    stats.injected_corrupt += 1;
-                }
-                if rng.uniform() < l.delay && held.len() < held.capacity() {
-                    held.push(Held { due: now + u64::from(l.delay_periods.max(1)) * period_ns, len, bytes: out });
-                    stats.injected_delay += 1;
-                } else {
-                    let _ = socket.send_to(&out[..len], to);
-                    stats.link.sent += 1;
-                    if rng.uniform() < l.duplicate {
-                        let _ = socket.send_to(&out[..len], to);
-                        stats.injected_duplicate += 1;
-                    }
-                }
-            }
-            let mut k = 0;
-            while k < held.len() {
-                if held[k].due <= now {
-                    let h = held.swap_remove(k);
-                    let _ = socket.send_to(&h.bytes[..h.len], to);
-                    stats.link.sent += 1;
-                } else {
-                    k += 1;
-                }
-            }
-        }
-        let done_stop = opts.exit_on_stop && stopped_by_peer && progress >= 1.0;
-        if stop_requested() || done_stop || (opts.duration > 0.0 && now - t0 >= (opts.duration * 1e9) as u64) {
-            return Ok(stats);
-        }
-        next += period_ns;
-        let after = now_ns();
-        if after >= next {
-            stats.overruns += 1;
-            while next <= after {
-                next += period_ns;
-            }
-        }
-    }
+    link::serve_link(io, &mut UdpServer { socket, last_from: None, peer: None }, opts)
 }
