@@ -475,6 +475,7 @@ pub unsafe extern "C" fn pa_controller_limits(
 /// A heap-allocated, uninitialised [`PaController`] for hosts that cannot declare C structs
 /// (ctypes, MATLAB, LabVIEW); NULL if memory is exhausted. Fill it with a `pa_*_init`,
 /// release it with [`pa_controller_free`]. Firmware should declare a `PaController` instead.
+#[cfg(feature = "std")]
 #[no_mangle]
 pub extern "C" fn pa_controller_alloc() -> *mut PaController {
     ffi::alloc_zeroed()
@@ -484,6 +485,7 @@ pub extern "C" fn pa_controller_alloc() -> *mut PaController {
 ///
 /// # Safety
 /// `controller` is NULL or came from `pa_controller_alloc` and was not freed before.
+#[cfg(feature = "std")]
 #[no_mangle]
 pub unsafe extern "C" fn pa_controller_free(controller: *mut PaController) {
     ffi::free(controller)

@@ -2,13 +2,16 @@
 //! and checking handles. Nothing here allocates.
 
 use crate::{
-    PaStatus, PA_ERR_INTERNAL, PA_ERR_INVALID_INPUT, PA_ERR_INVALID_PARAMETER, PA_ERR_NOT_INITIALISED,
+    PaStatus, PA_ERR_INVALID_INPUT, PA_ERR_INVALID_PARAMETER, PA_ERR_NOT_INITIALISED,
     PA_ERR_NULL_POINTER, PA_OK,
 };
 use core::ffi::c_char;
 use core::fmt::{self, Write};
 use core::mem::{align_of, size_of};
 use pneumarm_core::ParamError;
+#[cfg(feature = "std")]
+use crate::PA_ERR_INTERNAL;
+#[cfg(feature = "std")]
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 /// Why a call failed, before it is turned into a status and a message.
@@ -92,6 +95,7 @@ pub(crate) unsafe fn write_message(msg: *mut c_char, msg_len: usize, args: fmt::
 ///
 /// # Safety
 /// `msg` is NULL or points to `msg_len` writable bytes.
+#[cfg(feature = "std")]
 pub(crate) unsafe fn run(
     function: &'static str,
     msg: *mut c_char,
@@ -112,6 +116,27 @@ pub(crate) unsafe fn run(
                 .unwrap_or("a panic without a message");
             write_message(msg, msg_len, format_args!("{function}: internal error, a bug in pneumarm: {text}"));
             PA_ERR_INTERNAL
+        }
+    }
+}
+
+/// Without `std` (the firmware library) there is no unwinding to catch: a panic goes to the
+/// panic handler (see `lib.rs`), so this only turns the error into a status and a message.
+///
+/// # Safety
+/// `msg` is NULL or points to `msg_len` writable bytes.
+#[cfg(not(feature = "std"))]
+pub(crate) unsafe fn run(
+    function: &'static str,
+    msg: *mut c_char,
+    msg_len: usize,
+    body: impl FnOnce() -> Result<(), Fail>,
+) -> PaStatus {
+    match body() {
+        Ok(()) => PA_OK,
+        Err(fail) => {
+            write_message(msg, msg_len, format_args!("{function}: {fail}"));
+            fail.status()
         }
     }
 }
@@ -212,6 +237,7 @@ pub(crate) unsafe fn install<S: Slot, Storage>(p: *mut Storage, name: &'static s
 
 /// Zeroed (so uninitialised: its tag is 0) heap storage for a handle; NULL when memory is
 /// exhausted.
+#[cfg(feature = "std")]
 pub(crate) fn alloc_zeroed<T>() -> *mut T {
     // SAFETY: every handle storage type has a non-zero size.
     unsafe { std::alloc::alloc_zeroed(std::alloc::Layout::new::<T>()).cast() }
@@ -221,6 +247,7 @@ pub(crate) fn alloc_zeroed<T>() -> *mut T {
 ///
 /// # Safety
 /// `p` is NULL or came from `alloc_zeroed::<T>` and was not freed before.
+#[cfg(feature = "std")]
 pub(crate) unsafe fn free<T>(p: *mut T) {
     if !p.is_null() {
         std::alloc::dealloc(p.cast(), std::alloc::Layout::new::<T>());

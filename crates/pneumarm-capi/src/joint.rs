@@ -379,6 +379,7 @@ pub unsafe extern "C" fn pa_joint_step(
 
 /// A heap-allocated, uninitialised [`PaJoint`] for hosts that cannot declare C structs; NULL
 /// if memory is exhausted. Release it with [`pa_joint_free`].
+#[cfg(feature = "std")]
 #[no_mangle]
 pub extern "C" fn pa_joint_alloc() -> *mut PaJoint {
     ffi::alloc_zeroed()
@@ -388,6 +389,7 @@ pub extern "C" fn pa_joint_alloc() -> *mut PaJoint {
 ///
 /// # Safety
 /// `joint` is NULL or came from `pa_joint_alloc` and was not freed before.
+#[cfg(feature = "std")]
 #[no_mangle]
 pub unsafe extern "C" fn pa_joint_free(joint: *mut PaJoint) {
     ffi::free(joint)

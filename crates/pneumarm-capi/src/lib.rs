@@ -30,6 +30,7 @@
 //! - **SI units** throughout (rad, Pa, N, N m, s, V).
 
 #![deny(missing_docs)]
+#![cfg_attr(not(feature = "std"), no_std)]
 
 pub mod controller;
 pub mod joint;
@@ -37,6 +38,20 @@ pub mod supervisor;
 pub mod valve;
 
 mod ffi;
+#[cfg(feature = "size-symbols")]
+pub mod sizes;
+
+/// The firmware library's panic handler (`--no-default-features` on a bare-metal target):
+/// nothing in the library panics on any input (docs/c-api.md), so reaching it is a bug; it
+/// parks the core in a loop, where the board's hardware watchdog resets it and the valves
+/// fall to their unpowered, vented state. A firmware with its own handler links the rlib.
+#[cfg(all(not(feature = "std"), target_os = "none"))]
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    loop {
+        core::hint::spin_loop();
+    }
+}
 
 use core::ffi::c_char;
 

@@ -429,6 +429,7 @@ pub extern "C" fn pa_reason_name(reason: u32) -> *const c_char {
 
 /// A heap-allocated, uninitialised [`PaSupervisor`] for hosts that cannot declare C
 /// structs; NULL if memory is exhausted. Release it with [`pa_supervisor_free`].
+#[cfg(feature = "std")]
 #[no_mangle]
 pub extern "C" fn pa_supervisor_alloc() -> *mut PaSupervisor {
     ffi::alloc_zeroed()
@@ -438,6 +439,7 @@ pub extern "C" fn pa_supervisor_alloc() -> *mut PaSupervisor {
 ///
 /// # Safety
 /// `supervisor` is NULL or came from `pa_supervisor_alloc` and was not freed before.
+#[cfg(feature = "std")]
 #[no_mangle]
 pub unsafe extern "C" fn pa_supervisor_free(supervisor: *mut PaSupervisor) {
     ffi::free(supervisor)

@@ -114,6 +114,7 @@ pub unsafe extern "C" fn pa_valve_pressure_for(
 
 /// A heap-allocated, uninitialised [`PaValve`] for hosts that cannot declare C structs; NULL
 /// if memory is exhausted. Release it with [`pa_valve_free`].
+#[cfg(feature = "std")]
 #[no_mangle]
 pub extern "C" fn pa_valve_alloc() -> *mut PaValve {
     ffi::alloc_zeroed()
@@ -123,6 +124,7 @@ pub extern "C" fn pa_valve_alloc() -> *mut PaValve {
 ///
 /// # Safety
 /// `valve` is NULL or came from `pa_valve_alloc` and was not freed before.
+#[cfg(feature = "std")]
 #[no_mangle]
 pub unsafe extern "C" fn pa_valve_free(valve: *mut PaValve) {
     ffi::free(valve)
