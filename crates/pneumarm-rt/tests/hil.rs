@@ -115,7 +115,9 @@ fn a_cut_link_ends_in_a_safe_stop_on_both_sides() {
     assert!(reason.contains("link lost"), "{reason}");
     assert!(events.iter().any(|e| e.starts_with("safe stop: no fresh measurement")), "{events:?}");
     let stop = s.safe_stop_cycle.unwrap() as usize;
-    assert!((400..1500).contains(&stop), "safe stop at cycle {stop}");
+    // The cut is 0.5 s of wall time in: ~500 cycles, fewer where a loaded machine made the
+    // runtime skip deadlines (376 seen at a load average of 18).
+    assert!((250..1500).contains(&stop), "safe stop at cycle {stop}");
     // The hold: `hold` stale cycles in holding mode, the next stale one starts the stop.
     assert!(records[stop - hold..stop].iter().all(|r| !r.fresh && r.mode == Mode::Holding));
     assert!(records[stop - hold - 1].fresh);
