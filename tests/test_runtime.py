@@ -212,6 +212,9 @@ def test_sigterm_brings_a_safe_stop_and_the_log_says_so(tmp_path):
     (["hil-server", "--drop", "2"], "argument --drop: 2.0 is outside [0, 1]"),
     (["run", "--set", "runtime.hold_cycles=-1"], "[runtime] hold_cycles = -1"),
     (["run", "--set", "runtime.watchdog=0"], "[runtime] watchdog = 0"),
+    (["run", "--set", "controllers.options.feedforward=true"], "[controllers.options] feedforward = true"),
+    (["run", "--set", "pressure_sensor.present=true", "--set", "controllers.pressure_loop.enabled=true"],
+     "[controllers.pressure_loop] enabled = true"),
 ])
 def test_bad_cli_input_is_one_line_exit_2(tmp_path, args, where):
     p = subprocess.run([sys.executable, "-m", "pneumarm.cli", *args, "--out", str(tmp_path / "o"), *SETS],

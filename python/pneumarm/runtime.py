@@ -100,12 +100,16 @@ def safety_spec(desc: Description) -> dict:
 def joint_spec(desc: Description, controller: str, coupled: bool) -> list[dict]:
     """What the runtime knows of each joint (the model): encoder, the model joint (for the
     supervisor and the pressure-to-voltage map), limits and controller. The runtime does not
-    carry ``[controllers.options]`` (docs/options.md): with one on it refuses, naming it."""
+    carry ``[controllers.options]`` (docs/options.md) or the inner pressure loop
+    (``[controllers.pressure_loop]``): with one on it refuses, naming it."""
     arm = desc.model
     on = [k for k in ("feedforward", "b0_schedule", "valve_preview") if getattr(desc.controllers.options, k)]
     if on:
         raise _error(desc.layers, f"controllers.options.{on[0]}", True,
                      "the real-time runtime runs the paper's controllers only: set it false for `pneumarm run`")
+    if desc.controllers.pressure_loop.enabled:
+        raise _error(desc.layers, "controllers.pressure_loop.enabled", True,
+                     "the real-time runtime has no inner pressure loop yet: set it false for `pneumarm run`")
     return [{"counts_per_revolution": arm.encoder.counts_per_revolution, "limits": list(limits), "model": model,
              "controller": {"kind": controller, **models.controller_args(desc, controller, j.name, coupled)}}
             for j, limits, model in zip(arm.joints, models.joint_limits(arm), plant_spec(desc, arm))]

@@ -167,11 +167,15 @@ pub enum ControllerSpec {
     Npsmc {
         kp: f64, kd: f64, lambda_h: f64, coupling_limit: f64, observer_bandwidth: f64, input_gain: f64, period: f64,
         output_min: f64, output_max: f64, input_lag: f64, input_delay: f64, spring_compensation: f64,
+        #[serde(default)]
+        observer_anti_windup: bool,
     },
     /// Linear ADRC.
     Adrc {
         closed_loop_bandwidth: f64, observer_bandwidth: f64, input_gain: f64, period: f64, output_min: f64,
         output_max: f64, input_lag: f64, input_delay: f64, spring_compensation: f64,
+        #[serde(default)]
+        observer_anti_windup: bool,
     },
 }
 
@@ -265,8 +269,8 @@ impl SideSpec {
 impl ControllerSpec {
     /// The core's controller.
     pub fn build(&self) -> Result<JointController, ParamError> {
-        let leso = |w: f64, b: f64, t: f64, lag: f64, delay: f64, gs: f64| {
-            LesoParams::new(w, b, t)?.with_input_model(lag, delay)?.with_spring_compensation(gs)
+        let leso = |w: f64, b: f64, t: f64, lag: f64, delay: f64, gs: f64, aw: bool| {
+            Ok::<_, ParamError>(LesoParams::new(w, b, t)?.with_input_model(lag, delay)?.with_spring_compensation(gs)?.with_anti_windup(aw))
         };
         Ok(match *self {
             ControllerSpec::Pid { kp, ki, kd, derivative_filter, period, output_min, output_max } => {
@@ -277,16 +281,16 @@ impl ControllerSpec {
             ),
             ControllerSpec::Npsmc {
                 kp, kd, lambda_h, coupling_limit, observer_bandwidth, input_gain, period, output_min, output_max, input_lag,
-                input_delay, spring_compensation,
+                input_delay, spring_compensation, observer_anti_windup,
             } => {
-                let l = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation)?;
+                let l = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation, observer_anti_windup)?;
                 JointController::Npsmc(NpsmcParams::new(kp, kd, lambda_h, coupling_limit, l, OutputLimits::new(output_min, output_max)?)?)
             }
             ControllerSpec::Adrc {
                 closed_loop_bandwidth, observer_bandwidth, input_gain, period, output_min, output_max, input_lag, input_delay,
-                spring_compensation,
+                spring_compensation, observer_anti_windup,
             } => {
-                let l = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation)?;
+                let l = leso(observer_bandwidth, input_gain, period, input_lag, input_delay, spring_compensation, observer_anti_windup)?;
                 JointController::Adrc(AdrcParams::new(closed_loop_bandwidth, l, OutputLimits::new(output_min, output_max)?)?)
             }
         })
