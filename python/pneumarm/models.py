@@ -308,16 +308,16 @@ def command_limits(desc: Description, joint_name: str) -> tuple[float, float]:
 
 def input_model(desc: Description, joint_name: str) -> tuple[float, float]:
     """The valve lag and delay (s) a LESO assumes for ``joint_name``: the model's valves (the
-    mean of the pair's two, which are usually one type), or none for a motor or when
+    mean of the pair's two, which are usually one type; with ``controllers.pressure_loop`` the
+    loop's time constant for the lag), or none for a motor or when
     ``controllers.observer_input_model`` is false (the paper's LESO)."""
     j = desc.model.joint(joint_name)
     if not desc.controllers.observer_input_model or j.is_motor:
         return 0.0, 0.0
     valves = (j.left.valve, j.right.valve)
-    delay = sum(v.transport_delay for v in valves) / 2
     if desc.controllers.pressure_loop.enabled:   # the closed pressure loop: its time constant after the delay
-        return desc.controllers.pressure_loop.time_constant, delay
-    return sum(v.time_constant for v in valves) / 2, delay
+        return desc.controllers.pressure_loop.time_constant, sum(v.transport_delay for v in valves) / 2
+    return (sum(v.time_constant for v in valves) / 2, sum(v.transport_delay for v in valves) / 2)
 
 
 def controller_args(desc: Description, kind: str, joint_name: str, coupled: bool = False,
