@@ -51,6 +51,7 @@ nav:
       - Describing your own arm: describing-an-arm.md
       - Identifying your arm: identification.md
       - The scorecard: scorecard.md
+      - Control options: options.md
       - Safety: safety.md
       - Beyond one machine: cluster.md
       - The C interface: c-api.md

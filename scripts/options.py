@@ -79,7 +79,7 @@ def targets(variants: dict) -> dict:
         out[name] = {"stable_everywhere": n["stable_all"] == 1.0,
                      "p95_within_paper": le(n["default_path_p95_mm"], PAPER_P95_MM),
                      "nominal_within_2mm": le(n["nominal_mm"], NOMINAL_MM),
-                     "joints_within_0.15deg": le(n["nominal_joint_deg"], NOMINAL_JOINT_DEG),
+                     "joints_within_0_15deg": le(n["nominal_joint_deg"], NOMINAL_JOINT_DEG),
                      "chattering_not_higher": le(n["chattering_median_v_per_s"], base)}
     return out
 
