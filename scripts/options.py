@@ -84,6 +84,30 @@ def targets(variants: dict) -> dict:
     return out
 
 
+def merge(paths: list[Path], out: Path, publish: bool) -> int:
+    """Joins the variants of several ``options.json`` of the same cases and controllers."""
+    import json
+
+    from pneumarm.results import finish_run, start_run, write_json
+    parts = [json.loads(Path(p).read_text()) for p in paths]
+    if any(p["cases"] != parts[0]["cases"] or p["controllers"] != parts[0]["controllers"] for p in parts):
+        print(f"--merge: {', '.join(map(str, paths))} are runs of different cases or controllers", file=sys.stderr)
+        return 2
+    result = {**parts[0], "variants": {}, "overrides": {}, "timing": {}, "merged_from": [str(p) for p in paths]}
+    for p in parts:
+        for key in ("variants", "overrides", "timing"):
+            result[key].update(p[key])
+    result["interrupted"] = False
+    result["targets"] = targets(result["variants"])
+    start_run(out, [sys.executable, *sys.argv])
+    path = write_json(out / "options.json", result)
+    finish_run("complete")
+    if publish:
+        shutil.copyfile(path, ROOT / "results" / "reference" / "options.json")
+    print(f"results in {out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=Path("out/options"), help="output folder")
@@ -94,12 +118,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     ap.add_argument("--config", type=Path, default=None, help="a description file (default: the reference arm)")
     ap.add_argument("--publish", action="store_true", help="copy options.json to results/reference/")
+    ap.add_argument("--merge", type=Path, nargs="+", metavar="OPTIONS_JSON",
+                    help="instead of running: join the variants of these options.json files (runs of the "
+                         "same cases, split for time) into OUT/options.json, targets recomputed")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")
     args = ap.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         print(f"--workers = {args.workers}: must be at least 1", file=sys.stderr)
         return 2
 
+    if args.merge:
+        return merge(args.merge, args.out, args.publish)
     from pneumarm import description
     from pneumarm.experiments import evaluate
     from pneumarm.results import finish_run, start_run, write_json
