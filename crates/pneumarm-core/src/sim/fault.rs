@@ -571,4 +571,32 @@ mod tests {
         assert_eq!(().reading(1, 0.3), 0.3);
         assert_eq!(().torque(0, arm.joint(0), &s.joints[0], -2.5), -2.5);
     }
+
+    /// The left valve stuck open fills its muscle as the right one does above, `S - (S - p₀)
+    /// e^{-t/τ}`; the right valve stuck closed keeps its pressure exactly (P0: the joint held at
+    /// 0 rad, the fault from the start).
+    #[test]
+    fn the_left_valve_sticks_open_and_the_right_one_closed() {
+        let (_, p, _) = run(Fault::new(FaultKind::ValveStuckOpen(Side::Left), 0, 0.0, f64::INFINITY).unwrap(), 200, 0.0);
+        let h = 0.25e-3;
+        for (i, (pl, _)) in p.iter().enumerate() {
+            let expect = 6e5 - 3e5 * libm::exp(-((i + 1) as f64) * h / TAU);
+            assert!((pl - expect).abs() < 1e-6, "sub-step {i}: {pl} vs {expect}");
+        }
+        let (_, p, _) = run(Fault::new(FaultKind::ValveStuckClosed(Side::Right), 0, 0.0, f64::INFINITY).unwrap(), 100, 0.0);
+        assert!(p.iter().all(|&(_, pr)| pr == 3e5));
+        assert!(p.iter().any(|&(pl, _)| (pl - 3e5).abs() > 1e3), "the left valve still acts");
+    }
+
+    /// Half the supply caps only what lies above it: the lowered side's set-points (below
+    /// 3 bar) are the healthy run's, so its pressures are too.
+    #[test]
+    fn half_the_supply_leaves_the_lowered_side_as_in_health() {
+        let (_, faulty, _) = run(Fault::new(FaultKind::Supply { fraction: 0.5 }, 1, 0.0, f64::INFINITY).unwrap(), 100, -0.05);
+        let (_, healthy, _) = run(Fault::new(FaultKind::Supply { fraction: 0.5 }, 1, 100.0, f64::INFINITY).unwrap(), 100, -0.05);
+        assert!(healthy.iter().any(|&(_, r)| r < 2.9e5));
+        for (i, (f, h)) in faulty.iter().zip(&healthy).enumerate() {
+            assert!((f.1 - h.1).abs() < 1e-6, "sub-step {i}: {} vs {}", f.1, h.1);
+        }
+    }
 }
