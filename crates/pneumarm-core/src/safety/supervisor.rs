@@ -1186,4 +1186,18 @@ mod tests {
         p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.0, false);
         assert_eq!((s.mode, cs), (Mode::Running, ProbeState { steps: 1, start: 0.25 }));
     }
+
+    /// Nor does a period held back by a bad reading at P0 count as a ramp: after a NaN the
+    /// controller takes over with the state it was given.
+    #[test]
+    fn a_bad_reading_at_p0_is_no_ramp_period() {
+        let p = sup(&config());
+        let c = probe(1e5, 3e5);
+        let mut cs = c.initial_state(0.25);
+        let mut s = p.initial_state([3e5, 3e5]);
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), f64::NAN, 0.0, false);
+        assert_eq!((s.mode, cs.steps), (Mode::Starting, 0));
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.1, T, false);
+        assert_eq!((s.mode, cs), (Mode::Running, ProbeState { steps: 1, start: 0.25 }));
+    }
 }
