@@ -72,6 +72,7 @@ def cargo_mutants(chunk: str, folder: Path, *extra: str) -> list[str]:
             # opt-level 2 for the tests' speed): a mutant in a quarter of the time, deps untouched.
             "--cargo-arg=--config=profile.dev.package.pneumarm-core.debug=0",
             "--cargo-arg=--config=profile.dev.package.pneumarm-core.opt-level=0",
+            "--gitignore=true",  # not the .venv (half a gigabyte) into every copy of the tree
             "-o", str(folder / chunk)]
     for f in files:
         args += ["--file", f]
