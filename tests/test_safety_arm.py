@@ -144,3 +144,19 @@ def test_an_arm_stopped_before_the_stall_fails_the_watchdog_check_without_error(
     assert m["detected"] is None and m["detection_time"] is None
     assert not m["checks"]["watchdog"]
     assert stops(r)[0][1] == "velocity_limit" and stops(r)[0][2] < safety.origin(desc)
+
+
+def test_the_observer_anti_windup_option_reaches_the_leso_controllers_and_not_the_runtime():
+    """Off (the shipped value) the controllers' arguments are the paper's, without the key;
+    on, NPSMC and ADRC get it and build; the runtime, whose controllers have no such option,
+    refuses it with one line naming the key."""
+    from pneumarm import models, runtime
+    off = description.load()
+    assert "observer_anti_windup" not in models.controller_args(off, "npsmc", "elbow", True)
+    on = description.load(None, ["controllers.observer_anti_windup=true"])
+    for kind in ("npsmc", "adrc"):
+        assert models.controller_args(on, kind, "elbow", True)["observer_anti_windup"] is True
+        models.controller(on, kind, "elbow", coupled=True)
+    assert "observer_anti_windup" not in models.controller_args(on, "pid", "elbow", True)
+    with pytest.raises(description.DescriptionError, match="controllers.observer_anti_windup"):
+        runtime.joint_spec(on, "npsmc", False)

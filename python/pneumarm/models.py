@@ -239,6 +239,13 @@ def nominal_input_gain(desc: Description, joint_name: str, coupled: bool = False
     return pma_joint(desc, joint_name, arm).input_gain(0.0) * load.inertia / felt
 
 
+def _anti_windup(desc: Description) -> dict:
+    """``observer_anti_windup=True`` when ``controllers.observer_anti_windup`` is on, else
+    nothing: off is the bindings' default, so the arguments (and the runtime's spec) stay the
+    paper's."""
+    return {"observer_anti_windup": True} if desc.controllers.observer_anti_windup else {}
+
+
 def spring_compensation(desc: Description, joint_name: str) -> float:
     """``g_s`` (Pa per rad) for a LESO-based controller of ``joint_name``: the model pair's
     stiffness at θ = 0 and ΔP = 0 (central difference of Eq. 2's muscle torque) over its
@@ -289,12 +296,12 @@ def controller_args(desc: Description, kind: str, joint_name: str, coupled: bool
         return dict(kp=g.kp, kd=g.kd, lambda_h=g.lambda_h, coupling_limit=g.coupling_limit,
                     observer_bandwidth=g.observer_bandwidth, input_gain=c.input_gain_scale(kind, motor) * nominal,
                     period=period, output_min=lo, output_max=hi, input_lag=lag, input_delay=delay,
-                    spring_compensation=spring_compensation(desc, joint_name), observer_anti_windup=c.observer_anti_windup)
+                    spring_compensation=spring_compensation(desc, joint_name), **_anti_windup(desc))
     if kind == "adrc":
         return dict(closed_loop_bandwidth=g.closed_loop_bandwidth, observer_bandwidth=g.observer_bandwidth,
                     input_gain=c.input_gain_scale(kind, motor) * nominal, period=period, output_min=lo,
                     output_max=hi, input_lag=lag, input_delay=delay,
-                    spring_compensation=spring_compensation(desc, joint_name), observer_anti_windup=c.observer_anti_windup)
+                    spring_compensation=spring_compensation(desc, joint_name), **_anti_windup(desc))
     kp, kd, ki = g.kp / nominal, g.kd / nominal, g.ki_over_kp * g.kp / nominal
     if kind == "pid":
         return dict(kp=kp, ki=ki, kd=kd, derivative_filter=c.pid_derivative_filter, period=period,

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from pneumarm import kinematics, models, trajectory
-from pneumarm.description import Description
+from pneumarm.description import Description, DescriptionError
 
 #: Spec format the binary reads (``pneumarm_rt::spec::SPEC_VERSION``).
 SPEC_VERSION = 1
@@ -101,6 +101,9 @@ def joint_spec(desc: Description, controller: str, coupled: bool) -> list[dict]:
     """What the runtime knows of each joint (the model): encoder, the model joint (for the
     supervisor and the pressure-to-voltage map), limits and controller."""
     arm = desc.model
+    if desc.controllers.observer_anti_windup:
+        raise DescriptionError("controllers.observer_anti_windup = true: the runtime's controllers have no LESO "
+                               "anti-windup; use false with pneumarm run")
     return [{"counts_per_revolution": arm.encoder.counts_per_revolution, "limits": list(limits), "model": model,
              "controller": {"kind": controller, **models.controller_args(desc, controller, j.name, coupled)}}
             for j, limits, model in zip(arm.joints, models.joint_limits(arm), plant_spec(desc, arm))]
