@@ -100,6 +100,16 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def _sweep_arguments(p: argparse.ArgumentParser, items: str) -> None:
+    """The options every sweep (``evaluate``, ``robustness``) shares: which controllers, and
+    where its ``items`` run (local processes or a Dask scheduler's workers)."""
+    p.add_argument("--controller", action="append", choices=models.CONTROLLERS,
+                   help="controller (repeatable; default: all)")
+    p.add_argument("--workers", type=_count(1, 1024), default=None, help="processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", type=_scheduler, default=None,
+                   help=f"run the {items} on this Dask distributed scheduler's workers instead of local processes")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pneumarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -174,12 +184,8 @@ def _parser() -> argparse.ArgumentParser:
     rb.add_argument("--samples", type=_count(1, 10**6), default=20, help="number of perturbed plants (default: 20)")
     rb.add_argument("--spread", type=_number, default=0.2, help="relative spread of every factor (default: 0.2)")
     rb.add_argument("--seed", type=_count(0, 2**32 - 1), default=100, help="seed of the first plant's factors (default: 100)")
-    rb.add_argument("--controller", action="append", choices=models.CONTROLLERS,
-                    help="controller (repeatable; default: all)")
+    _sweep_arguments(rb, "samples")
     rb.add_argument("--plant", default="mujoco", choices=["mujoco", "decoupled"], help="arm plant (default: mujoco)")
-    rb.add_argument("--workers", type=_count(1, 1024), default=None, help="processes (default: one per core)")
-    rb.add_argument("--scheduler", metavar="tcp://HOST:PORT", type=_scheduler, default=None,
-                    help="run the samples on this Dask distributed scheduler's workers instead of local processes")
     rb.add_argument("--out", default="out/robustness", type=Path, help="output folder")
     _common(rb)
 
@@ -192,15 +198,11 @@ def _parser() -> argparse.ArgumentParser:
                                     "controllers designed from the model; writes evaluate.json, .parquet, "
                                     ".md, .png and report.html. The default path on the nominal plant is "
                                     "in-sample (the shipped gains were tuned on it).")
-    ev.add_argument("--controller", action="append", choices=models.CONTROLLERS,
-                    help="controller (repeatable; default: all)")
+    _sweep_arguments(ev, "cases")
     ev.add_argument("--cases", action="append", default=[], metavar="PATH/PLANT",
                     help="only these cases (repeatable; * matches any; a bare name is a path or a plant), "
                          "e.g. --cases 'default/*' --cases nominal")
     ev.add_argument("--quick", action="store_true", help="a four-case battery (for tests and a first look)")
-    ev.add_argument("--workers", type=_count(1, 1024), default=None, help="processes (default: one per core)")
-    ev.add_argument("--scheduler", metavar="tcp://HOST:PORT", type=_scheduler, default=None,
-                    help="run the cases on this Dask distributed scheduler's workers instead of local processes")
     ev.add_argument("--out", default="out/evaluate", type=Path, help="output folder")
     _common(ev)
     from pneumarm.experiments.safety import SCENARIOS
@@ -265,16 +267,19 @@ def _parser() -> argparse.ArgumentParser:
     _common(im)
     iv = ids.add_parser("valve", help="first-order lag and transport delay from a pressure log",
                         description="CSV columns: time_s, command_pa (commanded pressure), pressure_pa (measured).")
-    iv.add_argument("csv", type=Path, help="log")
+    iv.add_argument("csv", type=Path, help="log: CSV, or the runtime's log.mcap (or its run folder) with --joint/--side")
+    iv.add_argument("--joint", help="in a runtime log: the pair whose valve to fit")
+    iv.add_argument("--side", default="left", choices=["left", "right"], help="in a runtime log: which valve (default: left)")
     iv.add_argument("--name", default="identified", help="valve type name in the written table")
     iv.add_argument("--max-delay", type=_number, default=0.1, help="longest delay scanned, s (default: 0.1)")
     iv.add_argument("--out", default=Path("out/identify/valve"), type=Path, help="output folder")
     _common(iv)
     ij = ids.add_parser("joint", help="inertia, friction, gravity and b0 of a pair from a logged run",
                         description="CSV columns: time_s, angle_rad (encoder), pressure_left_pa, "
-                                    "pressure_right_pa, optional external_torque_nm; the description's model "
-                                    "gives the muscles.")
-    ij.add_argument("csv", type=Path, help="log")
+                                    "pressure_right_pa (a motor: voltage_v), optional external_torque_nm; or "
+                                    "the runtime's log.mcap. The description's model gives the muscles (a "
+                                    "motor: its gain).")
+    ij.add_argument("csv", type=Path, help="log: CSV, or the runtime's log.mcap (or its run folder)")
     ij.add_argument("--joint", required=True, help="the joint's name in the description")
     ij.add_argument("--out", default=Path("out/identify/joint"), type=Path, help="output folder")
     _common(ij)
@@ -287,6 +292,8 @@ def _parser() -> argparse.ArgumentParser:
     which.add_argument("--muscle", help="a muscle type's name")
     ie.add_argument("--duration", type=_number, default=60.0, help="joint excitation length, s (default: 60)")
     ie.add_argument("--seed", type=_count(0, 2**32 - 1), default=0, help="noise seed (default: 0)")
+    ie.add_argument("--io", help="--joint through the real-time runtime instead: sim (in-process) or udp://HOST:PORT; "
+                                 "writes log.mcap")
     ie.add_argument("--out", default=Path("out/identify/logs"), type=Path, help="output folder")
     _common(ie)
     ia = ids.add_parser("all", help="fit every log given and write the model layer (model.toml)",
@@ -305,8 +312,9 @@ def _parser() -> argparse.ArgumentParser:
                                     "(the Rust binary pneumarm-rt) along the description's tracking path; writes "
                                     "log.mcap (every cycle), timing.json and spec.json (docs/runtime.md). Ctrl-C or "
                                     "SIGTERM brings the arm to a safe stop before exit.")
-    rn.add_argument("--io", default="sim", help="sim (the simulated arm in-process) or udp://HOST:PORT (an I/O "
-                                               "server such as pneumarm hil-server)")
+    rn.add_argument("--io", default="sim", help="sim (the simulated arm in-process), udp://HOST:PORT (an I/O "
+                                               "server such as pneumarm hil-server) or serial:///dev/ttyX[?baud=N] "
+                                               "(a microcontroller I/O board; default 2000000 baud)")
     rn.add_argument("--controller", default="npsmc", choices=models.CONTROLLERS, help="controller (default: npsmc)")
     rn.add_argument("--path", choices=description.PATHS, help="tracking path (default: experiments.tracking.path)")
     rn.add_argument("--priority", type=_count(0, 99), default=0,
@@ -320,6 +328,9 @@ def _parser() -> argparse.ArgumentParser:
                                     "ramps to the safe state when commands stop, and a lossy mode for tests.")
     hs.add_argument("--plant", default="decoupled", choices=["decoupled"], help="arm plant (default: decoupled)")
     hs.add_argument("--bind", default="127.0.0.1:47800", help="IP:PORT to listen on (default: 127.0.0.1:47800)")
+    hs.add_argument("--serial", metavar="DEVICE", help="serve on a serial line instead of UDP: a device path, or pty "
+                                                       "for a new pseudo-terminal pair (its path is printed)")
+    hs.add_argument("--baud", type=_count(1, 4_000_000), default=2_000_000, help="the serial line's baud rate")
     hs.add_argument("--path", choices=description.PATHS, help="the path the runtime will track (sets the start pose)")
     for name, what in (("drop", "dropped"), ("delay", "delayed"), ("duplicate", "sent twice"), ("corrupt", "corrupted")):
         hs.add_argument(f"--{name}", type=_rate, default=0.0, help=f"fraction of datagrams {what} (0-1)")
@@ -446,7 +457,7 @@ def _identify(args: argparse.Namespace, desc: description.Description) -> None:
         print(f"muscle {args.name}: rms residual {r['rms_residual_n']:.3g} N over {r['points']} points")
     elif args.part == "valve":
         from pneumarm.identify import valve
-        r = valve.run(args.csv, args.out, args.name, args.max_delay)
+        r = valve.run(args.csv, args.out, args.name, args.max_delay, joint=args.joint, side=args.side)
         print(f"valve {args.name}: time constant {r['time_constant_s'] * 1e3:.2f} ms, "
               f"transport delay {r['transport_delay_s'] * 1e3:.1f} ms")
     elif args.part == "joint":
@@ -454,15 +465,23 @@ def _identify(args: argparse.Namespace, desc: description.Description) -> None:
         desc.model.joint(args.joint)
         r = joint.run(args.csv, desc, args.joint, args.out)
         print(f"joint {args.joint}: " + ", ".join(f"{k} {v['value']:.4g} {v['unit']}" for k, v in r["identified"].items()))
+        if "hysteresis" in r:
+            h = r["hysteresis"]
+            print(f"hysteresis half-width {h['value_n']:.4g} N" if h["identified"] else f"hysteresis: {h['reason']}")
     elif args.part == "excite":
         from pneumarm.identify import loop
         if args.joint is not None:
             desc.model.joint(args.joint)
             if not 1.0 <= args.duration <= 3600.0:
                 raise ValueError(f"--duration {args.duration:g}: must be in [1, 3600] s")
+            if args.io is not None:
+                print(f"log: {loop.excite_runtime(desc, args.joint, args.out, args.io, args.duration, args.seed)}")
+                return
             paths = loop.excite_joint(desc, args.joint, args.out, args.duration, args.seed)
             print("logs: " + ", ".join(str(p) for p in paths.values()))
         else:
+            if args.io is not None:
+                raise ValueError(f"--io {args.io}: only for --joint (a muscle's sweep is a bench's, not the runtime's)")
             print(f"log: {loop.excite_muscle(desc, args.muscle, args.out, args.seed)}")
         return
     else:
@@ -657,8 +676,8 @@ def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
                               runtime.spec(desc, controller, ref.reference, path_start=ref.path_start))
     if args.command == "run":
         io = args.io
-        if not (io == "sim" or io.startswith("udp://")):
-            raise ValueError(f"--io {io}: unknown I/O; expected sim or udp://HOST:PORT")
+        if not (io == "sim" or io.startswith(("udp://", "serial://"))):
+            raise ValueError(f"--io {io}: unknown I/O; expected sim, udp://HOST:PORT or serial:///dev/ttyX[?baud=N]")
         code = runtime.call(["run", "--spec", str(spec), "--io", io, "--out", str(args.out),
                              "--priority", str(args.priority)])
         for name in ("log.mcap", "timing.json"):
@@ -666,7 +685,8 @@ def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
                 results.record(args.out / name)
     else:
         stats = args.out / "hil_stats.json"
-        cmd = ["hil-server", "--spec", str(spec), "--bind", args.bind, "--stats", str(stats),
+        link = ["--serial", args.serial, "--baud", str(args.baud)] if args.serial else ["--bind", args.bind]
+        cmd = ["hil-server", "--spec", str(spec), *link, "--stats", str(stats),
                "--drop", str(args.drop), "--delay", str(args.delay), "--duplicate", str(args.duplicate),
                "--corrupt", str(args.corrupt), "--delay-periods", str(args.delay_periods),
                "--cut-after", str(args.cut_after), "--duration", str(args.duration),

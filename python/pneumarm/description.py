@@ -60,7 +60,7 @@ TRACKED_POINTS = ("tool", "last_frame")
 
 #: Tables of the physical arm: what the plant layer may override.
 PHYSICAL_TABLES = ("pneumatics", "valve", "valves", "encoder", "friction", "dynamics", "tool",
-                   "payload", "kinematics", "muscles", "joints")
+                   "payload", "kinematics", "muscles", "joints", "pressure_sensor")
 #: Tables a description may have at its top level.
 TABLES = ("control", *PHYSICAL_TABLES, "controllers", "safety", "experiments", "runtime", "plant")
 SAFE_ACTIONS = ("hold", "vent")
@@ -197,6 +197,18 @@ class Encoder:
 
 
 @dataclass(frozen=True)
+class PressureSensor:
+    """``[pressure_sensor]``: the gauge on every muscle of every pair (the paper's analog
+    inputs): readings clamped to ``[0, range]`` (Pa), white noise ``noise_std`` (Pa), converter
+    ``resolution`` (Pa, 0: continuous), first-order lag ``time_constant`` (s, 0: none)."""
+
+    range: float
+    noise_std: float
+    resolution: float
+    time_constant: float
+
+
+@dataclass(frozen=True)
 class Tool:
     """The tool point's pose in the last joint frame."""
 
@@ -226,6 +238,7 @@ class PhysicalArm:
     tool: Tool
     payload: Payload
     canonical: dict = field(compare=False, repr=False)
+    pressure_sensor: PressureSensor | None = None   # None: the pairs have no pressure gauges
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -289,6 +302,37 @@ GAINS = {"npsmc": NpsmcGains, "pid": PidGains, "psmc": PsmcGains, "adrc": AdrcGa
 
 
 @dataclass(frozen=True)
+class PressureLoop:
+    """``[controllers.pressure_loop]``: each valve of a pair tracks its muscle's pressure
+    set-point on its gauge with a PI loop (core ``control::pressure_loop``) designed from the
+    model's valve for a closed-loop ``time_constant`` (s); needs ``[pressure_sensor]``."""
+
+    enabled: bool
+    time_constant: float
+
+
+@dataclass(frozen=True)
+class ControllerOptions:
+    """``[controllers.options]``: the options beyond the paper for the LESO-based controllers
+    (NPSMC, ADRC; docs/options.md), each off by default. ``feedforward``: the static muscle
+    model's ΔP for the reference's torque; ``b0_schedule``: b0 from the model's ∂τ/∂ΔP at
+    the angle and pressures; ``valve_preview``: the reference previewed by the model valve's
+    delay and its lag inverted by a lead of ``lead_ratio`` τ/τ_f (1: preview only);
+    ``friction_velocity`` (rad/s) smooths Coulomb friction in the feed-forward."""
+
+    feedforward: bool = False
+    b0_schedule: bool = False
+    valve_preview: bool = False
+    lead_ratio: float = 1.0
+    friction_velocity: float = 0.01
+
+    @property
+    def any(self) -> bool:
+        """Whether any option is on."""
+        return self.feedforward or self.b0_schedule or self.valve_preview
+
+
+@dataclass(frozen=True)
 class Controllers:
     """Controller design settings and every joint's gains (``gains[kind][joint]``)."""
 
@@ -301,6 +345,8 @@ class Controllers:
     gains: dict[str, dict[str, Any]] = field(compare=False)
     where: dict[str, str] = field(compare=False, repr=False)
     observer_anti_windup: bool = False   # the LESO's conditional integration (observer.rs)
+    pressure_loop: PressureLoop = PressureLoop(False, 0.03)
+    options: ControllerOptions = ControllerOptions()
 
     def input_gain_scale(self, kind: str, motor: bool) -> float:
         """b0 / nominal input gain of a LESO-based controller ``kind``."""
@@ -423,6 +469,8 @@ class Safety:
     frozen_velocity: float
     hold_periods: int
     encoder_range: tuple[float, float]
+    pressure_tolerance: float = 3.0e4     # Pa: a gauge this far from the valve model's prediction...
+    pressure_persistence: float = 0.01    # s: ...for this long stops the joint (only with [pressure_sensor])
 
 
 @dataclass(frozen=True)
@@ -911,6 +959,13 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
         raise dyn.error("operating_angles", f"must be empty or have one angle per joint ({n})")
     out["dynamics"]["operating_angles"] = list(ops)
     out["joints"] = joints
+    gauge = _Table(layers, "pressure_sensor", data.get("pressure_sensor", {}),
+                   ("present", "range", "noise_std", "resolution", "time_constant"))
+    if gauge.boolean("present", False):
+        rng = gauge.number("range", lo=0.0, hi=1e8, lo_open=True)
+        out["pressure_sensor"] = {"range": rng, "noise_std": gauge.number("noise_std", lo=0.0, hi=rng),
+                                  "resolution": gauge.number("resolution", lo=0.0, hi=rng),
+                                  "time_constant": gauge.number("time_constant", lo=0.0, hi=10.0)}
     return out
 
 
@@ -945,16 +1000,17 @@ def _arm(canonical: dict) -> PhysicalArm:
                    tuple(tuple(lim) for lim in k.get("urdf_limits", []))),
         Pneumatics(**c["pneumatics"]), Encoder(**c["encoder"]), c["dynamics"]["gravity"],
         tuple(c["dynamics"]["operating_angles"]), Tool(tuple(c["tool"]["position"]), tuple(c["tool"]["rpy"])),
-        Payload(**c["payload"]), canonical)
+        Payload(**c["payload"]), canonical,
+        PressureSensor(**c["pressure_sensor"]) if "pressure_sensor" in c else None)
 
 
 # ---------------------------------------------------------------------------------------------
 # Control, controllers, experiments.
 
 
-def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers:
+def _controllers(layers: _Layers, data: dict, model: PhysicalArm, plant: PhysicalArm) -> Controllers:
     t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "observer_anti_windup", "motor",
-                                            *CONTROLLERS))
+                                             "options", *CONTROLLERS, "pressure_loop"))
     motor = t.table("motor", ("input_gain_scale",))
     tables = {kind: t.table(kind, ("input_gain_scale", "derivative_filter", "defaults", "gains")) for kind in CONTROLLERS}
     gains: dict[str, dict[str, Any]] = {}
@@ -987,7 +1043,24 @@ def _controllers(layers: _Layers, data: dict, model: PhysicalArm) -> Controllers
         tables["npsmc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
         tables["adrc"].number("input_gain_scale", lo=0.0, hi=100.0, lo_open=True),
         tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where,
-        observer_anti_windup=t.boolean("observer_anti_windup"))
+        observer_anti_windup=t.boolean("observer_anti_windup"),
+        pressure_loop=_pressure_loop(t.table("pressure_loop", ("enabled", "time_constant")), model, plant),
+        options=_controller_options(t))
+
+
+def _pressure_loop(t: _Table, model: PhysicalArm, plant: PhysicalArm) -> PressureLoop:
+    """``[controllers.pressure_loop]``, refused when the model or the plant lacks gauges."""
+    loop = PressureLoop(t.boolean("enabled"), t.number("time_constant", lo=1e-4, hi=10.0))
+    if loop.enabled and (model.pressure_sensor is None or plant.pressure_sensor is None):
+        raise t.error("enabled", "the pressure loop needs pressure sensors: set pressure_sensor.present = true "
+                                 "(the model and the plant)")
+    return loop
+
+
+def _controller_options(t: _Table) -> ControllerOptions:
+    o = t.table("options", ("feedforward", "b0_schedule", "valve_preview", "lead_ratio", "friction_velocity"))
+    return ControllerOptions(o.boolean("feedforward"), o.boolean("b0_schedule"), o.boolean("valve_preview"),
+                             o.number("lead_ratio", lo=1.0, hi=20.0), o.number("friction_velocity", lo=0.0, hi=10.0, lo_open=True))
 
 
 def _experiments(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -> Experiments:
@@ -1102,7 +1175,9 @@ def _safety(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -
         t.integer("frozen_periods", lo=1, hi=10**6),
         t.number("frozen_velocity", lo=0.0, hi=1e4, lo_open=True),
         t.integer("hold_periods", lo=0, hi=10**6),
-        (rng[0], rng[1]))
+        (rng[0], rng[1]),
+        pressure_tolerance=t.number("pressure_tolerance", lo=0.0, hi=1e8, lo_open=True),
+        pressure_persistence=t.number("pressure_persistence", lo=control.period, hi=3600.0))
 
 
 def _plant_data(layers: _Layers) -> dict:
@@ -1152,7 +1227,7 @@ def build(layers: _Layers) -> Description:
     control = Control(ct.number("period", lo=1e-5, hi=1.0), ct.integer("substeps", lo=1, hi=1000))
     model = _arm(_resolve_arm(layers, layers.data))
     plant = _arm(_resolve_arm(_relabel(layers), _plant_data(layers)))
-    controllers = _controllers(layers, layers.data.get("controllers", {}), model)
+    controllers = _controllers(layers, layers.data.get("controllers", {}), model, plant)
     experiments = _experiments(layers, layers.data.get("experiments", {}), model, control)
     safety = _safety(layers, layers.data.get("safety", {}), model, control)
     rt = _Table(layers, "runtime", layers.data.get("runtime", {}),

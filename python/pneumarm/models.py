@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pneumarm._core import (AntagonisticJoint, ArmPlant, JointController, MotorJointPlant, Muscle,
-                            PairSide, PmaJointPlant, Supervisor, Valve)
+                            PairSide, PmaJointPlant, PressureCheck, PressureLoop, PressureSensor, Supervisor,
+                            Valve)
 from pneumarm.description import (CONTROLLERS, Description, DescriptionError, MotorJoint, MuscleType,
                                   PhysicalArm, PmaJoint, ValveType, _error)
 
@@ -77,6 +78,9 @@ def joint_loads(desc: Description, arm: PhysicalArm) -> list[JointLoad]:
     import mujoco
 
     from pneumarm.export import mjcf
+    seen = _LOADS_SEEN.get(id(arm))
+    if seen is not None and seen[0] is arm and seen[1] is desc:
+        return seen[2]
     key = mjcf(desc, arm)
     if key not in _LOADS:
         try:
@@ -103,10 +107,19 @@ def joint_loads(desc: Description, arm: PhysicalArm) -> list[JointLoad]:
             out.append(JointLoad(full[i, i] - model.dof_armature[i], math.hypot(*gravity),
                                  math.atan2(-gravity[0], -gravity[1]), apparent))
         _LOADS[key] = out
+    if len(_LOADS_SEEN) >= 64:
+        _LOADS_SEEN.pop(next(iter(_LOADS_SEEN)))
+    _LOADS_SEEN[id(arm)] = (arm, desc, _LOADS[key])
     return _LOADS[key]
 
 
+#: Loads by the arm's MJCF text (the arm's whole physical content).
 _LOADS: dict[str, list[JointLoad]] = {}
+#: The same by the identity of the (immutable) arm and description objects, so that building a
+#: controller or plant of an already seen description does not rebuild its MJCF (about 15 ms,
+#: half of a 15 s single-joint trial); the entries hold both objects, so an id is never reused
+#: while it is cached.
+_LOADS_SEEN: dict[int, tuple[PhysicalArm, Description, list[JointLoad]]] = {}
 
 
 def muscle(m: MuscleType) -> Muscle:
@@ -188,7 +201,14 @@ def pma_plant(desc: Description, name: str, arm: PhysicalArm | None = None) -> P
             valves.append(valve(side.valve))
     with located(desc, "encoder", "control", "valve", *(f"valves.{s.valve.name}" for s in (j.left, j.right)),
                  plant=arm is desc.plant):
-        return PmaJointPlant(joint, *valves, e.counts_per_revolution, e.noise_std, c.period, c.substeps)
+        plant = PmaJointPlant(joint, *valves, e.counts_per_revolution, e.noise_std, c.period, c.substeps)
+    if arm.pressure_sensor is None:
+        return plant
+    g = arm.pressure_sensor
+    with located(desc, "pressure_sensor", "control", plant=arm is desc.plant):
+        gauge = PressureSensor(g.range, g.noise_std, g.resolution, g.time_constant)
+        return PmaJointPlant(joint, *valves, e.counts_per_revolution, e.noise_std, c.period, c.substeps,
+                             pressure_sensors=(gauge, gauge))
 
 
 def joint_plant(desc: Description, name: str, arm: PhysicalArm | None = None) -> PmaJointPlant | MotorJointPlant:
@@ -197,10 +217,47 @@ def joint_plant(desc: Description, name: str, arm: PhysicalArm | None = None) ->
     return motor_plant(desc, name, arm) if arm.joint(name).is_motor else pma_plant(desc, name, arm)
 
 
-def arm_plant(desc: Description, arm: PhysicalArm | None = None) -> ArmPlant:
-    """Every joint plant of ``arm`` (default: the plant), in joint order (the decoupled model)."""
+def arm_plant(desc: Description, arm: PhysicalArm | None = None, names: list[str] | None = None) -> ArmPlant:
+    """The joint plants ``names`` (default: every joint) of ``arm`` (default: the plant), in
+    joint order (the decoupled model), with each pair's inner pressure loops when
+    ``controllers.pressure_loop`` is on (:func:`pressure_loops`)."""
     arm = arm or desc.plant
-    return ArmPlant([joint_plant(desc, n, arm) for n in arm.names])
+    names = list(arm.names if names is None else names)
+    return ArmPlant([joint_plant(desc, n, arm) for n in names], pressure_loops=pressure_loops(desc, names),
+                    pressure_checks=pressure_checks(desc, names) if arm.pressure_sensor is not None else None)
+
+
+def pressure_checks(desc: Description, names: list[str]) -> list | None:
+    """Per joint of ``names``, the supervisor's pressure-plausibility check of a pair
+    (:class:`PressureCheck`, from the *model*'s valves and ``[safety]`` pressure_tolerance and
+    pressure_persistence), or None (a motor); None when the model has no gauges."""
+    if desc.model.pressure_sensor is None:
+        return None
+    s = desc.safety
+    out = []
+    for n in names:
+        if desc.model.joint(n).is_motor:
+            out.append(None)
+            continue
+        with located(desc, "safety", "control"):
+            out.append(PressureCheck(pma_plant(desc, n, desc.model), s.pressure_tolerance, s.pressure_persistence))
+    return out
+
+
+def pressure_loops(desc: Description, names: list[str]) -> list | None:
+    """Per joint of ``names``, the (left, right) :class:`PressureLoop` of a pair, designed from
+    the *model*'s valves for ``controllers.pressure_loop.time_constant``, or None (a motor);
+    None when the loop is off."""
+    pl = desc.controllers.pressure_loop
+    if not pl.enabled:
+        return None
+    out = []
+    for n in names:
+        j = desc.model.joint(n)
+        with located(desc, "controllers.pressure_loop", "control"):
+            out.append(None if j.is_motor else tuple(PressureLoop(valve(s.valve), pl.time_constant, desc.control.period)
+                                                     for s in (j.left, j.right)))
+    return out
 
 
 def joint_limits(arm: PhysicalArm) -> list[tuple[float, float]]:
@@ -276,7 +333,10 @@ def input_model(desc: Description, joint_name: str) -> tuple[float, float]:
     if not desc.controllers.observer_input_model or j.is_motor:
         return 0.0, 0.0
     valves = (j.left.valve, j.right.valve)
-    return (sum(v.time_constant for v in valves) / 2, sum(v.transport_delay for v in valves) / 2)
+    delay = sum(v.transport_delay for v in valves) / 2
+    if desc.controllers.pressure_loop.enabled:   # the closed pressure loop: its time constant after the delay
+        return desc.controllers.pressure_loop.time_constant, delay
+    return sum(v.time_constant for v in valves) / 2, delay
 
 
 def controller_args(desc: Description, kind: str, joint_name: str, coupled: bool = False,
@@ -324,7 +384,31 @@ def controller(desc: Description, kind: str, joint_name: str, coupled: bool = Fa
     """
     args = controller_args(desc, kind, joint_name, coupled, joint_gains)
     with located(desc, desc.controllers.where.get(f"{kind}.{joint_name}", f"controllers.{kind}")):
-        return getattr(JointController, kind)(**args)
+        built = getattr(JointController, kind)(**args)
+    options = control_options(desc, kind, joint_name)
+    if options is None:
+        return built
+    with located(desc, "controllers.options"):
+        return built.with_options(**options)
+
+
+def control_options(desc: Description, kind: str, joint_name: str) -> dict | None:
+    """The keyword arguments of ``JointController.with_options`` for ``kind`` on
+    ``joint_name`` from ``[controllers.options]`` (docs/options.md), or None where none
+    apply: all off, PID or PSMC (no observer to leave the residual to), or a motor joint
+    (the options are muscle-pair and valve models)."""
+    o = desc.controllers.options
+    if not o.any or kind not in ("npsmc", "adrc") or desc.model.joint(joint_name).is_motor:
+        return None
+    j = desc.model.joint(joint_name)
+    valves = (j.left.valve, j.right.valve)
+    out = dict(model=pma_joint(desc, joint_name, desc.model), feedforward=o.feedforward,
+               b0_schedule=o.b0_schedule, friction_velocity=o.friction_velocity,
+               valve_lag=sum(v.time_constant for v in valves) / 2)
+    if o.valve_preview:
+        out.update(valve_time_constant=sum(v.time_constant for v in valves) / 2,
+                   valve_transport_delay=sum(v.transport_delay for v in valves) / 2, lead_ratio=o.lead_ratio)
+    return out
 
 
 def supervisor(desc: Description, joint_name: str) -> Supervisor:

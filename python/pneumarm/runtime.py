@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from pneumarm import kinematics, models, trajectory
-from pneumarm.description import Description, DescriptionError
+from pneumarm.description import Description, _error
 
 #: Spec format the binary reads (``pneumarm_rt::spec::SPEC_VERSION``).
 SPEC_VERSION = 1
@@ -99,11 +99,16 @@ def safety_spec(desc: Description) -> dict:
 
 def joint_spec(desc: Description, controller: str, coupled: bool) -> list[dict]:
     """What the runtime knows of each joint (the model): encoder, the model joint (for the
-    supervisor and the pressure-to-voltage map), limits and controller."""
+    supervisor and the pressure-to-voltage map), limits and controller. The runtime does not
+    carry ``[controllers.options]`` (docs/options.md): with one on it refuses, naming it."""
     arm = desc.model
+    on = [k for k in ("feedforward", "b0_schedule", "valve_preview") if getattr(desc.controllers.options, k)]
+    if on:
+        raise _error(desc.layers, f"controllers.options.{on[0]}", True,
+                     "the real-time runtime runs the paper's controllers only: set it false for `pneumarm run`")
     if desc.controllers.observer_anti_windup:
-        raise DescriptionError("controllers.observer_anti_windup = true: the runtime's controllers have no LESO "
-                               "anti-windup; use false with pneumarm run")
+        raise _error(desc.layers, "controllers.observer_anti_windup", True,
+                     "the real-time runtime's LESO has no anti-windup: set it false for `pneumarm run`")
     return [{"counts_per_revolution": arm.encoder.counts_per_revolution, "limits": list(limits), "model": model,
              "controller": {"kind": controller, **models.controller_args(desc, controller, j.name, coupled)}}
             for j, limits, model in zip(arm.joints, models.joint_limits(arm), plant_spec(desc, arm))]
@@ -204,7 +209,8 @@ def read_log(path: str | Path) -> dict:
     out["log_time_ns"] = np.array([m["log_time"] for m in cycles], dtype=np.int64)
     out["k"] = np.array([m["k"] for m in cycles], dtype=np.int64)
     out["mode"] = np.array([m["mode"] for m in cycles], dtype=object)
-    out["supervisor"] = np.array([m["supervisor"] for m in cycles], dtype=object).reshape(len(cycles), -1)
+    out["supervisor"] = (np.array([m["supervisor"] for m in cycles], dtype=object).reshape(len(cycles), -1)
+                         if cycles else np.empty((0, 0), dtype=object))   # not a log: no cycle to shape
     out["fresh"] = np.array([m["fresh"] for m in cycles], dtype=bool)
     return out
 

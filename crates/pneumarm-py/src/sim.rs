@@ -37,6 +37,7 @@ use crate::finite;
 use crate::padded;
 use crate::faults::{self, Fault};
 use crate::safety::{transition_dict, Supervisor};
+use crate::pressure::{PressureCheck, PressureLoop, PressureSensor};
 
 /// A geared DC motor joint with its encoder, stepped at `period` with `substeps`.
 #[pyclass(frozen, module = "pneumarm._core")]
@@ -99,8 +100,17 @@ pub(crate) struct ArmPlant(CoreArmPlant);
 
 #[pymethods]
 impl ArmPlant {
+    /// `pressure_loops`: None, or one entry per joint, None or a (left, right) pair of
+    /// `PressureLoop` for a pair with pressure gauges (its valves then follow the loops);
+    /// `pressure_checks` likewise, None or a `PressureCheck` per joint.
     #[new]
-    fn new(joints: Vec<Bound<'_, PyAny>>) -> PyResult<Self> {
+    #[pyo3(signature = (joints, pressure_loops=None, pressure_checks=None))]
+    #[allow(clippy::type_complexity)]
+    fn new(
+        joints: Vec<Bound<'_, PyAny>>,
+        pressure_loops: Option<Vec<Option<(PyRef<'_, PressureLoop>, PyRef<'_, PressureLoop>)>>>,
+        pressure_checks: Option<Vec<Option<PyRef<'_, PressureCheck>>>>,
+    ) -> PyResult<Self> {
         let mut out = Vec::with_capacity(joints.len());
         for (i, j) in joints.iter().enumerate() {
             if let Ok(p) = j.extract::<PyRef<'_, PmaJointPlant>>() {
@@ -111,7 +121,28 @@ impl ArmPlant {
                 return Err(PyValueError::new_err(format!("joints[{i}]: expected a MotorJointPlant or PmaJointPlant")));
             }
         }
-        CoreArmPlant::new(&out).map(ArmPlant).map_err(err)
+        let mut arm = CoreArmPlant::new(&out).map_err(err)?;
+        if let Some(loops) = pressure_loops {
+            if loops.len() != out.len() {
+                return Err(PyValueError::new_err(format!("pressure_loops: expected {} (one per joint), got {}", out.len(), loops.len())));
+            }
+            for (i, l) in loops.into_iter().enumerate() {
+                if let Some((left, right)) = l {
+                    arm = arm.with_pressure_loop(i, [left.0, right.0]).map_err(|_| PyValueError::new_err(format!("pressure_loops[{i}]: joint {i} is not a pair with pressure sensors")))?;
+                }
+            }
+        }
+        if let Some(checks) = pressure_checks {
+            if checks.len() != out.len() {
+                return Err(PyValueError::new_err(format!("pressure_checks: expected {} (one per joint), got {}", out.len(), checks.len())));
+            }
+            for (i, c) in checks.into_iter().enumerate() {
+                if let Some(c) = c {
+                    arm = arm.with_pressure_check(i, c.0).map_err(|_| PyValueError::new_err(format!("pressure_checks[{i}]: joint {i} is not a pair with pressure sensors")))?;
+                }
+            }
+        }
+        Ok(ArmPlant(arm))
     }
 
     /// Controller period T, s.
@@ -132,8 +163,8 @@ impl ArmPlant {
 /// Every joint's `Supervisor` stands between its controller and its actuator (see
 /// `docs/safety.md`); its mode is logged every period and its transitions kept.
 /// `reference` is (N, n, 3) of (θ_d, θ̇_d, θ̈_d) per period and joint (n joints). Either call
-/// `step_external` once per period from a multibody simulator, or `run_decoupled` for the
-/// whole run on the decoupled plant. `results()` gives every logged period.
+/// `step_external` once per period from a multibody simulator, `run_mujoco` for the whole run
+/// on MuJoCo in one native call, or `run_decoupled` for the whole run on the decoupled plant. `results()` gives every logged period.
 #[pyclass(module = "pneumarm._core")]
 pub(crate) struct ArmLoop {
     plant: CoreArmPlant,
@@ -152,6 +183,8 @@ pub(crate) struct ArmLoop {
     names: Vec<String>,
     /// The fault injected, if any (`faults.rs`).
     fault: Option<FaultInjector>,
+    /// Samples of reference preview per joint (a controller's valve compensation).
+    preview: [usize; MAX_JOINTS],
 }
 
 impl ArmLoop {
@@ -183,12 +216,20 @@ impl ArmLoop {
         self.log.push(s);
         self.stopped.is_none()
     }
+
+    /// The references the controllers get at period `k`: each joint's `preview` samples
+    /// ahead, held at the last sample (the errors stay measured against `reference[k]`).
+    fn controller_reference(&self, k: usize) -> [Reference; MAX_JOINTS] {
+        let last = self.reference.len() - 1;
+        core::array::from_fn(|i| self.reference[(k + self.preview[i]).min(last)][i])
+    }
 }
 
-const ARM_COLUMNS: [&str; 18] = [
+const ARM_COLUMNS: [&str; 20] = [
     "reference", "reference_velocity", "reference_acceleration", "measured", "angle", "velocity",
     "command", "voltage_left", "voltage_right", "pressure_left", "pressure_right", "torque",
     "disturbance", "proxy", "sliding", "velocity_estimate", "coupling", "safety_mode",
+    "gauge_left", "gauge_right",
 ];
 
 fn column(s: &ArmSample, c: usize, i: usize) -> f64 {
@@ -212,7 +253,9 @@ fn column(s: &ArmSample, c: usize, i: usize) -> f64 {
         14 => o(t.sliding),
         15 => o(t.velocity_estimate),
         16 => o(t.coupling),
-        _ => s.mode[i].code() as f64,
+        17 => s.mode[i].code() as f64,
+        18 => s.gauges[i][0],
+        _ => s.gauges[i][1],
     }
 }
 
@@ -223,9 +266,71 @@ fn external_io<'a>(q: &[f64], v: &[f64], out: &'a mut [f64], n: usize) -> PyResu
     if q.len() < n || v.len() < n || out.len() < n {
         return Err(PyValueError::new_err(format!("qpos, qvel and torque need {n} entries each")));
     }
+    Ok((joint_states(q, v, n), &mut out[..n]))
+}
+
+/// The first `n` joint states of `qpos`, `qvel` (at least `n` entries each), or None if any is
+/// not finite.
+pub(crate) fn joint_states(q: &[f64], v: &[f64], n: usize) -> Option<[JointState; MAX_JOINTS]> {
     let finite = q[..n].iter().chain(&v[..n]).all(|x| x.is_finite());
-    let states = finite.then(|| core::array::from_fn(|i| if i < n { JointState { angle: q[i], velocity: v[i] } } else { JointState::default() }));
-    Ok((states, &mut out[..n]))
+    finite.then(|| core::array::from_fn(|i| if i < n { JointState { angle: q[i], velocity: v[i] } } else { JointState::default() }))
+}
+
+impl ArmLoop {
+    /// Number of joints.
+    pub(crate) fn joints(&self) -> usize {
+        self.plant.joints()
+    }
+
+    /// Controller period T, s.
+    pub(crate) fn period(&self) -> f64 {
+        self.plant.period()
+    }
+
+    /// One period at the simulator's joint `states` (None: not finite), the torques into
+    /// `out` (one per joint); what `step_external` does after reading its arrays.
+    pub(crate) fn external_period(&mut self, states: Option<[JointState; MAX_JOINTS]>, out: &mut [f64]) -> bool {
+        let k = self.log.len();
+        if states.is_none() && self.stopped.is_none() {
+            self.stopped = Some(format!("simulator state not finite at period {k}"));
+        }
+        let running = k < self.reference.len() && self.stopped.is_none();
+        let Some(states) = states.filter(|_| running) else {
+            out.fill(0.0);
+            return false;
+        };
+        let t = k as f64 * self.plant.period();
+        let d = Dynamics::External(states);
+        let r = self.controller_reference(k);
+        let mut s = match &mut self.fault {
+            Some(f) => {
+                f.at(t);
+                self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &d, t, f)
+            }
+            None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &d, t),
+        };
+        s.reference = self.reference[k];
+        out.copy_from_slice(&s.torque[..out.len()]);
+        if !self.record(s) {
+            out.fill(0.0);
+        }
+        true
+    }
+
+    /// One further sub-step at the simulator's joint `states`, the torques into `out`; what
+    /// `substep_external` does after reading its arrays.
+    pub(crate) fn external_substep_at(&mut self, states: Option<[JointState; MAX_JOINTS]>, out: &mut [f64]) {
+        match (states, &self.stopped) {
+            (Some(states), None) => {
+                let t = match &mut self.fault {
+                    Some(f) => self.plant.external_substep_with(&mut self.state, &states, f),
+                    None => self.plant.external_substep(&mut self.state, &states),
+                };
+                out.copy_from_slice(&t[..out.len()])
+            }
+            _ => out.fill(0.0),
+        }
+    }
 }
 
 #[pymethods]
@@ -291,6 +396,7 @@ impl ArmLoop {
             stopped: None,
             names,
             fault,
+            preview: core::array::from_fn(|i| if i < n { ctrls[i].preview_samples() } else { 0 }),
         })
     }
 
@@ -326,29 +432,7 @@ impl ArmLoop {
     /// the run has been stopped (see `stopped`).
     fn step_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<bool> {
         let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?, self.plant.joints())?;
-        let k = self.log.len();
-        if states.is_none() && self.stopped.is_none() {
-            self.stopped = Some(format!("simulator state not finite at period {k}"));
-        }
-        let running = k < self.reference.len() && self.stopped.is_none();
-        let Some(states) = states.filter(|_| running) else {
-            out.fill(0.0);
-            return Ok(false);
-        };
-        let t = k as f64 * self.plant.period();
-        let d = Dynamics::External(states);
-        let s = match &mut self.fault {
-            Some(f) => {
-                f.at(t);
-                self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &d, t, f)
-            }
-            None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &d, t),
-        };
-        out.copy_from_slice(&s.torque[..out.len()]);
-        if !self.record(s) {
-            out.fill(0.0);
-        }
-        Ok(true)
+        Ok(self.external_period(states, out))
     }
 
     /// One further sub-step of the current period against the external simulator (call it
@@ -356,17 +440,22 @@ impl ArmLoop {
     /// `period / substeps`): writes the actuator torques at `qpos`, `qvel` into `torque`.
     fn substep_external(&mut self, qpos: PyReadonlyArray1<'_, f64>, qvel: PyReadonlyArray1<'_, f64>, mut torque: PyReadwriteArray1<'_, f64>) -> PyResult<()> {
         let (states, out) = external_io(qpos.as_slice()?, qvel.as_slice()?, torque.as_slice_mut()?, self.plant.joints())?;
-        match (states, &self.stopped) {
-            (Some(states), None) => {
-                let t = match &mut self.fault {
-                    Some(f) => self.plant.external_substep_with(&mut self.state, &states, f),
-                    None => self.plant.external_substep(&mut self.state, &states),
-                };
-                out.copy_from_slice(&t[..out.len()])
-            }
-            _ => out.fill(0.0),
-        }
+        self.external_substep_at(states, out);
         Ok(())
+    }
+
+    /// Up to `periods` periods on MuJoCo's `model`, `data` (`mujoco.MjModel`, `mujoco.MjData`,
+    /// timestep T / `substeps`) in Rust with the GIL released, calling the `mj_step` at address
+    /// `mj_step` (the wheel's own `libmujoco`, see `pneumarm.plants.mj_step_address`): per period
+    /// `step_external` and a step, then `substeps - 1` times `substep_external` and a step.
+    /// Stops when the loop does; between chunks of 1000 periods checks for Ctrl-C and calls
+    /// `progress(periods_done)`. Returns the periods run in all. `mj_step` must be that
+    /// function's address (a wrong one crashes the interpreter).
+    #[pyo3(signature = (model, data, periods, substeps, mj_step, progress=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn run_mujoco(&mut self, py: Python<'_>, model: &Bound<'_, PyAny>, data: &Bound<'_, PyAny>, periods: usize, substeps: usize, mj_step: usize, progress: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+        crate::mujoco::run(self, py, model, data, periods, substeps, mj_step, progress)?;
+        Ok(self.log.len())
     }
 
     /// The remaining periods on the decoupled plant with `disturbance` (N, n) torques (N m)
@@ -392,13 +481,15 @@ impl ArmLoop {
                 }
                 let t = k as f64 * self.plant.period();
                 let dynamics = Dynamics::Decoupled(d[k]);
-                let s = match &mut self.fault {
+                let r = self.controller_reference(k);
+                let mut s = match &mut self.fault {
                     Some(f) => {
                         f.at(t);
-                        self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &dynamics, t, f)
+                        self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &dynamics, t, f)
                     }
-                    None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &self.reference[k], &dynamics, t),
+                    None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &dynamics, t),
                 };
+                s.reference = self.reference[k];
                 self.record(s);
             }
         });
@@ -409,7 +500,8 @@ impl ArmLoop {
     /// true angle and velocity, command, valve voltages and pressures (motor: voltage, 0),
     /// torque (actuator torque, or the disturbance on the decoupled plant), the
     /// controller terms (NaN where a controller has none) and `safety_mode`, each supervisor's
-    /// mode code (0 starting, 1 running, 2 holding, 3 safe_stop).
+    /// mode code (0 starting, 1 running, 2 holding, 3 safe_stop), and `gauge_left`,
+    /// `gauge_right`: the pressure gauges' readings (Pa; NaN without gauges).
     fn results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         let (periods, n) = (self.log.len(), self.plant.joints());
@@ -451,7 +543,8 @@ fn row(s: &Sample, load: f64) -> [f64; 18] {
 #[pymethods]
 impl PmaJointPlant {
     #[new]
-    #[pyo3(signature = (joint, left_valve, right_valve, counts_per_revolution, noise_std, period, substeps))]
+    #[pyo3(signature = (joint, left_valve, right_valve, counts_per_revolution, noise_std, period, substeps, pressure_sensors=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         joint: &AntagonisticJoint,
         left_valve: &Valve,
@@ -460,9 +553,20 @@ impl PmaJointPlant {
         noise_std: f64,
         period: f64,
         substeps: u32,
+        pressure_sensors: Option<(PyRef<'_, PressureSensor>, PyRef<'_, PressureSensor>)>,
     ) -> PyResult<Self> {
         let encoder = EncoderParams::new(counts_per_revolution, noise_std).map_err(err)?;
-        CorePlant::with_valves(joint.0, left_valve.0, right_valve.0, encoder, period, substeps).map(PmaJointPlant).map_err(err)
+        let plant = CorePlant::with_valves(joint.0, left_valve.0, right_valve.0, encoder, period, substeps).map_err(err)?;
+        match pressure_sensors {
+            Some((l, r)) => plant.with_pressure_sensors(l.0, r.0).map(PmaJointPlant).map_err(err),
+            None => Ok(PmaJointPlant(plant)),
+        }
+    }
+
+    /// Whether the plant has pressure gauges on its muscles.
+    #[getter]
+    fn has_pressure_sensors(&self) -> bool {
+        self.0.pressure_sensors().is_some()
     }
 
     /// Valve voltages (V_L, V_R) for a pressure difference (Pa).

@@ -143,6 +143,11 @@ impl LesoParams {
         self.spring_compensation * state.position
     }
 
+    /// Spring compensation `g_s`, command units per rad (0: none).
+    pub fn spring_compensation(&self) -> f64 {
+        self.spring_compensation
+    }
+
     /// Input-model delay in whole periods.
     pub fn input_delay(&self) -> usize {
         self.input_delay
@@ -200,17 +205,19 @@ impl LesoParams {
         state.disturbance = x3 + self.gains[2] * innovation;
     }
 
-    /// [`update`](Self::update) for a controller whose law is `u = (… - F̂) / b0` and whose
-    /// last applied command `previous_input` could not leave `limits`: with anti-windup on and
-    /// the command at its upper limit, `F̂` does not fall (a lower `F̂` would ask for a larger
-    /// `u`), at the lower limit it does not rise; otherwise exactly [`update`](Self::update).
+    /// [`update`](Self::update) with `input` for a controller whose law is `u = (… - F̂) / b0`
+    /// and whose last applied command `previous_command` could not leave `limits` (`input` is
+    /// that command, or what the control options make of it): with anti-windup on and the
+    /// command at its upper limit, `F̂` does not fall (a lower `F̂` would ask for a larger `u`),
+    /// at the lower limit it does not rise; otherwise exactly [`update`](Self::update).
     #[inline]
-    pub fn update_limited(&self, state: &mut LesoState, measurement: f64, previous_input: f64, limits: &OutputLimits) {
+    pub fn update_limited(&self, state: &mut LesoState, measurement: f64, input: f64, previous_command: f64,
+                          limits: &OutputLimits) {
         let before = state.disturbance;
-        self.update(state, measurement, previous_input);
+        self.update(state, measurement, input);
         if self.anti_windup
-            && ((previous_input >= limits.max() && state.disturbance < before)
-                || (previous_input <= limits.min() && state.disturbance > before))
+            && ((previous_command >= limits.max() && state.disturbance < before)
+                || (previous_command <= limits.min() && state.disturbance > before))
         {
             state.disturbance = before;
         }
@@ -335,10 +342,10 @@ mod tests {
             let mut input = 0.0;
             for _ in 0..5000 {
                 let mut d = a;
-                aw.update_limited(&mut a, 0.0, input, &limits);
+                aw.update_limited(&mut a, 0.0, input, input, &limits);
                 plain.update(&mut d, 0.0, input);
                 assert_eq!((a.position, a.velocity, a.disturbance), (d.position, d.velocity, 0.0));
-                plain.update_limited(&mut b, 0.0, input, &limits);
+                plain.update_limited(&mut b, 0.0, input, input, &limits);
                 plain.update(&mut c, 0.0, input);
                 assert_eq!(b, c);
                 input = u;
@@ -347,12 +354,12 @@ mod tests {
         }
         // Below the limit, or with F̂ moving the other way, the correction is kept.
         let mut a = LesoState::at(0.0);
-        aw.update_limited(&mut a, 1e-3, 0.5, &limits);
+        aw.update_limited(&mut a, 1e-3, 0.5, 0.5, &limits);
         let mut c = LesoState::at(0.0);
         plain.update(&mut c, 1e-3, 0.5);
         assert_eq!(a, c);
         let (mut a, mut c) = (LesoState::at(0.0), LesoState::at(0.0));
-        aw.update_limited(&mut a, 1e-3, 1.0, &limits);
+        aw.update_limited(&mut a, 1e-3, 1.0, 1.0, &limits);
         plain.update(&mut c, 1e-3, 1.0);
         assert!(c.disturbance > 0.0 && a == c, "a reading ahead of the prediction raises F̂ even at the upper limit");
     }
@@ -373,11 +380,11 @@ mod tests {
             for (y, u) in steps {
                 let mut reference = off;
                 plain.update(&mut reference, y, u);
-                plain.update_limited(&mut off, y, u, &limits);
+                plain.update_limited(&mut off, y, u, u, &limits);
                 proptest::prop_assert_eq!(off, reference);
                 let (before, mut free) = (on.disturbance, on);
                 plain.update(&mut free, y, u);
-                aw.update_limited(&mut on, y, u, &limits);
+                aw.update_limited(&mut on, y, u, u, &limits);
                 proptest::prop_assert_eq!((on.position, on.velocity, on.modelled_input), (free.position, free.velocity, free.modelled_input));
                 let kept = on.disturbance == before;
                 proptest::prop_assert!(on.disturbance == free.disturbance || kept);
