@@ -158,5 +158,5 @@ def test_the_observer_anti_windup_option_reaches_the_leso_controllers_and_not_th
         assert models.controller_args(on, kind, "elbow", True)["observer_anti_windup"] is True
         models.controller(on, kind, "elbow", coupled=True)
     assert "observer_anti_windup" not in models.controller_args(on, "pid", "elbow", True)
-    with pytest.raises(description.DescriptionError, match="controllers.observer_anti_windup"):
+    with pytest.raises(description.DescriptionError, match=r"\[controllers\] observer_anti_windup = true"):
         runtime.joint_spec(on, "npsmc", False)
