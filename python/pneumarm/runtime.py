@@ -100,8 +100,8 @@ def safety_spec(desc: Description) -> dict:
 def joint_spec(desc: Description, controller: str, coupled: bool) -> list[dict]:
     """What the runtime knows of each joint (the model): encoder, the model joint (for the
     supervisor and the pressure-to-voltage map), limits and controller. The runtime does not
-    carry ``[controllers.options]`` (docs/options.md) or the inner pressure loop
-    (``[controllers.pressure_loop]``): with one on it refuses, naming it."""
+    carry ``[controllers.options]`` (docs/options.md), the inner pressure loop
+    (``[controllers.pressure_loop]``) or the LESO anti-windup: with one on it refuses, naming it."""
     arm = desc.model
     on = [k for k in ("feedforward", "b0_schedule", "valve_preview") if getattr(desc.controllers.options, k)]
     if on:
@@ -110,6 +110,9 @@ def joint_spec(desc: Description, controller: str, coupled: bool) -> list[dict]:
     if desc.controllers.pressure_loop.enabled:
         raise _error(desc.layers, "controllers.pressure_loop.enabled", True,
                      "the real-time runtime has no inner pressure loop yet: set it false for `pneumarm run`")
+    if desc.controllers.observer_anti_windup:
+        raise _error(desc.layers, "controllers.observer_anti_windup", True,
+                     "the real-time runtime's LESO has no anti-windup: set it false for `pneumarm run`")
     return [{"counts_per_revolution": arm.encoder.counts_per_revolution, "limits": list(limits), "model": model,
              "controller": {"kind": controller, **models.controller_args(desc, controller, j.name, coupled)}}
             for j, limits, model in zip(arm.joints, models.joint_limits(arm), plant_spec(desc, arm))]
