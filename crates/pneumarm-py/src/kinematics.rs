@@ -1,7 +1,7 @@
 //! Kinematics: the paper's 6R arm (closed-form IK), DH conversions and poses.
 
 use core::f64::consts::PI;
-use numpy::IntoPyArray;
+use numpy::PyArrayMethods;
 use numpy::PyReadonlyArray2;
 use pneumarm_core::MAX_JOINTS;
 use pneumarm_core::kinematics::closed_form::Arm as CoreArm;
@@ -15,14 +15,45 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use rayon::prelude::*;
+
 use crate::err;
 use crate::finite;
-use crate::map_rows;
-use crate::map_rows_to_poses;
+use crate::PARALLEL_BATCH;
 
-/// Per-pose layout of [`Arm::inverse_batch`]'s work buffer: 8 × 6 angles, 8 within-limits
-/// flags, 8 wrist-singular flags, the branch count and the distance outside the workspace.
-const IK_WIDTH: usize = 8 * JOINTS + 8 + 8 + 2;
+/// Poses per parallel task of [`Arm::forward_batch`].
+const FK_TASK: usize = 4096;
+
+/// `arm.forward_batch` compiled for the widest vectors this CPU has (AVX-512F, AVX2, or the
+/// build's baseline): the core's batch kernel is always inlined, so each wrapper below is
+/// the same arithmetic vectorised for its width, with the same results bit for bit (no FMA
+/// contraction: Rust never fuses `a * b + c`).
+fn forward_batch_widest(arm: &CoreArm, q: &[[f64; JOINTS]], out: &mut [[f64; 16]]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked on the line above.
+            return unsafe { forward_batch_avx512(arm, q, out) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked on the line above.
+            return unsafe { forward_batch_avx2(arm, q, out) };
+        }
+    }
+    arm.forward_batch(q, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn forward_batch_avx512(arm: &CoreArm, q: &[[f64; JOINTS]], out: &mut [[f64; 16]]) {
+    arm.forward_batch(q, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn forward_batch_avx2(arm: &CoreArm, q: &[[f64; JOINTS]], out: &mut [[f64; 16]]) {
+    arm.forward_batch(q, out)
+}
 
 /// The 6-DOF arm's modified-DH chain (Table 1 with the offsets that match Eq. 6).
 #[pyclass(frozen, module = "pneumarm._core")]
@@ -143,8 +174,10 @@ impl Arm {
         Ok(self.0.frames(&angles(q)?).iter().map(matrix).collect())
     }
 
-    /// Tool poses for an (N, 6) array of angles, as an (N, 4, 4) array. Releases the GIL and
-    /// spreads large batches over all cores.
+    /// Tool poses for an (N, 6) array of angles, as an (N, 4, 4) array numpy allocated and
+    /// owns (written in place: no Rust buffer that pays a page fault per 4 kB). The core's
+    /// vectorised plane-rotation kernel, widest vectors of this CPU; equal bit for bit to
+    /// `forward`. Releases the GIL and spreads large batches over all cores.
     fn forward_batch<'py>(&self, py: Python<'py>, q: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let q = q.as_array();
         if q.ncols() != JOINTS {
@@ -155,8 +188,19 @@ impl Arm {
         }
         let q = q.as_standard_layout();
         let (rows, _) = q.as_slice().expect("standard layout").as_chunks::<JOINTS>();
+        let array = numpy::PyArray3::<f64>::zeros(py, [rows.len(), 4, 4], false);
+        // SAFETY: the array was just created here; nothing else can view or borrow it yet.
+        let out = unsafe { array.as_slice_mut() }.expect("a new array is contiguous");
+        let (out, _) = out.as_chunks_mut::<16>();
         let arm = self.0;
-        map_rows_to_poses(py, rows, |r, chunk| chunk.copy_from_slice(matrix(&arm.forward(r)).as_flattened()))
+        py.detach(|| {
+            if rows.len() >= PARALLEL_BATCH {
+                out.par_chunks_mut(FK_TASK).zip(rows.par_chunks(FK_TASK)).for_each(|(o, q)| forward_batch_widest(&arm, q, o));
+            } else {
+                forward_batch_widest(&arm, rows, out);
+            }
+        });
+        Ok(array)
     }
 
     /// Geometric Jacobian 6×6 at the tool point (linear rows first).
@@ -181,8 +225,8 @@ impl Arm {
         ik_dict(py, self.0.inverse(&pose_of(pose)?))
     }
 
-    /// Full IK of an (N, 4, 4) array of poses, GIL released, over all cores for large N.
-    /// Returns `angles` (N, 8, 6; zero past `count`), `count` (N,), `within_limits` and
+    /// Full IK of an (N, 4, 4) array of poses, GIL released, over all cores for large N,
+    /// written straight into arrays numpy allocated and owns. Returns `angles` (N, 8, 6; zero past `count`), `count` (N,), `within_limits` and
     /// `wrist_singular` (N, 8) and `distance` (N,; > 0 where unreachable, then `count` = 0).
     fn inverse_batch<'py>(&self, py: Python<'py>, poses: numpy::PyReadonlyArray3<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
         let p = poses.as_array();
@@ -192,37 +236,50 @@ impl Arm {
         if let Some(v) = p.iter().find(|v| !v.is_finite()) {
             return Err(PyValueError::new_err(format!("poses must be finite; found {v}")));
         }
-        let targets: Vec<Pose> = p
-            .outer_iter()
-            .map(|m| Pose { r: core::array::from_fn(|i| core::array::from_fn(|j| m[[i, j]])), p: core::array::from_fn(|i| m[[i, 3]]) })
-            .collect();
+        let p = p.as_standard_layout();
+        let (targets, _) = p.as_slice().expect("standard layout").as_chunks::<16>();
+        let n = targets.len();
+        let angles = numpy::PyArray3::<f64>::zeros(py, [n, 8, JOINTS], false);
+        let count = numpy::PyArray1::<usize>::zeros(py, n, false);
+        let within = numpy::PyArray2::<bool>::zeros(py, [n, 8], false);
+        let singular = numpy::PyArray2::<bool>::zeros(py, [n, 8], false);
+        let distance = numpy::PyArray1::<f64>::zeros(py, n, false);
+        // SAFETY: the arrays were just created here; nothing else can view or borrow them yet.
+        let (a, c, w, s, dist) = unsafe {
+            let contiguous = "a new array is contiguous";
+            (angles.as_slice_mut().expect(contiguous), count.as_slice_mut().expect(contiguous), within.as_slice_mut().expect(contiguous),
+             singular.as_slice_mut().expect(contiguous), distance.as_slice_mut().expect(contiguous))
+        };
         let arm = self.0;
-        let out = map_rows(py, &targets, IK_WIDTH, |t, c| match arm.inverse(t) {
-            IkResult::Unreachable { distance } => c[IK_WIDTH - 1] = distance,
-            IkResult::Solutions { solutions, count } => {
-                for (k, s) in solutions[..count].iter().enumerate() {
-                    c[k * JOINTS..(k + 1) * JOINTS].copy_from_slice(&s.angles);
-                    c[8 * JOINTS + k] = s.within_limits as u8 as f64;
-                    c[8 * JOINTS + 8 + k] = s.wrist_singular as u8 as f64;
+        let solve = |m: &[f64; 16], a: &mut [f64], c: &mut usize, w: &mut [bool], s: &mut [bool], dist: &mut f64| {
+            let target = Pose { r: core::array::from_fn(|i| core::array::from_fn(|j| m[4 * i + j])), p: [m[3], m[7], m[11]] };
+            match arm.inverse(&target) {
+                IkResult::Unreachable { distance } => *dist = distance,
+                IkResult::Solutions { solutions, count } => {
+                    for (k, sol) in solutions[..count].iter().enumerate() {
+                        a[k * JOINTS..(k + 1) * JOINTS].copy_from_slice(&sol.angles);
+                        w[k] = sol.within_limits;
+                        s[k] = sol.wrist_singular;
+                    }
+                    *c = count;
                 }
-                c[IK_WIDTH - 2] = count as f64;
+            }
+        };
+        py.detach(|| {
+            if n >= PARALLEL_BATCH {
+                targets.par_iter().zip(a.par_chunks_mut(8 * JOINTS)).zip(c.par_iter_mut()).zip(w.par_chunks_mut(8)).zip(s.par_chunks_mut(8)).zip(dist.par_iter_mut())
+                    .for_each(|(((((m, a), c), w), s), d)| solve(m, a, c, w, s, d));
+            } else {
+                targets.iter().zip(a.chunks_mut(8 * JOINTS)).zip(c.iter_mut()).zip(w.chunks_mut(8)).zip(s.chunks_mut(8)).zip(dist.iter_mut())
+                    .for_each(|(((((m, a), c), w), s), d)| solve(m, a, c, w, s, d));
             }
         });
-        let n = targets.len();
-        let column = |from: usize, width: usize| -> Vec<f64> {
-            let mut v = Vec::with_capacity(n * width);
-            out.chunks(IK_WIDTH).for_each(|c| v.extend_from_slice(&c[from..from + width]));
-            v
-        };
-        let shaped = |v: Vec<f64>, shape: (usize, usize)| numpy::ndarray::Array2::from_shape_vec(shape, v).expect("shape");
-        let flags = |from| shaped(column(from, 8), (n, 8)).mapv(|v| v != 0.0).into_pyarray(py);
         let d = PyDict::new(py);
-        let angles = numpy::ndarray::Array3::from_shape_vec((n, 8, JOINTS), column(0, 8 * JOINTS)).expect("shape");
-        d.set_item("angles", angles.into_pyarray(py))?;
-        d.set_item("count", column(IK_WIDTH - 2, 1).iter().map(|v| *v as usize).collect::<Vec<_>>().into_pyarray(py))?;
-        d.set_item("within_limits", flags(8 * JOINTS))?;
-        d.set_item("wrist_singular", flags(8 * JOINTS + 8))?;
-        d.set_item("distance", column(IK_WIDTH - 1, 1).into_pyarray(py))?;
+        d.set_item("angles", angles)?;
+        d.set_item("count", count)?;
+        d.set_item("within_limits", within)?;
+        d.set_item("wrist_singular", singular)?;
+        d.set_item("distance", distance)?;
         Ok(d)
     }
 

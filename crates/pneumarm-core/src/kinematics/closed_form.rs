@@ -232,13 +232,6 @@ impl Arm {
         self.tool.unwrap_or(Pose::IDENTITY)
     }
 
-    fn with_tool_of(&self, flange: Pose) -> Pose {
-        match &self.tool {
-            Some(t) => flange.compose(t),
-            None => flange,
-        }
-    }
-
     /// The same chain with joint limits `(min, max)` per joint (rad, finite, min <= max).
     pub fn with_limits(&self, limits: [(f64, f64); JOINTS]) -> Result<Self, ParamError> {
         let mut rows = self.rows;
@@ -255,25 +248,26 @@ impl Arm {
     }
 
     /// Pose of every link frame `0T1 … 0T6` (Eq. 5), without the tool.
+    /// By plane rotations, see [`structured`](crate::kinematics::structured).
     pub fn frames(&self, q: &[f64; JOINTS]) -> [Pose; JOINTS] {
-        let links = self.links(q);
-        let mut out = links;
-        for i in 1..JOINTS {
-            out[i] = out[i - 1].compose(&links[i]);
-        }
-        out
+        crate::kinematics::structured::frames(self, q)
     }
 
     /// Tool pose `0T6 · tool` (with the identity tool: the wrist centre with the wrist's
-    /// orientation).
+    /// orientation), by plane rotations and the polynomial sincos (see
+    /// [`structured`](crate::kinematics::structured)).
     pub fn forward(&self, q: &[f64; JOINTS]) -> Pose {
-        let links = self.links(q);
-        self.with_tool_of(links[1..].iter().fold(links[0], |t, l| t.compose(l)))
+        crate::kinematics::structured::forward(self, q)
     }
 
-    /// Every link transform `{i-1}T{i}`; all six `sincos` first, independent of each other.
-    fn links(&self, q: &[f64; JOINTS]) -> [Pose; JOINTS] {
-        core::array::from_fn(|i| self.link(i, q[i]))
+    /// `(sin α, cos α)` of every row.
+    pub(crate) fn twists(&self) -> &[(f64, f64); JOINTS] {
+        &self.twists
+    }
+
+    /// The tool, `None` for the identity.
+    pub(crate) fn tool_if_set(&self) -> Option<&Pose> {
+        self.tool.as_ref()
     }
 
     fn link(&self, i: usize, q: f64) -> Pose {

@@ -4,3 +4,5 @@ pub mod dh;
 pub mod closed_form;
 pub mod chain;
 pub mod trajectory;
+pub mod sincos;
+pub mod structured;
