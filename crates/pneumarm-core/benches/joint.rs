@@ -1,6 +1,10 @@
 //! Cost of one controller step and of one closed-loop period on a single PMA joint.
-//! Run: `cargo bench -p pneumarm-core --bench joint`.
+//! Thread CPU time (see `cpu_time.rs`). Run: `cargo bench -p pneumarm-core --bench joint`.
 
+#[path = "cpu_time.rs"]
+mod cpu_time;
+
+use cpu_time::ThreadCpuTime;
 use criterion::{criterion_group, criterion_main, Criterion};
 use pneumarm_core::control::controller::{Controller, OutputLimits, Reference};
 use pneumarm_core::actuation::encoder::EncoderParams;
@@ -25,7 +29,7 @@ fn plant(substeps: u32) -> PmaJointPlant {
     PmaJointPlant::new(joint, valve, EncoderParams::new(10_000, 1e-5).unwrap(), 1e-3, substeps).unwrap()
 }
 
-fn controller_step(c: &mut Criterion) {
+fn controller_step(c: &mut Criterion<ThreadCpuTime>) {
     let ctrl = npsmc();
     let mut s = ctrl.initial_state(0.0);
     let mut k = 0u32;
@@ -47,7 +51,7 @@ fn controller_step(c: &mut Criterion) {
     });
 }
 
-fn closed_loop(c: &mut Criterion) {
+fn closed_loop(c: &mut Criterion<ThreadCpuTime>) {
     let ctrl = npsmc();
     for substeps in [1u32, 4] {
         let p = plant(substeps);
@@ -63,5 +67,9 @@ fn closed_loop(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, controller_step, closed_loop);
+criterion_group! {
+    name = benches;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = controller_step, closed_loop
+}
 criterion_main!(benches);

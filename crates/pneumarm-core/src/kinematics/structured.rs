@@ -102,6 +102,16 @@ impl<const L: usize> Block<L> {
 fn joint_sincos<const L: usize>(arm: &Arm, q: &[[f64; JOINTS]; L]) -> ([[f64; L]; JOINTS], [[f64; L]; JOINTS]) {
     let mut s = [[0.0; L]; JOINTS];
     let mut c = [[0.0; L]; JOINTS];
+    if L == 1 {
+        // One pose: the six angles are the lanes.
+        let angle: [f64; JOINTS] = core::array::from_fn(|j| q[0][j] + arm.rows()[j].offset);
+        let (mut s6, mut c6) = ([0.0; JOINTS], [0.0; JOINTS]);
+        sincos_lanes(&angle, &mut s6, &mut c6);
+        for j in 0..JOINTS {
+            (s[j][0], c[j][0]) = (s6[j], c6[j]);
+        }
+        return (s, c);
+    }
     for (j, row) in arm.rows().iter().enumerate() {
         let angle: [f64; L] = core::array::from_fn(|l| q[l][j] + row.offset);
         sincos_lanes(&angle, &mut s[j], &mut c[j]);
