@@ -1,0 +1,49 @@
+"""The batch kernels against an independent oracle: pinocchio's forward kinematics of the
+URDF we export (the tool point a fixed frame), and the memory they write into."""
+
+import numpy as np
+import pinocchio as pin
+
+from pneumarm import export, kinematics
+
+
+def _numpy_owned(a: np.ndarray) -> bool:
+    return a.base is None and a.flags.owndata and a.flags.c_contiguous and a.flags.writeable
+
+
+def test_forward_batch_matches_pinocchio_from_the_exported_urdf(desc):
+    """Structured FK with the polynomial sincos, over all cores (9003 poses: whole blocks of 8
+    and a remainder, split over threads), within 1e-12 of pinocchio for the tool point; also
+    for angles far outside the limits (libm's range reduction for |θ| > 1e5 rad)."""
+    arm = kinematics.chain(desc.model)
+    model = pin.buildModelFromXML(export.urdf(desc))
+    data = model.createData()
+    tool = model.getFrameId(model.frames[-1].name)
+    lo, hi = np.array(arm.limits).T
+    rng = np.random.default_rng(4)
+    q = rng.uniform(lo, hi, size=(9003, 6))
+    q[:50] = rng.uniform(-30.0, 30.0, size=(50, 6))
+    q[50:58] = rng.uniform(-1e7, 1e7, size=(8, 6))
+    out = arm.forward_batch(q)
+    assert out.shape == (9003, 4, 4) and _numpy_owned(out)
+    for k in list(range(0, 9003, 61)) + list(range(58)) + [9002]:
+        pin.framesForwardKinematics(model, data, q[k])
+        tol = 1e-12 if k >= 50 else 1e-8   # 1e7 rad carries ~1e-9 rad of its own rounding
+        np.testing.assert_allclose(out[k], data.oMf[tool].homogeneous, atol=tol, err_msg=f"pose {k}")
+
+
+def test_inverse_batch_returns_numpy_owned_arrays(desc):
+    """Every output of inverse_batch is an array numpy allocated, of the documented dtype,
+    serial and over threads; every branch reproduces its target pose."""
+    arm = kinematics.chain(desc.model, tool=False)
+    lo, hi = np.array(arm.limits).T
+    for n in (3, 9000):
+        poses = arm.forward_batch(np.random.default_rng(n).uniform(lo, hi, size=(n, 6)))
+        out = arm.inverse_batch(poses)
+        for key, dtype in (("angles", np.float64), ("count", np.uintp), ("within_limits", np.bool_),
+                           ("wrist_singular", np.bool_), ("distance", np.float64)):
+            assert _numpy_owned(out[key]) and out[key].dtype == dtype, key
+        assert out["angles"].shape == (n, 8, 6) and (out["count"] >= 1).all() and (out["distance"] == 0).all()
+        for k in range(0, n, max(1, n // 40)):
+            for b in range(out["count"][k]):
+                np.testing.assert_allclose(arm.forward(out["angles"][k, b].tolist()), poses[k], atol=1e-9)
