@@ -3,13 +3,15 @@ loops, and the closed-form kinematics, in one ``cargo bench`` run.
 
 Run: ``python benchmarks/core.py [--markdown] [--smoke]``. Runs the ``joint``, ``arm`` and
 ``kinematics`` benches of ``pneumarm-core`` (1 s warm-up, 3 s measurement each), reads
-criterion's median estimates from ``target/criterion``, writes ``benchmarks/results/core.json``
+criterion's median estimates from ``target/criterion`` (the joint and kinematics benches in
+thread CPU time, ``benches/cpu_time.rs``: the machine is shared, and wall time would count
+the waits for a core), writes ``benchmarks/results/core.json``
 and prints a Markdown table; ``--markdown`` rewrites BENCHMARKS.md's ``core`` section.
 """
 
 from __future__ import annotations
 
-from sections import arguments, criterion, criterion_median_ns, publish
+from sections import ROOT, arguments, criterion, criterion_median_ns, publish
 
 #: (criterion id, what, work items per iteration, item, target ns per item or None).
 BENCHES = [
@@ -20,7 +22,12 @@ BENCHES = [
     ("closed_loop_1000_periods_substeps_4", "joint closed loop, 4 sub-steps (the shipped default)", 1000, "period", None),
     ("arm_decoupled/1000_periods_substeps_1", "decoupled 6-joint arm with NPSMC, 1 sub-step", 1000, "arm period", None),
     ("arm_decoupled/1000_periods_substeps_4", "decoupled 6-joint arm with NPSMC, 4 sub-steps", 1000, "arm period", None),
-    ("forward", "`Arm::forward`, one pose", 1, "pose", 60.0),
+    ("forward", "`Arm::forward`, one pose (plane rotations, polynomial sincos)", 1, "pose", 60.0),
+    ("forward_generic_product", "the same pose as a product of 4×4 link transforms (`dh::modified_forward`, libm)", 1,
+     "pose", None),
+    ("batch/forward_batch_4096_baseline", "`Arm::forward_batch`, 4096 poses, one core, baseline SSE2", 4096, "pose", None),
+    ("batch/forward_batch_4096_avx512", "`Arm::forward_batch`, 4096 poses, one core, AVX-512F (as the binding runs it)",
+     4096, "pose", None),
     ("batch/forward_4096_one_core", "`Arm::forward` over 4096 poses, one core", 4096, "pose", None),
     ("batch/inverse_4096_all_branches", "`Arm::inverse` over 4096 poses, every branch", 4096, "pose", None),
 ]
@@ -31,6 +38,8 @@ def main() -> None:
     criterion(["joint", "arm", "kinematics"], args.smoke)
     rows = []
     for bench, what, items, item, target in BENCHES:
+        if bench.endswith("avx512") and not (ROOT / "target" / "criterion" / bench).exists():
+            continue   # a CPU without AVX-512F: the bench does not run
         ns = criterion_median_ns(bench)
         rows.append({"bench": bench, "what": what, "median_ns": ns, "items": items, "item": item,
                      "ns_per_item": ns / items, "target_ns": target})

@@ -16,7 +16,7 @@ import pinocchio as pin
 import roboticstoolbox as rtb
 
 from sections import arguments, publish
-from timing import REPEATS, per_call
+from timing import REPEATS, cpu_per_call, per_call
 
 from pneumarm import description, export, kinematics
 
@@ -69,6 +69,7 @@ def main() -> None:
         f"pneumarm `Arm.forward_batch`, {n_big:,} poses (all cores)": per_call(lambda: arm.forward_batch(big), n_big, repeats),
     }
 
+    big_cpu = cpu_per_call(lambda: arm.forward_batch(big), n_big, repeats)
     arm.forward_batch(big)   # warm: the allocator's first large mapping
     faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     arm.forward_batch(big)
@@ -127,11 +128,13 @@ def main() -> None:
     lines += ["", f"Targets: `inverse_batch` at least 150× `ik_LM` at a pose tolerance both meet (tol = 1e-14): "
                   f"{'met' if tight_ratio >= 150 and batch_ik[1] >= ik[lm_tight][1] else 'not met'} ({tight_ratio:.0f}×, "
                   f"success {batch_ik[1] / n_ik:.1%} against {ik[lm_tight][1] / n_ik:.1%}). Batch FK at most 30 ns per pose "
-                  f"per core at {n_big:,} poses: {'met' if big_fk * 2 <= 30e-9 else 'not met'} "
-                  f"({big_fk * 1e9:.0f} ns per pose on both cores, {big_fk * 2e9:.0f} ns per pose per core)."]
+                  f"per core at {n_big:,} poses: {'met' if big_cpu <= 30e-9 else 'not met'} "
+                  f"({big_cpu * 1e9:.1f} ns of CPU time per pose, all threads summed, output allocation and page "
+                  f"faults included; {big_fk * 1e9:.0f} ns of wall time per pose on the shared machine)."]
     publish("kinematics_vs_peers",
             {"repeats": repeats, "forward_batch_page_faults": faults, "forward_batch_output_pages": out_pages,
              "fk_ns_per_pose": {k: t * 1e9 for k, t in fk.items()},
+             "forward_batch_big_cpu_ns_per_pose": big_cpu * 1e9,
              "ik_us_per_solve": {k: t * 1e6 for k, (t, _) in ik.items()},
              "ik_success": {k: ok / n_ik for k, (_, ok) in ik.items()}},
             "\n".join(lines), f"`python benchmarks/kinematics_vs_peers.py --markdown` ({N_FK} single poses, "
