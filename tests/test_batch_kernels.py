@@ -47,3 +47,19 @@ def test_inverse_batch_returns_numpy_owned_arrays(desc):
         for k in range(0, n, max(1, n // 40)):
             for b in range(out["count"][k]):
                 np.testing.assert_allclose(arm.forward(out["angles"][k, b].tolist()), poses[k], atol=1e-9)
+
+
+def test_forward_batch_into_out_reuses_the_array_and_rejects_a_wrong_one(desc):
+    """``out=`` is written and returned (same values as a fresh array, no new allocation);
+    a wrong shape, dtype, layout or type is one clear ValueError naming ``out``."""
+    import pytest
+
+    arm = kinematics.chain(desc.model)
+    q = np.random.default_rng(8).uniform(-1.0, 1.0, size=(9001, 6))
+    out = np.full((9001, 4, 4), np.nan)
+    assert arm.forward_batch(q, out=out) is out
+    np.testing.assert_array_equal(out, arm.forward_batch(q))
+    for bad, what in ((np.empty((9001, 4, 3)), "shape"), (np.empty((9001, 4, 4), np.float32), "float32"),
+                      (np.empty((4, 4, 9001)).transpose(2, 0, 1), "not C-contiguous"), ([0.0], "list")):
+        with pytest.raises(ValueError, match=rf"^out: expected a C-contiguous \(9001, 4, 4\) float64 array, got .*{what}"):
+            arm.forward_batch(q, out=bad)

@@ -2,6 +2,7 @@
 
 use core::f64::consts::PI;
 use numpy::PyArrayMethods;
+use numpy::PyUntypedArrayMethods;
 use numpy::PyReadonlyArray2;
 use pneumarm_core::MAX_JOINTS;
 use pneumarm_core::kinematics::closed_form::Arm as CoreArm;
@@ -175,10 +176,18 @@ impl Arm {
     }
 
     /// Tool poses for an (N, 6) array of angles, as an (N, 4, 4) array numpy allocated and
-    /// owns (written in place: no Rust buffer that pays a page fault per 4 kB). The core's
-    /// vectorised plane-rotation kernel, widest vectors of this CPU; equal bit for bit to
-    /// `forward`. Releases the GIL and spreads large batches over all cores.
-    fn forward_batch<'py>(&self, py: Python<'py>, q: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+    /// owns (written in place: no Rust buffer that pays a page fault per 4 kB), or into
+    /// `out`, a C-contiguous float64 (N, 4, 4) array that is then returned (no allocation:
+    /// for repeated batches). The core's vectorised plane-rotation kernel, widest vectors of
+    /// this CPU; equal bit for bit to `forward`. Releases the GIL and spreads large batches
+    /// over all cores.
+    #[pyo3(signature = (q, out=None))]
+    fn forward_batch<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray2<'py, f64>,
+        out: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let q = q.as_array();
         if q.ncols() != JOINTS {
             return Err(PyValueError::new_err(format!("expected an (N, {JOINTS}) array, got {:?}", q.shape())));
@@ -188,9 +197,22 @@ impl Arm {
         }
         let q = q.as_standard_layout();
         let (rows, _) = q.as_slice().expect("standard layout").as_chunks::<JOINTS>();
-        let array = numpy::PyArray3::<f64>::zeros(py, [rows.len(), 4, 4], false);
-        // SAFETY: the array was just created here; nothing else can view or borrow it yet.
-        let out = unsafe { array.as_slice_mut() }.expect("a new array is contiguous");
+        let array = match out {
+            Some(a) => {
+                let wrong = |got: String| PyValueError::new_err(format!("out: expected a C-contiguous ({}, 4, 4) float64 array, got {got}", rows.len()));
+                let a = a.cast_into::<numpy::PyArray3<f64>>().map_err(|e| {
+                    let o = e.into_inner();
+                    wrong(o.getattr("dtype").map(|d| format!("dtype {d}")).unwrap_or_else(|_| o.get_type().to_string()))
+                })?;
+                if a.shape() != [rows.len(), 4, 4] || !a.is_c_contiguous() {
+                    return Err(wrong(format!("shape {:?}{}", a.shape(), if a.is_c_contiguous() { "" } else { ", not C-contiguous" })));
+                }
+                a
+            }
+            None => numpy::PyArray3::<f64>::zeros(py, [rows.len(), 4, 4], false),
+        };
+        let mut view = array.try_readwrite().map_err(|e| PyValueError::new_err(format!("out: {e}")))?;
+        let out = view.as_slice_mut().expect("checked C-contiguous");
         let (out, _) = out.as_chunks_mut::<16>();
         let arm = self.0;
         py.detach(|| {
@@ -200,6 +222,7 @@ impl Arm {
                 forward_batch_widest(&arm, rows, out);
             }
         });
+        drop(view);
         Ok(array)
     }
 
