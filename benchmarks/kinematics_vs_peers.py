@@ -70,6 +70,8 @@ def main() -> None:
     }
 
     big_cpu = cpu_per_call(lambda: arm.forward_batch(big), n_big, repeats)
+    reused = np.empty((n_big, 4, 4))
+    big_out_cpu = cpu_per_call(lambda: arm.forward_batch(big, out=reused), n_big, repeats)
     arm.forward_batch(big)   # warm: the allocator's first large mapping
     faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     arm.forward_batch(big)
@@ -130,11 +132,14 @@ def main() -> None:
                   f"success {batch_ik[1] / n_ik:.1%} against {ik[lm_tight][1] / n_ik:.1%}). Batch FK at most 30 ns per pose "
                   f"per core at {n_big:,} poses: {'met' if big_cpu <= 30e-9 else 'not met'} "
                   f"({big_cpu * 1e9:.1f} ns of CPU time per pose, all threads summed, output allocation and page "
-                  f"faults included; {big_fk * 1e9:.0f} ns of wall time per pose on the shared machine)."]
+                  f"faults included; {big_fk * 1e9:.0f} ns of wall time per pose on the shared machine); into a "
+                  f"reused `out=` array: {'met' if big_out_cpu <= 30e-9 else 'not met'} ({big_out_cpu * 1e9:.1f} ns of CPU "
+                  "time per pose)."]
     publish("kinematics_vs_peers",
             {"repeats": repeats, "forward_batch_page_faults": faults, "forward_batch_output_pages": out_pages,
              "fk_ns_per_pose": {k: t * 1e9 for k, t in fk.items()},
              "forward_batch_big_cpu_ns_per_pose": big_cpu * 1e9,
+             "forward_batch_big_out_cpu_ns_per_pose": big_out_cpu * 1e9,
              "ik_us_per_solve": {k: t * 1e6 for k, (t, _) in ik.items()},
              "ik_success": {k: ok / n_ik for k, (_, ok) in ik.items()}},
             "\n".join(lines), f"`python benchmarks/kinematics_vs_peers.py --markdown` ({N_FK} single poses, "
