@@ -78,11 +78,10 @@ impl Controller for AdrcParams {
         if !inputs_ok(r, measurement) {
             return self.limits.neutral();
         }
-        let mut leso = s.leso;
-        self.leso.update_limited(&mut leso, measurement, self.options.observer_input(&s.options, s.command), s.command,
-                                 &self.limits);
+        let leso = self.leso.propose_limited(&s.leso, measurement, self.options.observer_input(&s.options, s.command),
+                                             s.command, &self.limits);
         let w = self.closed_loop_bandwidth;
-        let (b0, spring) = (self.leso.input_gain(), self.leso.spring_command(&leso));
+        let (b0, spring) = (self.leso.input_gain(), leso.spring_command(&self.leso));
         let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
         let u = (sh.acceleration + 2.0 * w * (r.velocity - leso.velocity)
             + w * w * (r.position - leso.position)
@@ -94,7 +93,7 @@ impl Controller for AdrcParams {
         if !(u.is_finite() && leso.disturbance.is_finite() && options.is_finite()) {
             return self.limits.neutral();
         }
-        s.leso = leso;
+        self.leso.commit(&mut s.leso, &leso);
         s.command = command;
         s.options = options;
         s.command

@@ -132,9 +132,8 @@ impl Controller for NpsmcParams {
         if !inputs_ok(r, measurement) {
             return self.limits.neutral();
         }
-        let mut leso = s.leso;
-        self.leso.update_limited(&mut leso, measurement, self.options.observer_input(&s.options, s.command), s.command,
-                                 &self.limits);
+        let leso = self.leso.propose_limited(&s.leso, measurement, self.options.observer_input(&s.options, s.command),
+                                             s.command, &self.limits);
         let t = self.leso.period();
         let (x1, x2, x3) = (leso.position, leso.velocity, leso.disturbance);
         let free_coupling = self.kp * (s.proxy - x1) - self.kd * x2;
@@ -143,14 +142,14 @@ impl Controller for NpsmcParams {
             .clamp(-self.coupling_limit, self.coupling_limit);
         let proxy_velocity = (f - free_coupling) / self.stiffness;
         let proxy = s.proxy + t * proxy_velocity;
-        let (b0, spring) = (self.leso.input_gain(), self.leso.spring_command(&leso));
+        let (b0, spring) = (self.leso.input_gain(), leso.spring_command(&self.leso));
         let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
         let u = (sh.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / sh.input_gain + spring + sh.feedforward;
         let (command, options) = self.options.finish(&s.options, u, &sh, spring, b0, &self.limits);
         if !(u.is_finite() && proxy.is_finite() && leso.disturbance.is_finite() && options.is_finite()) {
             return self.limits.neutral();
         }
-        s.leso = leso;
+        self.leso.commit(&mut s.leso, &leso);
         s.proxy = proxy;
         s.proxy_velocity = proxy_velocity;
         s.sliding_proxy = r.velocity - proxy_velocity + self.lambda * (r.position - proxy);
@@ -297,5 +296,52 @@ mod tests {
             assert_eq!(c.step(&mut s, &Reference::hold(r), y), 0.0);
             assert_eq!(s, before);
         }
+    }
+
+    /// The step against the paper's law written out here by hand (Eqs. 13-16 as the ZOH
+    /// current observer, gains from `z = exp(-ω_o T)`; Eqs. 21-29 with the backward-Euler
+    /// proxy, dividing by `K_p T + K_d` and by b0 as printed) over 3000 steps of a double
+    /// integrator with a disturbance, through saturated and unsaturated episodes, with an
+    /// input model (lag + 2-period delay) and spring compensation: every command within
+    /// 1e-12 relative (the step may order its operations differently: round-off only).
+    #[test]
+    fn matches_the_written_out_law_over_a_long_run() {
+        let (w, lag, delay, g) = (60.0, 0.004, 0.002, 0.5);
+        let leso = LesoParams::new(w, B0, T).unwrap().with_input_model(lag, delay).unwrap().with_spring_compensation(g).unwrap();
+        let c = NpsmcParams::new(KP, KD, LAMBDA, GAMMA, leso, OutputLimits::symmetric(40.0).unwrap()).unwrap();
+        let mut s = c.initial_state(0.0);
+        let z = (-w * T).exp();
+        let l = [1.0 - z * z * z, 1.5 / T * (1.0 - z) * (1.0 - z) * (1.0 + z), (1.0 - z).powi(3) / (T * T)];
+        let a = 1.0 - (-T / lag).exp();
+        let (mut x, mut line, mut m, mut proxy, mut last) = ([0.0f64; 3], [0.0f64; 2], 0.0, 0.0, 0.0);
+        let (mut angle, mut speed) = (0.0f64, 0.0f64);
+        let mut saturated = 0;
+        for k in 0..3000 {
+            let target = if (k / 500) % 2 == 0 { 0.4 } else { -0.1 } + 0.05 * (k as f64 * 0.01).sin();
+            let r = Reference::hold(target);
+            let got = c.step(&mut s, &r, angle);
+            // Observer: the delayed, lagged input without the spring part, then predict-correct.
+            let delayed = line[k % 2];
+            line[k % 2] = last - g * x[0];
+            m += (delayed - m) * a;
+            let p = [x[0] + T * x[1] + 0.5 * T * T * (x[2] + B0 * m), x[1] + T * (x[2] + B0 * m), x[2]];
+            let e = angle - p[0];
+            x = [p[0] + l[0] * e, p[1] + l[1] * e, p[2] + l[2] * e];
+            // Proxy and coupling.
+            let free_coupling = KP * (proxy - x[0]) - KD * x[1];
+            let stiffness = KP * T + KD;
+            let free = r.velocity + LAMBDA * (r.position - proxy);
+            let f = (stiffness / (1.0 + LAMBDA * T) * free + free_coupling).clamp(-GAMMA, GAMMA);
+            saturated += (f.abs() == GAMMA) as usize;
+            proxy += T * (f - free_coupling) / stiffness;
+            let u = ((LAMBDA * (r.velocity - x[1]) - x[2] + f) / B0 + g * x[0]).clamp(-40.0, 40.0);
+            assert!((got - u).abs() <= 1e-12 * u.abs().max(1.0), "step {k}: {got} vs {u}");
+            last = got;
+            // The joint: a double integrator under B0 u less a spring and a load.
+            let acc = B0 * (got - g * angle) - 3.0 - 0.5 * speed;
+            angle += T * speed + 0.5 * T * T * acc;
+            speed += T * acc;
+        }
+        assert!(saturated > 10 && saturated < 2900, "both regimes visited ({saturated} saturated)");
     }
 }

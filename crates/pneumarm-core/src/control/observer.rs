@@ -66,6 +66,8 @@ pub struct LesoParams {
     input_delay: usize,
     spring_compensation: f64,
     anti_windup: bool,
+    /// `T²/2`, computed once.
+    half_period_squared: f64,
 }
 
 /// Estimates `(θ̂, θ̂', f̂)` = `(x̂1, x̂2, x̂3)` of Eq. 14.
@@ -103,7 +105,7 @@ impl LesoParams {
             1.5 / t * (1.0 - z) * (1.0 - z) * (1.0 + z),
             (1.0 - z) * (1.0 - z) * (1.0 - z) / (t * t),
         ];
-        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0, spring_compensation: 0.0, anti_windup: false })
+        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0, spring_compensation: 0.0, anti_windup: false, half_period_squared: 0.5 * t * t })
     }
 
     /// The same observer with an input model: first-order `lag` (s, >= 0; 0 = none) after a
@@ -183,44 +185,96 @@ impl LesoParams {
     /// during the last period (after saturation: the observer must see what the plant got).
     #[inline]
     pub fn update(&self, state: &mut LesoState, measurement: f64, previous_input: f64) {
+        let step = self.propose(state, measurement, previous_input);
+        self.commit(state, &step);
+    }
+
+    /// What [`update`](Self::update) would write, without writing it: a controller that may
+    /// still reject the sample reads the estimates from here and commits them only if it
+    /// accepts, instead of copying the whole state (with its delay line) to keep it intact.
+    #[inline]
+    pub fn propose(&self, state: &LesoState, measurement: f64, previous_input: f64) -> LesoStep {
         let t = self.period;
-        let previous_input = previous_input - self.spring_command(state);
-        let delayed = if self.input_delay == 0 {
-            previous_input
-        } else {
-            let out = state.delay_line[state.head];
-            state.delay_line[state.head] = previous_input;
-            state.head = if state.head + 1 == self.input_delay { 0 } else { state.head + 1 };
-            out
-        };
-        state.modelled_input += (delayed - state.modelled_input) * self.input_lag_factor;
-        let bu = self.input_gain * state.modelled_input;
-        let half_t2 = 0.5 * t * t;
-        let x1 = state.position + t * state.velocity + half_t2 * (state.disturbance + bu);
+        let input = previous_input - self.spring_command(state);
+        let delayed = if self.input_delay == 0 { input } else { state.delay_line[state.head] };
+        let modelled_input = state.modelled_input + (delayed - state.modelled_input) * self.input_lag_factor;
+        let bu = self.input_gain * modelled_input;
+        let x1 = state.position + t * state.velocity + self.half_period_squared * (state.disturbance + bu);
         let x2 = state.velocity + t * (state.disturbance + bu);
         let x3 = state.disturbance;
         let innovation = measurement - x1;
-        state.position = x1 + self.gains[0] * innovation;
-        state.velocity = x2 + self.gains[1] * innovation;
-        state.disturbance = x3 + self.gains[2] * innovation;
+        LesoStep {
+            position: x1 + self.gains[0] * innovation,
+            velocity: x2 + self.gains[1] * innovation,
+            disturbance: x3 + self.gains[2] * innovation,
+            modelled_input,
+            input,
+        }
     }
 
-    /// [`update`](Self::update) with `input` for a controller whose law is `u = (… - F̂) / b0`
-    /// and whose last applied command `previous_command` could not leave `limits` (`input` is
-    /// that command, or what the control options make of it): with anti-windup on and the
-    /// command at its upper limit, `F̂` does not fall (a lower `F̂` would ask for a larger `u`),
-    /// at the lower limit it does not rise; otherwise exactly [`update`](Self::update).
+    /// [`propose`](Self::propose) with `input` for a controller whose law is
+    /// `u = (… - F̂) / b0` and whose last applied command `previous_command` could not leave
+    /// `limits` (`input` is that command, or what the control options make of it): with
+    /// anti-windup on and the command at its upper limit, `F̂` does not fall (a lower `F̂`
+    /// would ask for a larger `u`), at the lower limit it does not rise; otherwise exactly
+    /// [`propose`](Self::propose).
+    #[inline]
+    pub fn propose_limited(&self, state: &LesoState, measurement: f64, input: f64, previous_command: f64,
+                           limits: &OutputLimits) -> LesoStep {
+        let mut step = self.propose(state, measurement, input);
+        let before = state.disturbance;
+        if self.anti_windup
+            && ((previous_command >= limits.max() && step.disturbance < before)
+                || (previous_command <= limits.min() && step.disturbance > before))
+        {
+            step.disturbance = before;
+        }
+        step
+    }
+
+    /// [`propose_limited`](Self::propose_limited), committed.
     #[inline]
     pub fn update_limited(&self, state: &mut LesoState, measurement: f64, input: f64, previous_command: f64,
                           limits: &OutputLimits) {
-        let before = state.disturbance;
-        self.update(state, measurement, input);
-        if self.anti_windup
-            && ((previous_command >= limits.max() && state.disturbance < before)
-                || (previous_command <= limits.min() && state.disturbance > before))
-        {
-            state.disturbance = before;
+        let step = self.propose_limited(state, measurement, input, previous_command, limits);
+        self.commit(state, &step);
+    }
+
+    /// Writes a [`propose`](Self::propose)d step into `state` (estimates, input model, and the
+    /// delay line when there is one).
+    #[inline]
+    pub fn commit(&self, state: &mut LesoState, step: &LesoStep) {
+        if self.input_delay != 0 {
+            state.delay_line[state.head] = step.input;
+            state.head = if state.head + 1 == self.input_delay { 0 } else { state.head + 1 };
         }
+        state.modelled_input = step.modelled_input;
+        state.position = step.position;
+        state.velocity = step.velocity;
+        state.disturbance = step.disturbance;
+    }
+}
+
+/// One proposed observer step (see [`LesoParams::propose`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LesoStep {
+    /// x̂1 after the step, rad.
+    pub position: f64,
+    /// x̂2 after the step, rad/s.
+    pub velocity: f64,
+    /// x̂3 after the step, rad/s².
+    pub disturbance: f64,
+    /// The input model's output after the step.
+    pub modelled_input: f64,
+    /// The input entering the delay line (the command less the spring part).
+    input: f64,
+}
+
+impl LesoStep {
+    /// The spring part of the command for these estimates, `g_s x̂1`.
+    #[inline]
+    pub fn spring_command(&self, leso: &LesoParams) -> f64 {
+        leso.spring_compensation * self.position
     }
 }
 
