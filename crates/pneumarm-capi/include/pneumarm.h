@@ -13,7 +13,7 @@
 
 // Size of [`PaController`] in 64-bit words. Part of the ABI: it changes only with the
 // library's major version.
-#define PA_CONTROLLER_WORDS 96
+#define PA_CONTROLLER_WORDS 160
 
 // [`pa_controller_kind`]: PID.
 #define PA_CONTROLLER_PID 0

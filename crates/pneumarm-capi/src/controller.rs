@@ -26,7 +26,7 @@ pub const PA_INPUT_BOUND: f64 = 1.0e6;
 
 /// Size of [`PaController`] in 64-bit words. Part of the ABI: it changes only with the
 /// library's major version.
-pub const PA_CONTROLLER_WORDS: usize = 96;
+pub const PA_CONTROLLER_WORDS: usize = 160;
 
 /// [`pa_controller_kind`]: PID.
 pub const PA_CONTROLLER_PID: u32 = 0;
