@@ -1,6 +1,7 @@
 """The core's mutation run: every chunk's globs still name files (a glob that matches no file
 would test nothing and look perfect), and the committed run's results add up."""
 
+import importlib.util
 import json
 import re
 import sys
@@ -12,8 +13,11 @@ ROOT = Path(__file__).parent.parent
 def test_every_chunk_names_files_of_the_core():
     """Each chunk's globs (matched from the workspace root, as cargo-mutants does) name
     existing core files, and the chunks' test filters are modules of the crate."""
-    sys.path.insert(0, str(ROOT / "scripts"))
-    import mutants_core
+    # Loaded from its file, not by putting scripts/ on sys.path: scripts/numbers.py would then
+    # shadow the standard library's numbers module in every process spawned later.
+    spec = importlib.util.spec_from_file_location("mutants_core", ROOT / "scripts" / "mutants_core.py")
+    mutants_core = sys.modules["mutants_core"] = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mutants_core)
 
     for name, (tests, globs) in mutants_core.CHUNKS.items():
         for g in globs:
