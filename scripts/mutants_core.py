@@ -47,6 +47,9 @@ CHUNKS = {
     "control": ("control::", [SRC + "control/*.rs"]),
     "actuation": ("actuation::", [SRC + "actuation/*.rs"]),
     "trajectory": ("kinematics::trajectory::", [SRC + "kinematics/trajectory.rs"]),
+    "kinematics": ("kinematics::", [SRC + "kinematics/" + f for f in
+                                    ("dh.rs", "structured.rs", "sincos.rs", "closed_form.rs",
+                                     "chain.rs")]),
 }
 
 #: Survivors that change no behaviour, by their name without line and column
@@ -201,6 +204,7 @@ def main() -> int:
                     shutil.copytree(args.dir / chunk / "mutants.out", kept)
                 extra.append("--iterate")
             print(f"mutants_core: {chunk}", flush=True)
+            (args.dir / chunk).mkdir(parents=True, exist_ok=True)  # cargo-mutants makes only the last level
             subprocess.run(["nice", "-n", "10", *cargo_mutants(chunk, args.dir, *extra)], cwd=ROOT, env=env)
             if args.rerun:  # each rerun tests only the survivors of the one before: keep them all
                 done = len(list((args.dir / chunk).glob("rerun-*")))

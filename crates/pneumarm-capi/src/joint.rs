@@ -307,14 +307,7 @@ pub unsafe extern "C" fn pa_joint_pressure_difference_range(
     msg: *mut c_char,
     msg_len: usize,
 ) -> PaStatus {
-    ffi::run("pa_joint_pressure_difference_range", msg, msg_len, || {
-        let s: &mut JointSlot = ffi::slot(joint.cast_mut(), "joint")?;
-        let (lo_out, hi_out) = (ffi::non_null(lo, "lo")?, ffi::non_null(hi, "hi")?);
-        let (a, b) = s.params.pressure_difference_range();
-        put(lo_out, a);
-        put(hi_out, b);
-        Ok(())
-    })
+    range("pa_joint_pressure_difference_range", joint, lo, hi, msg, msg_len, AntagonisticJointParams::pressure_difference_range)
 }
 
 /// The joint range `[*lo, *hi]` (rad) over which both muscles stay within their stroke.
@@ -329,10 +322,24 @@ pub unsafe extern "C" fn pa_joint_angle_limits(
     msg: *mut c_char,
     msg_len: usize,
 ) -> PaStatus {
-    ffi::run("pa_joint_angle_limits", msg, msg_len, || {
+    range("pa_joint_angle_limits", joint, lo, hi, msg, msg_len, AntagonisticJointParams::angle_limits)
+}
+
+/// Writes the range `get` reads from the joint's parameters to `*lo`, `*hi`: the body of
+/// every range getter.
+unsafe fn range(
+    name: &'static str,
+    joint: *const PaJoint,
+    lo: *mut f64,
+    hi: *mut f64,
+    msg: *mut c_char,
+    msg_len: usize,
+    get: fn(&AntagonisticJointParams) -> (f64, f64),
+) -> PaStatus {
+    ffi::run(name, msg, msg_len, || {
         let s: &mut JointSlot = ffi::slot(joint.cast_mut(), "joint")?;
         let (lo_out, hi_out) = (ffi::non_null(lo, "lo")?, ffi::non_null(hi, "hi")?);
-        let (a, b) = s.params.angle_limits();
+        let (a, b) = get(&s.params);
         put(lo_out, a);
         put(hi_out, b);
         Ok(())

@@ -351,6 +351,34 @@ fn rust_supervised() -> (Vec<SupervisedRow>, String) {
     (rows, summary)
 }
 
+/// A supervised C program's output: per period its index (checked to count from 0), mode and
+/// numbers, then the `transitions` summary up to its time (C prints the time with %.17g, Rust
+/// with {:?}).
+fn supervised_output(out: &str) -> (Vec<(String, Vec<f64>)>, String) {
+    let mut rows = Vec::new();
+    let mut summary = String::new();
+    for line in out.lines() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        if f[0] == "transitions" {
+            summary = summary_head(line);
+            continue;
+        }
+        assert_eq!(f[0].parse::<usize>().unwrap(), rows.len());
+        rows.push((f[1].to_string(), f[2..].iter().map(|s| s.parse().unwrap()).collect()));
+    }
+    (rows, summary)
+}
+
+/// A `transitions ... at TIME` summary without its time.
+fn summary_head(line: &str) -> String {
+    line.rsplit_once(" at ").unwrap().0.to_string()
+}
+
+/// C against Rust: equal to 1e-12 relative.
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * (1.0 + b.abs())
+}
+
 /// The supervised loop from C, through the shared library, gives period by period the mode,
 /// pressures and readings of the same loop on the Rust core (to the last bit, asserted within
 /// 1e-12 relative), and behaves as the supervisor is specified, checked against hand-derived
@@ -363,31 +391,20 @@ fn rust_supervised() -> (Vec<SupervisedRow>, String) {
 #[test]
 fn supervised_loop_from_c_matches_the_rust_core() {
     let exe = compile(&c_source("supervised.c"), "supervised", Link::Shared, &[]);
-    let out = run(&exe, &[]);
-    let mut rows = Vec::new();
-    let mut summary = String::new();
-    for line in out.lines() {
-        let f: Vec<&str> = line.split_whitespace().collect();
-        if f[0] == "transitions" {
-            summary = line.to_string();
-            continue;
-        }
-        assert_eq!(f[0].parse::<usize>().unwrap(), rows.len());
-        let v: Vec<f64> = f[2..].iter().map(|s| s.parse().unwrap()).collect();
-        rows.push(SupervisedRow { mode: f[1].into(), pressures: [v[0], v[1]], measurement: v[2] });
-    }
+    let (printed, summary) = supervised_output(&run(&exe, &[]));
+    let rows: Vec<SupervisedRow> = printed
+        .into_iter()
+        .map(|(mode, v)| SupervisedRow { mode, pressures: [v[0], v[1]], measurement: v[2] })
+        .collect();
     let (rust, rust_summary) = rust_supervised();
     assert_eq!(rows.len(), rust.len());
-    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
     for (k, (a, b)) in rows.iter().zip(&rust).enumerate() {
         assert_eq!(a.mode, b.mode, "period {k}");
         assert!(close(a.pressures[0], b.pressures[0]) && close(a.pressures[1], b.pressures[1]), "period {k}: {a:?} vs {b:?}");
         assert!(a.measurement.is_nan() && b.measurement.is_nan() || a.measurement == b.measurement, "period {k}");
     }
-    // C prints the time with %.17g, Rust with {:?}: compare the summary up to the time.
-    let head = |s: &str| s.rsplit_once(" at ").unwrap().0.to_string();
-    assert_eq!(head(&summary), head(&rust_summary));
-    assert_eq!(head(&summary), "transitions 4 last commanded running -> safe_stop");
+    assert_eq!(summary, summary_head(&rust_summary));
+    assert_eq!(summary, "transitions 4 last commanded running -> safe_stop");
 
     for (k, row) in rows.iter().enumerate().take(499) {
         let expect = 600.0 * (k + 1) as f64;
@@ -436,7 +453,7 @@ fn rust_motor_supervised() -> (Vec<(String, f64, f64, f64)>, String) {
         rows.push((ss.mode.name().to_string(), v, y, q));
     }
     let last = ss.last_transition.unwrap();
-    (rows, format!("transitions {} last {} {} -> {}", ss.transitions, last.reason.name(), last.from.name(), last.to.name()))
+    (rows, format!("transitions {} last {} {} -> {} at {:?}", ss.transitions, last.reason.name(), last.from.name(), last.to.name(), last.time))
 }
 
 /// A motor joint's loop through `pa_supervisor_init_motor` / `pa_supervisor_step_motor`
@@ -452,28 +469,16 @@ fn rust_motor_supervised() -> (Vec<(String, f64, f64, f64)>, String) {
 #[test]
 fn motor_supervised_loop_from_c_matches_the_rust_core() {
     let exe = compile(&c_source("motor_supervised.c"), "motor_supervised", Link::Static, &[]);
-    let out = run(&exe, &[]);
-    let mut rows = Vec::new();
-    let mut summary = String::new();
-    for line in out.lines() {
-        let f: Vec<&str> = line.split_whitespace().collect();
-        if f[0] == "transitions" {
-            summary = line.rsplit_once(" at ").unwrap().0.to_string();
-            continue;
-        }
-        assert_eq!(f[0].parse::<usize>().unwrap(), rows.len());
-        let v: Vec<f64> = f[2..].iter().map(|s| s.parse().unwrap()).collect();
-        rows.push((f[1].to_string(), v[0], v[1], v[2]));
-    }
+    let (printed, summary) = supervised_output(&run(&exe, &[]));
+    let rows: Vec<(String, f64, f64, f64)> = printed.into_iter().map(|(mode, v)| (mode, v[0], v[1], v[2])).collect();
     let (rust, rust_summary) = rust_motor_supervised();
     assert_eq!(rows.len(), rust.len());
-    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
     for (k, (a, b)) in rows.iter().zip(&rust).enumerate() {
         assert_eq!(a.0, b.0, "period {k}");
         assert!(close(a.1, b.1) && close(a.3, b.3), "period {k}: {a:?} vs {b:?}");
         assert!(a.2.is_nan() && b.2.is_nan() || a.2 == b.2, "period {k}");
     }
-    assert_eq!(summary, rust_summary);
+    assert_eq!(summary, summary_head(&rust_summary));
     assert_eq!(summary, "transitions 4 last commanded running -> safe_stop");
     assert_eq!((rows[0].0.as_str(), rows[0].1), ("running", 20.0));
     let mut before = 0.0;

@@ -7,6 +7,7 @@
 
 mod common;
 
+use common::wire::{command_bytes, Rng};
 use pneumarm_core::safety::supervisor::Mode as SupervisorMode;
 use pneumarm_rt::hal::{Hardware, SimIo};
 use pneumarm_rt::link::Transport;
@@ -77,21 +78,6 @@ fn published_examples() -> Vec<(Vec<u8>, Vec<u8>)> {
         (from0, from0_enc),
         (run255, run255_enc),
     ]
-}
-
-/// A one-joint command: sequence 7, echo 5, 0.1 s, flags 0, voltages 5 V and 2.5 V
-/// (docs/runtime.md's table; the CRC-32 from crc32fast, checked bitwise in tests/protocol.rs).
-fn command_bytes() -> Vec<u8> {
-    let mut v = vec![
-        b'P', b'N', b'A', b'R', 1, 1, 1, 0, // magic, version, kind (command), joints, flags
-        7, 0, 0, 0, 5, 0, 0, 0, // sequence, echo
-        0x00, 0xE1, 0xF5, 0x05, 0, 0, 0, 0, // 100_000_000 ns
-        0, 0, 0, 0, 0, 0, 0x14, 0x40, // 5.0
-        0, 0, 0, 0, 0, 0, 0x04, 0x40, // 2.5
-    ];
-    let crc = crc32fast::hash(&v);
-    v.extend_from_slice(&crc.to_le_bytes());
-    v
 }
 
 /// The same command as it goes on the wire, COBS written out by hand: every zero of the
@@ -192,18 +178,6 @@ fn the_deframer_resynchronises_at_the_next_zero() {
     long.push(0);
     long.extend_from_slice(&frame);
     assert_eq!(deframe_all(&long), vec![vec![], command_bytes()]);
-}
-
-/// xorshift64*, for the generated inputs.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
 }
 
 /// A million random byte streams (zeros frequent, a valid frame mixed in every fourth) fed

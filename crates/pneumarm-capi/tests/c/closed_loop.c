@@ -6,7 +6,7 @@
  *
  * Usage: closed_loop pid|psmc|npsmc|adrc. Prints one line per period:
  * "k measurement command voltage_left voltage_right", then one "terms" line. */
-#include "pneumarm.h"
+#include "loop.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -18,27 +18,6 @@
 #define MOVE_TIME 1.0
 #define TARGET 0.3
 #define RESOLUTION (6.283185307179586 / 10000.0)
-
-static char msg[256];
-
-#define CHECK(call)                                                                          \
-  do {                                                                                       \
-    PaStatus status_ = (call);                                                               \
-    if (status_ != PA_OK) {                                                                  \
-      fprintf(stderr, "line %d: %s: %s\n", __LINE__, pa_status_name(status_), msg);        \
-      return 1;                                                                              \
-    }                                                                                        \
-  } while (0)
-
-/* Minimum-jerk move from 0 to TARGET in MOVE_TIME, then hold: plain arithmetic, so C and
- * Rust compute the same bits. */
-static void reference(double t, double *p, double *v, double *a) {
-  double s = t < MOVE_TIME ? t / MOVE_TIME : 1.0;
-  double s2 = s * s, s3 = s2 * s;
-  *p = TARGET * (10.0 * s3 - 15.0 * s3 * s + 6.0 * s3 * s2);
-  *v = t < MOVE_TIME ? TARGET / MOVE_TIME * (30.0 * s2 - 60.0 * s3 + 30.0 * s3 * s) : 0.0;
-  *a = t < MOVE_TIME ? TARGET / (MOVE_TIME * MOVE_TIME) * (60.0 * s - 180.0 * s2 + 120.0 * s3) : 0.0;
-}
 
 int main(int argc, char **argv) {
   if (argc != 2) {
@@ -83,7 +62,7 @@ int main(int argc, char **argv) {
   double h = PERIOD / SUBSTEPS, lag = h / (0.03 + h);
   for (int k = 0; k < PERIODS; k++) {
     double r, rd, rdd, u, sl, sr, vl, vr, tl, tr;
-    reference(k * PERIOD, &r, &rd, &rdd);
+    min_jerk(k * PERIOD, 0.0, MOVE_TIME, TARGET, &r, &rd, &rdd);
     double y = floor(x.angle / RESOLUTION + 0.5) * RESOLUTION;
     CHECK(pa_controller_step(&c, r, rd, rdd, y, &u, msg, sizeof msg));
     CHECK(pa_joint_pressures(&joint, u, &sl, &sr, msg, sizeof msg));

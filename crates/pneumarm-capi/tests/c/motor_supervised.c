@@ -7,7 +7,7 @@
  * 0 V. tests/c_programs.rs runs the same loop on the Rust core and compares every value.
  *
  * Prints one line per period: "k mode voltage measurement", then one "transitions N" line. */
-#include "pneumarm.h"
+#include "loop.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -27,17 +27,6 @@
 #define DAMPING 0.05
 #define SPRING 1.0 /* K, N m/rad */
 #define RESOLUTION (6.283185307179586 / 10000.0)
-
-static char msg[256];
-
-#define CHECK(call)                                                                   \
-  do {                                                                                \
-    PaStatus status_ = (call);                                                        \
-    if (status_ != PA_OK) {                                                           \
-      fprintf(stderr, "line %d: %s: %s\n", __LINE__, pa_status_name(status_), msg); \
-      return 1;                                                                       \
-    }                                                                                 \
-  } while (0)
 
 int main(void) {
   PaPidParams pp = {200.0, 200.0, 8.0, 2e-3, PERIOD, -VOLTAGE_LIMIT, VOLTAGE_LIMIT};

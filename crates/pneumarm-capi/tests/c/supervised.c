@@ -7,7 +7,7 @@
  *
  * Prints one line per period: "k mode pressure_left pressure_right measurement", then one
  * "transitions N" line. */
-#include "pneumarm.h"
+#include "loop.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -22,27 +22,6 @@
 #define NAN_AT 1000
 #define STOP_AT 2000
 #define RESOLUTION (6.283185307179586 / 10000.0)
-
-static char msg[256];
-
-#define CHECK(call)                                                                   \
-  do {                                                                                \
-    PaStatus status_ = (call);                                                        \
-    if (status_ != PA_OK) {                                                           \
-      fprintf(stderr, "line %d: %s: %s\n", __LINE__, pa_status_name(status_), msg); \
-      return 1;                                                                       \
-    }                                                                                 \
-  } while (0)
-
-static void reference(double t, double *p, double *v, double *a) {
-  double tm = t < MOVE_START ? 0.0 : t - MOVE_START;
-  int moving = tm > 0.0 && tm < MOVE_TIME;
-  double s = tm < MOVE_TIME ? tm / MOVE_TIME : 1.0;
-  double s2 = s * s, s3 = s2 * s;
-  *p = TARGET * (10.0 * s3 - 15.0 * s3 * s + 6.0 * s3 * s2);
-  *v = moving ? TARGET / MOVE_TIME * (30.0 * s2 - 60.0 * s3 + 30.0 * s3 * s) : 0.0;
-  *a = moving ? TARGET / (MOVE_TIME * MOVE_TIME) * (60.0 * s - 180.0 * s2 + 120.0 * s3) : 0.0;
-}
 
 int main(void) {
   PaMuscleParams muscle;
@@ -72,7 +51,7 @@ int main(void) {
   double h = PERIOD / SUBSTEPS, lag = h / (0.03 + h);
   for (int k = 0; k < PERIODS; k++) {
     double t = k * PERIOD, r, rd, rdd, cl, cr;
-    reference(t, &r, &rd, &rdd);
+    min_jerk(t, MOVE_START, MOVE_TIME, TARGET, &r, &rd, &rdd);
     double y = floor(x.angle / RESOLUTION + 0.5) * RESOLUTION;
     if (k == NAN_AT) y = NAN;
     if (k == STOP_AT) CHECK(pa_supervisor_request_stop(&sup, msg, sizeof msg));

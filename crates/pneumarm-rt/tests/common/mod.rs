@@ -3,6 +3,8 @@
 //! `pneumarm.runtime.spec` from `data/defaults.toml`; `tests/test_runtime.py` checks it is
 //! still what the Python side writes) along a smooth joint-space reference made here.
 
+pub mod wire;
+
 use pneumarm_rt::rt::{LogItem, Record};
 use pneumarm_rt::spec::{Arm, Spec};
 use std::f64::consts::TAU;
