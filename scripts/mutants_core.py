@@ -24,6 +24,7 @@ behaviour); recording fails without one. ``docs/testing.md`` shows the numbers f
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import os
 import re
@@ -87,6 +88,12 @@ def key(name: str) -> str:
     return re.sub(r"^([^:]+):\d+:\d+: ", r"\1: ", name)
 
 
+def chunk_of(name: str) -> str | None:
+    """The chunk whose files hold the mutant ``name`` (its path before the line number)."""
+    path = name.split(":", 1)[0]
+    return next((c for c, (_, files) in CHUNKS.items() if any(fnmatch.fnmatch(path, f) for f in files)), None)
+
+
 #: What cargo or rustc print when the disk is full: the build failed, not the mutant.
 DISK_FULL = "No space left on device"
 
@@ -132,25 +139,40 @@ def record(folder: Path) -> dict:
         meta = json.loads((kept if kept.exists() else latest).read_text())
         times.append((meta["start_time"], meta["end_time"], meta["cargo_mutants_version"]))
         # A chunk cut short still counts what it tested, marked incomplete.
-        per_chunk[chunk] = {"files": files, "tests": tests, "complete": len(result) == meta["total_mutants"], **counts(result)}
+        shard = (base / "shard.txt").read_text().strip() if (base / "shard.txt").exists() else None
+        per_chunk[chunk] = {"files": files, "tests": tests, "complete": len(result) == meta["total_mutants"],
+                            "shard": shard, **counts(result)}
         first.update(result)
         for rerun in sorted(base.glob("rerun-*/outcomes.json"), key=lambda r: int(r.parent.name.split("-")[1])):
             reruns.update({n: v for n, v in outcomes(rerun).items() if v != "NotTested"})
     if not first:
         raise SystemExit(f"mutants_core: no chunk has run yet under {folder}")
-    total = counts(first)
-    survivors = sorted(n for n, s in first.items() if s in ("MissedMutant", "Timeout"))
-    still = [n for n in survivors if reruns.get(n, first[n]) != "CaughtMutant"]
-    unexplained = [n for n in still if key(n) not in EQUIVALENT]
-    done = [c for c in CHUNKS if c in per_chunk]
     previous = json.loads(OUT.read_text()) if OUT.exists() else {}
+    done = [c for c in CHUNKS if c in per_chunk]
+    # A chunk recorded before and not run here keeps its recorded outcome: its counts, and its
+    # survivors (mutants_missed.txt) with what their reruns found.
+    carried = {c: v for c, v in previous.get("per_chunk", {}).items() if c in CHUNKS and c not in per_chunk}
+    old_missed = [line for line in MISSED.read_text().splitlines()] if MISSED.exists() else []
+    carried_survivors = [n for n in old_missed if chunk_of(n) in carried]
+    for chunk, entry in carried.items():
+        per_chunk[chunk] = {**entry, "recorded": entry.get("recorded", previous.get("end_time"))}
+    old_reruns = previous.get("reruns", {})
+    reruns.update({n: "CaughtMutant" if v == "caught" else "MissedMutant" for n, v in old_reruns.items()
+                   if chunk_of(n) in carried})
+    total = {k: sum(c[k] for c in per_chunk.values()) for k in
+             ("caught", "missed", "timeout", "unviable", "not_tested", "mutants", "viable")}
+    total["score"] = total["caught"] / total["viable"] if total["viable"] else 1.0
+    survivors = sorted([n for n, s in first.items() if s in ("MissedMutant", "Timeout")] + carried_survivors)
+    still = [n for n in survivors if reruns.get(n, first.get(n, "MissedMutant")) != "CaughtMutant"]
+    unexplained = [n for n in still if key(n) not in EQUIVALENT]
     data = {
         "total_mutants": total["mutants"], "caught": total["caught"], "missed": total["missed"],
         "timeout": total["timeout"], "unviable": total["unviable"], "viable": total["viable"],
         "not_tested": total["not_tested"],
         "score": total["score"],
         "cargo_mutants_version": times[0][2], "start_time": min(t[0] for t in times), "end_time": max((t[1] for t in times if t[1]), default=None),
-        "chunks_run": done, "chunks_not_run": [c for c in CHUNKS if c not in per_chunk],
+        "chunks_run": done, "chunks_recorded_before": sorted(carried),
+        "chunks_not_run": [c for c in CHUNKS if c not in per_chunk],
         "per_chunk": per_chunk,
         "reruns": {n: ("caught" if s == "CaughtMutant" else "survived") for n, s in sorted(reruns.items())},
         "caught_after_reruns": total["caught"] + len(survivors) - len(still),
@@ -159,18 +181,28 @@ def record(folder: Path) -> dict:
         "previous_run": previous.get("previous_run", previous if "per_chunk" not in previous else None),
         "note": "cargo mutants -p pneumarm-core --cargo-arg=--lib --cargo-test-arg=LAYER:: chunk by chunk "
                 "(scripts/mutants_core.py, each chunk against its own layer's unit tests); the first run's counts, "
-                "then the survivors rerun once tests were written for them",
+                "then the survivors rerun once tests were written for them; a chunk with a shard K/N tested every "
+                "N-th mutant only (a sample); chunks_recorded_before keep the outcome of an earlier run",
     }
     tmp = OUT.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
     tmp.replace(OUT)
     MISSED.write_text("".join(n + "\n" for n in survivors))
     print(f"{total['caught']} of {total['viable']} viable caught ({total['score']:.1%}); "
-          f"after reruns {data['caught_after_reruns']} ({data['score_after_reruns']:.1%}); chunks {', '.join(done)}")
+          f"after reruns {data['caught_after_reruns']} ({data['score_after_reruns']:.1%}); chunks run {', '.join(done)}"
+          + (f"; recorded before {', '.join(sorted(carried))}" if carried else ""))
     if unexplained:
         print("mutants_core: survivors without a reason in EQUIVALENT:", *unexplained, sep="\n  ", file=sys.stderr)
         raise SystemExit(1)
     return data
+
+
+def shard(text: str) -> str:
+    """``K/N`` with 0 <= K < N, as cargo-mutants' ``--shard`` takes it."""
+    k, _, n = text.partition("/")
+    if not (k.isdigit() and n.isdigit() and 0 <= int(k) < int(n)):
+        raise argparse.ArgumentTypeError(f"--shard {text}: expected K/N with 0 <= K < N, e.g. 0/4")
+    return text
 
 
 def main() -> int:
@@ -178,6 +210,9 @@ def main() -> int:
     parser.add_argument("--list", action="store_true", help="count each chunk's mutants, run nothing")
     parser.add_argument("--only", nargs="+", metavar="CHUNK", choices=list(CHUNKS), help="only these chunks")
     parser.add_argument("--rerun", action="store_true", help="rerun only each chunk's survivors (cargo mutants --iterate)")
+    parser.add_argument("--shard", metavar="K/N", type=shard,
+                        help="test only every N-th mutant of each chunk, from the K-th (cargo mutants --shard): "
+                             "a sample whose score estimates the chunk's, recorded as such")
     parser.add_argument("--record", action="store_true", help="only merge the chunk folders into results/")
     parser.add_argument("--jobs", type=int, default=1, help="cargo-mutants jobs (default: 1)")
     parser.add_argument("--dir", type=Path, default=ROOT / "target" / "mutants", help="the chunks' folders (default: target/mutants)")
@@ -198,6 +233,13 @@ def main() -> int:
         baseline = "run"
         for chunk in chunks:
             extra = ["--timeout", str(TIMEOUT_S), "-j", str(args.jobs), "--baseline", baseline]
+            shard_file = args.dir / chunk / "shard.txt"
+            if args.shard and not args.rerun:
+                extra += ["--shard", args.shard]
+                shard_file.parent.mkdir(parents=True, exist_ok=True)
+                shard_file.write_text(args.shard + "\n")
+            elif not args.rerun:
+                shard_file.unlink(missing_ok=True)
             if args.rerun:
                 kept = args.dir / chunk / "first"
                 if not kept.exists():

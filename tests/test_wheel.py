@@ -54,7 +54,7 @@ def test_the_wheel_installs_without_rust_and_its_cli_runs(dist, tmp_path):
            "RUSTUP_HOME": str(tmp_path / "no-rustup"), "PIP_DISABLE_PIP_VERSION_CHECK": "1",
            "PIP_CACHE_DIR": os.environ.get("PIP_CACHE_DIR", str(Path.home() / ".cache" / "pip"))}
     pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "--only-binary", ":all:",
-           "-c", str(ROOT / "constraints.txt"), str(wheel)]
+           "-c", str(ROOT / "requirements.lock"), str(wheel)]
     p = subprocess.run(pip, env=env, capture_output=True, text=True)
     assert p.returncode == 0, p.stderr[-3000:]
     run = lambda *argv: subprocess.run([str(venv / "bin" / "pneumarm"), *argv], env={**env, "MUJOCO_GL": "disable"},

@@ -471,6 +471,7 @@ mod tests {
         let right = ValveParams::new(6e5, 10.0, tr, 0.003).unwrap();
         let enc = EncoderParams::new(10_000, 0.0).unwrap();
         let plant = PmaJointPlant::with_valves(joint(6e5), left, right, enc, t, 5).unwrap();
+        assert_eq!(plant.substeps(), 5); // what the pressure check models the plant with
         let mut s = plant.initial_state(0.0, 1);
         let dp = 1e5;
         for k in 1..=200 {
