@@ -350,6 +350,14 @@ def _parser() -> argparse.ArgumentParser:
     le.add_argument("--joint", help="export this joint as the CSV `pneumarm identify joint` reads")
     le.add_argument("--out", type=Path, help="output folder (default: RUN/export)")
     _common(le)
+    lv = lps.add_parser("live", help="a live view of a running arm on a Foxglove WebSocket server",
+                        description="Follows RUN/log.mcap while the runtime writes it and serves every message "
+                                    "to the Foxglove app (Open connection: ws://HOST:PORT); Ctrl-C stops.")
+    lv.add_argument("run", type=Path, help="run folder (its log.mcap may not exist yet) or an .mcap file")
+    lv.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0: every interface)")
+    lv.add_argument("--port", type=_count(0, 65535), default=8765, help="port to listen on (0: any free one)")
+    lv.add_argument("--exit-at-end", action="store_true", help="stop once the run's log is complete")
+    _common(lv)
     lt = lps.add_parser("plot", help="the tracking figures and Table 2 metrics of a logged run")
     lt.add_argument("run", type=Path, help="run folder (with log.mcap)")
     lt.add_argument("--out", type=Path, help="output folder (default: RUN/plot)")
@@ -546,7 +554,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if getattr(args, "path", None):
             args.overrides.append(f"experiments.tracking.path={args.path}")
-        if args.command == "log" and args.out is None:
+        if args.command == "log" and args.part != "live" and args.out is None:
             args.out = args.run / args.part
         desc = description.load(args.config, args.overrides)
         if args.command == "describe":
@@ -666,6 +674,11 @@ def _run(args: argparse.Namespace, desc: description.Description) -> None:
 def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
     """``run``, ``hil-server`` and ``log``: the Rust runtime and its logs (docs/runtime.md)."""
     from pneumarm import runtime
+    if args.command == "log" and args.part == "live":
+        from pneumarm import live
+        live.run(args.run if args.run.suffix == ".mcap" else args.run / "log.mcap", args.host, args.port,
+                 args.exit_at_end)
+        return
     if args.command == "log":
         runtime.log_command(args.part, args.run, args.out, desc, getattr(args, "format", "parquet"),
                             getattr(args, "joint", None))
