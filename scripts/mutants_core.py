@@ -227,9 +227,13 @@ def main() -> int:
     if not args.record:
         # Dependencies built once for every chunk; proptest's 64 cases instead of 256 (a mutant
         # only these would catch in the other 192 counts as a survivor).
-        # Never two runs on one target dir: cargo names the crate's artefacts alike from every
-        # copy of the tree, so one run would test the other's mutant.
-        env = {"CARGO_TARGET_DIR": str(args.dir / "target"), **os.environ, "PROPTEST_CASES": "64"}
+        # Never two builds on one target dir: cargo names the crate's artefacts alike from every
+        # copy of the tree, so one job would test the other's mutant. With --jobs > 1 each of
+        # cargo-mutants' copies keeps its own target/ (its dependencies built once per copy).
+        env = {**os.environ, "PROPTEST_CASES": "64"}
+        env.pop("CARGO_TARGET_DIR", None)
+        if args.jobs == 1:
+            env["CARGO_TARGET_DIR"] = str(args.dir / "target")
         baseline = "run"
         for chunk in chunks:
             extra = ["--timeout", str(TIMEOUT_S), "-j", str(args.jobs), "--baseline", baseline]

@@ -614,6 +614,54 @@ mod tests {
         (ArmPlant::new(&joints).unwrap(), ctrls)
     }
 
+    /// A joint plant gives its own period and the supervisor built for its actuator: the
+    /// pair's from its muscles, the motor's from its voltage range (each as built directly).
+    #[test]
+    fn joint_plants_give_their_period_and_supervisor() {
+        let (arm, _) = arm();
+        let cfg = SafetyConfig::default();
+        for i in 0..arm.joints() {
+            assert_eq!(arm.joint(i).period(), 1e-3);
+            let direct = match arm.joint(i) {
+                JointPlant::Motor(p) => SupervisorParams::motor(&cfg, p.motor_params(), (-3.0, 3.0), 1e-3).unwrap(),
+                JointPlant::Pma(p) => SupervisorParams::pma(&cfg, p.joint_params(), (-3.0, 3.0), 1e-3).unwrap(),
+            };
+            assert_eq!(arm.joint(i).supervisor(&cfg, (-3.0, 3.0)).unwrap(), direct, "joint {i}");
+        }
+        let enc = EncoderParams::new(10_000, 0.0).unwrap();
+        let JointPlant::Pma(p) = arm.joint(1) else { panic!() };
+        let slow = PmaJointPlant::new(*p.joint_params(), ValveParams::new(6e5, 10.0, 0.03, 0.0).unwrap(), enc, 2e-3, 1).unwrap();
+        assert_eq!(JointPlant::Pma(slow).period(), 2e-3);
+    }
+
+    /// An inner loop or a pressure check on a joint the arm does not have, or on one without
+    /// gauges, is refused with the joint's index and an empty valid range; on a gauged pair
+    /// it is kept for that joint only.
+    #[test]
+    fn pressure_loops_and_checks_are_refused_where_there_are_no_gauges() {
+        let (gauged, _) = gauged();
+        let JointPlant::Pma(p) = gauged.joint(2) else { panic!() };
+        let [lv, rv] = p.valves();
+        let design = |v: &crate::actuation::valve::DiscreteValve| PressureLoopParams::design(v.params(), 0.015, 1e-3).unwrap();
+        let loops = [design(lv), design(rv)];
+        let check = PressureCheckParams::for_pair(p, 0.3e5, 0.005).unwrap();
+        for (joint, why) in [(0, "a motor"), (6, "past the last joint"), (7, "past the last joint")] {
+            let e = gauged.with_pressure_loop(joint, loops).unwrap_err();
+            let expect = |name| crate::ParamError { name, value: joint as f64, min: 0.0, max: -1.0, min_open: false, max_open: false };
+            assert_eq!(e, expect("pressure_loop (joint without pressure sensors)"), "{why}");
+            assert_eq!(gauged.with_pressure_check(joint, check).unwrap_err(), expect("pressure_check (joint without pressure sensors)"), "{why}");
+        }
+        // Two gauged pairs: the unused entries past them repeat the first, a gauged pair, and
+        // still are no joint of the arm.
+        let two = ArmPlant::new(&[*gauged.joint(2); 2]).unwrap();
+        assert!(two.with_pressure_loop(1, loops).is_ok() && two.with_pressure_check(1, check).is_ok());
+        assert_eq!(two.with_pressure_loop(2, loops).unwrap_err().value, 2.0);
+        assert_eq!(two.with_pressure_check(2, check).unwrap_err().value, 2.0);
+        let with = gauged.with_pressure_loop(5, loops).unwrap().with_pressure_check(5, check).unwrap();
+        assert!(with.pressure_loop(5).is_some() && with.pressure_loop(4).is_none());
+        assert!(with.with_pressure_check(5, check).is_ok(), "the last joint is a joint");
+    }
+
     /// With the inner loops on (τ_c = 15 ms, designed from the same valves) the decoupled arm
     /// still tracks (within 0.05 rad of 0.3 rad after 3 s, as without), the gauges are logged
     /// near the valves' pressures, and the loops are refused on a joint without gauges (the

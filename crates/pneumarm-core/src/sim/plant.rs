@@ -464,6 +464,29 @@ mod tests {
         AntagonisticJointParams::pair(left, right, 3e5, 6e5, load).unwrap()
     }
 
+    /// Through the `Plant` trait (what the generic closed loop calls) a pair reads its own
+    /// encoder, exposes its own joint state, and a commanded ΔP reaches its valves: after one
+    /// 1 ms period with a 30 ms lag the left muscle has risen above P0 = 3 bar and the right
+    /// fallen below it, by at most 1 - exp(-1/30) of the 1 bar step, and the joint moves.
+    #[test]
+    fn the_plant_trait_measures_and_moves_the_pairs_own_state() {
+        let enc = EncoderParams::new(10_000, 0.0).unwrap();
+        let plant = PmaJointPlant::new(joint(6e5), ValveParams::new(6e5, 10.0, 0.03, 0.0).unwrap(), enc, 1e-3, 4).unwrap();
+        let mut s = plant.initial_state(0.25, 1);
+        let reading = Plant::measure(&plant, &mut s);
+        assert!((reading - 0.25).abs() <= core::f64::consts::TAU / 10_000.0, "{reading}");
+        assert_eq!(Plant::joint(&plant, &s).angle, 0.25);
+        Plant::joint_mut(&plant, &mut s).velocity = 0.5;
+        assert_eq!(s.joint.velocity, 0.5);
+        s.joint.velocity = 0.0;
+        let a = Plant::actuate(&plant, &mut s, 1e5, 0.0);
+        assert_eq!(a.voltages, plant.voltages(1e5));
+        let most = 1e5 * (1.0 - libm::exp(-1.0 / 30.0)) + 1.0;
+        assert!(a.pressures[0] > 3e5 && a.pressures[0] < 3e5 + most, "{:?}", a.pressures);
+        assert!(a.pressures[1] < 3e5 && a.pressures[1] > 3e5 - most, "{:?}", a.pressures);
+        assert!(s.joint.velocity != 0.0);
+    }
+
     #[test]
     fn each_valve_moves_its_pressure_at_its_own_rate() {
         let (tl, tr, t) = (0.02, 0.08, 1e-3);
