@@ -614,6 +614,56 @@ mod tests {
         (ArmPlant::new(&joints).unwrap(), ctrls)
     }
 
+    /// The arm's bookkeeping, each against what it is built from: its period is its joints'
+    /// (1 ms here, 2 ms for an arm of 2 ms joints); an inner loop starts at the open-loop
+    /// voltage of its valve's pressure (P0), not at rest; the supervisors must be one per joint
+    /// (fewer refused with the count, exactly six accepted) and each for its joint's actuator
+    /// (a pair's on the motor refused with the joint's index); the sample carries the
+    /// reference it was stepped with; a motor's joint state is its own through the trait.
+    #[test]
+    fn the_arm_checks_and_reports_what_it_is_built_from() {
+        let (plain, ctrls) = arm();
+        assert_eq!(plain.period(), 1e-3);
+        let JointPlant::Pma(p) = plain.joint(1) else { panic!() };
+        let enc = EncoderParams::new(10_000, 0.0).unwrap();
+        let slow = PmaJointPlant::new(*p.joint_params(), ValveParams::new(6e5, 10.0, 0.03, 0.0).unwrap(), enc, 2e-3, 1).unwrap();
+        assert_eq!(ArmPlant::new(&[JointPlant::Pma(slow); 2]).unwrap().period(), 2e-3);
+
+        let (gauged, _) = gauged();
+        let JointPlant::Pma(g) = gauged.joint(3) else { panic!() };
+        let [lv, rv] = g.valves();
+        let loops = [PressureLoopParams::design(lv.params(), 0.015, 1e-3).unwrap(), PressureLoopParams::design(rv.params(), 0.015, 1e-3).unwrap()];
+        let with = gauged.with_pressure_loop(3, loops).unwrap();
+        let s = with.initial_state(&[0.0; MAX_JOINTS], 1);
+        assert_eq!(s.loops[3], [loops[0].initial_state(3e5), loops[1].initial_state(3e5)]);
+        assert!(s.loops[3][0].integral > 0.0, "{:?}", s.loops[3]);
+        assert_eq!(s.loops[2], [PressureLoopState::default(); 2], "no loop on joint 2");
+
+        let sups = supervisors(&plain);
+        let n = plain.joints();
+        assert_eq!(plain.check_supervisors(&sups[..n]), Ok(()));
+        assert_eq!(plain.check_supervisors(&sups), Ok(()));
+        let few = plain.check_supervisors(&sups[..n - 1]).unwrap_err();
+        assert_eq!((few.name, few.value, few.min, few.max), ("supervisors (count)", 5.0, 6.0, MAX_JOINTS as f64));
+        let mut wrong = sups;
+        wrong[0] = sups[1];
+        let e = plain.check_supervisors(&wrong).unwrap_err();
+        assert_eq!(e, crate::ParamError { name: "supervisors (actuator of joint)", value: 0.0, min: 0.0, max: -1.0, min_open: false, max_open: false });
+
+        // One supervisor per joint and not one more is enough for the states and the step.
+        let mut st = plain.initial_state(&[0.0; MAX_JOINTS], 2);
+        let mut ss = plain.supervisor_states(&st, &sups[..n]);
+        let mut cs: [JointControllerState; MAX_JOINTS] = core::array::from_fn(|i| ctrls[i].initial_state(0.0));
+        let r: [Reference; MAX_JOINTS] = core::array::from_fn(|i| Reference { position: 0.01 * i as f64, velocity: 0.02, acceleration: -0.03 });
+        let sample = plain.period_step(&mut st, &ctrls, &mut cs, &sups[..n], &mut ss[..n], &r, &Dynamics::Decoupled([0.0; MAX_JOINTS]), 0.0);
+        assert_eq!(sample.reference, r);
+
+        let JointPlant::Motor(m) = plain.joint(0) else { panic!() };
+        let mut ms = m.initial_state(0.4, 1);
+        Plant::joint_mut(m, &mut ms).velocity = -0.7;
+        assert_eq!((Plant::joint(m, &ms).angle, ms.joint.velocity), (0.4, -0.7));
+    }
+
     /// A joint plant gives its own period and the supervisor built for its actuator: the
     /// pair's from its muscles, the motor's from its voltage range (each as built directly).
     #[test]
