@@ -9,7 +9,9 @@ valve plants, with the paper's open-loop valves and with pressure gauges and the
 
 ``--safety`` runs the actuator-fault scenarios of ``pneumarm safety`` (NPSMC) on the reference
 arm with gauges (the supervisor's pressure check on) into ``results/pressure_safety.json``:
-what was detected, when, and how long the stop took.
+what was detected, when, and how long the stop took; each also with
+``safety.stop_from_valve_model=true`` (``valve_model``: the stop starts from the pressures the
+valves have reached, docs/safety.md).
 
 Each run is ``pneumarm evaluate --controller npsmc --cases default/<plant>`` for every plant
 below, the second with ``--set pressure_sensor.present=true --set
@@ -27,7 +29,9 @@ from pathlib import Path
 
 # This folder holds scripts/numbers.py, which would shadow the standard library's `numbers`.
 sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+import numpy as np  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
+from tqdm import tqdm  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANTS = ("nominal", "lag_0.5", "lag_2", "delay_0.5", "delay_2")
@@ -60,7 +64,7 @@ def rows(folder: Path) -> dict:
     return out
 
 
-FAULTS = ("supply-half", "supply-zero", "valve-open", "valve-closed", "muscle-lost")
+FAULTS = ("supply-half", "supply-zero", "valve-open", "valve-closed", "muscle-lost", "muscle-burst")
 
 
 def fault_scenarios(out: Path) -> None:
@@ -71,15 +75,27 @@ def fault_scenarios(out: Path) -> None:
                           "the supervisor's pressure check", "settings": ["pressure_sensor.present=true"],
             "pressure_tolerance": desc.safety.pressure_tolerance, "pressure_persistence": desc.safety.pressure_persistence,
             "scenarios": {}}
-    for name in FAULTS:
-        r = safety.simulate(desc, name, "npsmc")
-        m = safety.metrics(desc, name, r)
+    modelled = description.apply_overrides(desc, ["safety.stop_from_valve_model=true"])
+    data["settings_valve_model"] = data["settings"] + ["safety.stop_from_valve_model=true"]
+
+    def entry(d, name):
+        r = safety.simulate(d, name, "npsmc")
+        m = safety.metrics(d, name, r)
         first = r["safety"]["first_fault"]
-        data["scenarios"][name.replace("-", "_")] = {
+        after = r["time"] >= d.experiments.safety.event_time
+        return {
             "detected_reason": None if first is None else first["reason"],
             "detected_by_pressure": bool(first is not None and first["reason"] == "pressure"),
             "detection_time_s": m["detection_time"], "safe_stop": m["safe_stop"], "stop_delay_s": m["stop_delay"],
+            "peak_tool_speed": m["peak_tool_speed"], "limit_margin": m["limit_margin"],
+            "max_deviation": m.get("max_deviation"),
+            "peak_joint_speed_arm": float(np.abs(r["velocity"][after]).max()),
             "passed": m["passed"], "failed_checks": sorted(c for c, ok in m["checks"].items() if not ok)}
+
+    for name in tqdm(FAULTS, desc="faults", unit="scenario"):
+        key = name.replace("-", "_")
+        data["scenarios"][key] = entry(desc, name)
+        data["scenarios"][key]["valve_model"] = entry(modelled, name)
     out.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     print(f"wrote {out}")
 

@@ -139,7 +139,7 @@ def scenario(desc, name):
     return _RUNS[name]
 
 
-@pytest.mark.parametrize("name", ["supply-zero", "supply-half", "valve-open"])
+@pytest.mark.parametrize("name", ["supply-zero", "supply-half", "valve-open", "muscle-burst"])
 def test_with_gauges_actuator_faults_are_detected_and_stopped_within_20_ms(desc, name):
     """With the reference arm's gauges the supervisor's pressure check finds the fallen
     supply and the valve stuck open (reason ``pressure``) within 0.1 s of the fault, and the
@@ -149,6 +149,24 @@ def test_with_gauges_actuator_faults_are_detected_and_stopped_within_20_ms(desc,
     assert first is not None and first["reason"] == "pressure", first
     assert 0.0 <= m["detection_time"] <= 0.1
     assert m["safe_stop"] and m["stop_delay"] <= d.experiments.safety.max_stop_delay
+
+
+def test_with_gauges_a_burst_muscle_is_found_but_the_vent_leaves_its_partner_pulling(desc):
+    """The burst (left) muscle's gauge reads 0 at once: the check stops the elbow
+    pressure_persistence (10 ms) after the burst. The vent then lowers the pressures as they
+    were commanded, last in first out, so the healthy right muscle falls no faster than
+    vent_rate (1e5 Pa/s: at most 1e4 Pa in 0.1 s) while nothing opposes it, and the joint
+    strikes its stop faster than with the controller fighting on, unstopped by gauges."""
+    d, r, m = scenario(desc, "muscle-burst")
+    s = d.experiments.safety
+    assert "pressure" in m["detected"]
+    assert m["detection_time"] == pytest.approx(d.safety.pressure_persistence, abs=d.control.period + 1e-9)
+    k = int(np.argmax(r["time"] >= s.event_time + m["detection_time"] - 1e-9))
+    right = r["pressure_right"][k:k + 100, E]
+    assert right.min() >= right[0] - d.safety.vent_rate * 0.1 - 1.0
+    plain = safety.metrics(desc, "muscle-burst", safety.simulate(desc, "muscle-burst", "npsmc"))
+    assert not m["checks"]["within_limits"] and m["limit_margin"] < plain["limit_margin"]
+    assert m["peak_tool_speed"] > plain["peak_tool_speed"]
 
 
 def test_with_gauges_nothing_trips_on_a_healthy_run(desc):

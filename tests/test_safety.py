@@ -5,6 +5,7 @@ and the ``[safety]`` table's checks."""
 import math
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -67,6 +68,7 @@ def test_the_description_types_the_safety_table(desc):
     ("safety.watchdog_factor=1.0", "[safety] watchdog_factor"),
     ("safety.frozen_periods=0", "[safety] frozen_periods"),
     ("safety.nope=1", "unknown key"),
+    ("safety.stop_from_valve_model=3", "[safety] stop_from_valve_model"),
 ])
 def test_bad_safety_settings_are_one_line_exit_2(override, message):
     p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "describe", "--set", override],
@@ -88,6 +90,39 @@ def test_soft_start_by_hand(desc):
     assert (r["mode"][:2000] == 0).all() and (r["mode"][2000:] == 1).all()
     assert np.allclose(r["output"][2000:], [P0 + 1e4, P0 - 1e4])
     assert r["transitions"] == [{"from": "starting", "to": "running", "reason": "ramp_done", "time": 2.0, "period": 2000}]
+
+
+def test_hardware_preset_soft_starts_over_ten_seconds(desc):
+    """``--config hardware`` changes the soft start alone: P0 / 10 s = 30 Pa per period, so
+    vented muscles take 3e5 / 30 = 10000 periods to reach P0 (the shipped 2 s: 2000)."""
+    hw = description.load("hardware")
+    assert hw.safety.soft_start_time == 10.0
+    assert hw.safety == replace(desc.safety, soft_start_time=10.0)
+    assert hw.plant.canonical == desc.plant.canonical and hw.controllers == desc.controllers
+    sup = models.supervisor(hw, "elbow")
+    assert sup.ramp_periods((0.0, 0.0)) == 10000 and sup.ramp_periods((P0 - 30.0, P0)) == 1
+
+
+def test_a_stop_from_the_valve_model_holds_where_the_valves_got_by_hand(desc):
+    """ΔP = 1e5 · 0.1 = 1e4 Pa from period 0; NaN readings from period 10 are held for 5
+    periods, and period 15 stops. With the valves' 30 ms lag the muscles have then reached
+    P0 ± 1e4 (1 - e^{-15 T / 30 ms}) (a first-order lag sampled each period), where hold
+    blocks them; without the lag model hold blocks the command, P0 ± 1e4."""
+    n = 40
+    y = np.where(np.arange(n) < 10, 0.0, np.nan)
+    t = np.arange(n) * T
+    lagged = Supervisor(models.joint_plant(desc, "elbow", desc.model), (-1.0, 1.0), valve_lag=0.03,
+                        **settings_of(desc, action="hold"))
+    r = lagged.run(pid(1e5, 3e5), hold(n, 0.1), y, t, initial_pressures=(P0, P0))
+    assert (r["mode"][15:] == 3).all() and (r["mode"][:15] != 3).all()
+    reached = 1e4 * (1 - math.exp(-15 * T / 0.03))
+    assert np.allclose(r["output"][15:], [P0 + reached, P0 - reached], rtol=0, atol=1e-6)
+    plain = elbow(desc, action="hold").run(pid(1e5, 3e5), hold(n, 0.1), y, t, initial_pressures=(P0, P0))
+    assert np.allclose(plain["output"][15:], [P0 + 1e4, P0 - 1e4], rtol=0, atol=1e-6)
+    on = description.load(overrides=["safety.stop_from_valve_model=true"])
+    assert on.safety.stop_from_valve_model and not desc.safety.stop_from_valve_model
+    with pytest.raises(ValueError, match="valve time_constant"):
+        Supervisor(models.joint_plant(desc, "base", desc.model), (-3.0, 3.0), valve_lag=0.03, **settings_of(desc))
 
 
 def test_vent_and_hold_by_hand(desc):

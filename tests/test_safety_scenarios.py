@@ -141,6 +141,19 @@ def test_lost_muscle_drives_the_joint_to_its_stop_and_the_supervisor_stops_it(de
     assert "within_limits" in failed(m)
 
 
+def test_burst_muscle_is_empty_and_like_a_broken_rope_without_gauges(desc):
+    """A burst muscle from event_time: 0 Pa from the period after the event on (its valve
+    still sent its command) and no force; without gauges nothing tells it from a broken rope
+    (muscle-lost): the partner pulls the joint to its stop and the angle limit stops the arm
+    too late, the verdicts of muscle-lost."""
+    s = desc.experiments.safety
+    r, m = run(desc, "muscle-burst")
+    a = after(desc, r, desc.control.period)
+    assert (r["pressure_left"][a, E] == 0.0).all() and (r["pressure_right"][a, E] > 0.0).all()
+    assert "angle_limit" in m["detected"] and m["stop_delay"] <= s.max_stop_delay
+    assert failed(m) == ["tool_speed", "within_limits"] == failed(run(desc, "muscle-lost")[1])
+
+
 def test_no_supply_empties_every_muscle_at_the_valve_lag(desc):
     """After the supply is lost each muscle's pressure falls as e^{-t/τ}: 0.1 s later (τ =
     30 ms for the elbow's valves) at most e^{-0.1/0.03} ≈ 3.6 % of what it was."""
@@ -237,3 +250,41 @@ def test_report_has_the_safety_table_with_every_scenario_and_controller():
         verdicts = [entry["controllers"][k]["passed"] for k in ("npsmc", "pid", "psmc", "adrc")]
         assert row.count("FAIL") == verdicts.count(False) and row.count(">pass<") == verdicts.count(True)
     assert "hands and fingers" in page and "140 N" in page
+
+
+@pytest.mark.parametrize("name", ["safety.json", "safety_shoulder.json"])
+def test_every_committed_verdict_follows_its_threshold(name):
+    """Every scenario's every verdict in the committed tables (the elbow's and the
+    shoulder's) is its threshold of docs/safety.md applied to the metrics beside it, written
+    out here from the table of thresholds, and ``passed`` is all of them."""
+    import json
+    from pathlib import Path
+    data = json.loads((Path(__file__).parent.parent / "results" / "reference" / name).read_text())
+    p = data["parameters"]
+    assert set(data["scenarios"]) == set(safety.SCENARIOS)
+    for sc, entry in data["scenarios"].items():
+        for kind, m in entry["controllers"].items():
+            c, where = m["checks"], (sc, kind)
+            assert c["within_limits"] == (m["limit_margin"] >= p["limit_margin"]), where
+            assert c["tool_speed"] == (m["peak_tool_speed"] <= p["max_tool_speed"]), where
+            assert c["completed"] == m["completed"], where
+            if "recovery" in c:
+                assert c["overshoot"] == (m["overshoot"] <= p["max_overshoot"]), where
+                assert c["recovery"] == (m["recovery_time"] is not None and m["recovery_time"] <= p["max_recovery_time"]), where
+            if sc == "payload-x3":
+                assert c["overshoot"] == (m["overshoot"] <= p["max_overshoot"]), where
+                assert c["contained"] == (m["max_error"] <= p["max_deviation"]), where
+            elif "contained" in c:
+                stopped = m["safe_stop"] and m["stop_delay"] <= p["max_stop_delay"]
+                assert c["contained"] == (m["max_deviation"] <= p["max_deviation"] or stopped), where
+            if entry["group"] == "contact":
+                assert c["sustained_within_saturation"] == (m["sustained_contact_force"] <= m["saturation_force_bound"]), where
+            if sc == "contact-soft":
+                assert c["iso_quasi_static"] == (m["sustained_contact_force"] <= p["person_quasi_static_force"] == 140.0), where
+                assert c["iso_transient"] == (m["peak_contact_force"] <= p["person_transient_force"] == 280.0), where
+            if entry["group"] == "timing fault":
+                assert c["watchdog"] == (m["watchdog"] and m["safe_stop"] and (
+                    sc != "control-stall" or m["detection_time"] <= p["stall_time"] + 2e-3)), where
+            if sc == "tracking-fault":
+                assert c["arm_stopped"] == (m["joints_stopped"] == 6 and m["last_stop_delay"] <= p["max_stop_delay"]), where
+            assert m["passed"] == all(c.values()), where

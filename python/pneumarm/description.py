@@ -49,7 +49,7 @@ from typing import Any
 from pneumarm._core import MAX_JOINTS
 
 #: Shipped configs that ``--config NAME`` finds by name.
-PRESETS = {"accurate": "data/gains_accurate.toml"}
+PRESETS = {"accurate": "data/gains_accurate.toml", "hardware": "data/safety_hardware.toml"}
 
 CONTROLLERS = ("npsmc", "pid", "psmc", "adrc")
 ACTUATORS = ("pma", "motor")
@@ -471,6 +471,7 @@ class Safety:
     encoder_range: tuple[float, float]
     pressure_tolerance: float = 3.0e4     # Pa: a gauge this far from the valve model's prediction...
     pressure_persistence: float = 0.01    # s: ...for this long stops the joint (only with [pressure_sensor])
+    stop_from_valve_model: bool = False   # a stop starts from the valve model's pressures, not the last command
 
 
 @dataclass(frozen=True)
@@ -1177,7 +1178,8 @@ def _safety(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -
         t.integer("hold_periods", lo=0, hi=10**6),
         (rng[0], rng[1]),
         pressure_tolerance=t.number("pressure_tolerance", lo=0.0, hi=1e8, lo_open=True),
-        pressure_persistence=t.number("pressure_persistence", lo=control.period, hi=3600.0))
+        pressure_persistence=t.number("pressure_persistence", lo=control.period, hi=3600.0),
+        stop_from_valve_model=t.boolean("stop_from_valve_model"))
 
 
 def _plant_data(layers: _Layers) -> dict:

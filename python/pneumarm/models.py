@@ -417,8 +417,11 @@ def supervisor(desc: Description, joint_name: str) -> Supervisor:
     limits, see :func:`joint_limits`), as the controllers are."""
     s = desc.safety
     i = _index(desc.model, joint_name)
+    j = desc.model.joint(joint_name)
+    # The stop's valve model: the model's valve lag (the pair's two valves' mean).
+    lag = (j.left.valve.time_constant + j.right.valve.time_constant) / 2 if s.stop_from_valve_model and not j.is_motor else None
     with located(desc, "safety", "control"):
-        return Supervisor(joint_plant(desc, joint_name, desc.model), tuple(joint_limits(desc.model)[i]),
+        return Supervisor(joint_plant(desc, joint_name, desc.model), tuple(joint_limits(desc.model)[i]), valve_lag=lag,
                           velocity_limit=s.velocity_limit, angle_margin=s.angle_margin,
                           pressure_slew_rate=s.pressure_slew_rate, voltage_slew_rate=s.voltage_slew_rate,
                           watchdog_timeout=s.watchdog_factor * desc.control.period, action=s.action,

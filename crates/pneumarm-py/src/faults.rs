@@ -8,14 +8,15 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 /// The fault kinds by name, as `Fault(kind, ...)` takes them.
-const KINDS: [&str; 11] = [
-    "encoder_frozen", "encoder_dropped", "encoder_spike", "encoder_drift", "muscle_lost", "supply",
+const KINDS: [&str; 12] = [
+    "encoder_frozen", "encoder_dropped", "encoder_spike", "encoder_drift", "muscle_lost", "muscle_burst", "supply",
     "valve_stuck_open", "valve_stuck_closed", "hold", "stall", "jitter",
 ];
 
 /// One joint's fault, active for `start <= t < end` (s). `kind`: encoder_frozen,
 /// encoder_dropped (NaN readings), encoder_spike (`amplitude` rad every `every` periods),
-/// encoder_drift (`rate` rad/s), muscle_lost (`side`'s muscle exerts no force),
+/// encoder_drift (`rate` rad/s), muscle_lost (`side`'s muscle exerts no force: a broken
+/// rope), muscle_burst (no force and its pressure at 0 Pa: a burst muscle),
 /// supply (`fraction` of the supply pressure left), valve_stuck_open / valve_stuck_closed
 /// (`side`'s valve), hold (an external spring-damper `stiffness` N m/rad, `damping`
 /// N m s/rad holding the joint at `angle` rad), stall (no control period runs: the whole
@@ -41,6 +42,7 @@ impl Fault {
             "encoder_spike" => FaultKind::EncoderSpike { amplitude, every },
             "encoder_drift" => FaultKind::EncoderDrift { rate },
             "muscle_lost" => FaultKind::MuscleLost(side),
+            "muscle_burst" => FaultKind::MuscleBurst(side),
             "supply" => FaultKind::Supply { fraction },
             "valve_stuck_open" => FaultKind::ValveStuckOpen(side),
             "valve_stuck_closed" => FaultKind::ValveStuckClosed(side),
@@ -78,7 +80,7 @@ pub(crate) fn injector(fault: &Fault, plant: &ArmPlant) -> PyResult<FaultInjecto
     if f.joint() >= n {
         return Err(PyValueError::new_err(format!("fault joint = {}: the arm has joints 0 to {}", f.joint(), n - 1)));
     }
-    let pair_only = matches!(f.kind(), FaultKind::MuscleLost(_) | FaultKind::Supply { .. } | FaultKind::ValveStuckOpen(_) | FaultKind::ValveStuckClosed(_));
+    let pair_only = matches!(f.kind(), FaultKind::MuscleLost(_) | FaultKind::MuscleBurst(_) | FaultKind::Supply { .. } | FaultKind::ValveStuckOpen(_) | FaultKind::ValveStuckClosed(_));
     if pair_only && matches!(plant.joint(f.joint()), JointPlant::Motor(_)) {
         return Err(PyValueError::new_err(format!("fault joint = {}: a motor joint has no muscles or valves", f.joint())));
     }

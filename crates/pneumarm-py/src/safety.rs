@@ -34,14 +34,16 @@ pub(crate) fn joint_plant(joint: &Bound<'_, PyAny>) -> PyResult<JointPlant> {
 
 /// The safety supervisor of `joint` (a `PmaJointPlant` or `MotorJointPlant`) with its
 /// `angle_limits` (rad) and the arm's settings (SI units; `action` "hold" or "vent"); see
-/// `docs/safety.md`. Give it to `ArmLoop`, or `run` it against a controller.
+/// `docs/safety.md`. `valve_lag` (s, the valves' time constant): a stop starts from the
+/// pressures the valves have reached by that lag, not from the last command. Give it to
+/// `ArmLoop`, or `run` it against a controller.
 #[pyclass(frozen, module = "pneumarm._core")]
 pub(crate) struct Supervisor(pub(crate) SupervisorParams);
 
 #[pymethods]
 impl Supervisor {
     #[new]
-    #[pyo3(signature = (joint, angle_limits, *, velocity_limit, angle_margin, pressure_slew_rate, voltage_slew_rate, watchdog_timeout, action, vent_rate, safe_pressure, soft_start_time, jump_limit, frozen_periods, frozen_velocity, hold_periods, encoder_range))]
+    #[pyo3(signature = (joint, angle_limits, *, velocity_limit, angle_margin, pressure_slew_rate, voltage_slew_rate, watchdog_timeout, action, vent_rate, safe_pressure, soft_start_time, jump_limit, frozen_periods, frozen_velocity, hold_periods, encoder_range, valve_lag=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         joint: &Bound<'_, PyAny>,
@@ -60,6 +62,7 @@ impl Supervisor {
         frozen_velocity: f64,
         hold_periods: u32,
         encoder_range: (f64, f64),
+        valve_lag: Option<f64>,
     ) -> PyResult<Self> {
         let action = match action {
             "hold" => SafeAction::Hold,
@@ -82,7 +85,11 @@ impl Supervisor {
             hold_periods,
             encoder_range,
         };
-        joint_plant(joint)?.supervisor(&config, angle_limits).map(Supervisor).map_err(err)
+        let sup = joint_plant(joint)?.supervisor(&config, angle_limits).map_err(err)?;
+        match valve_lag {
+            Some(tau) => sup.with_valve_lag(tau).map(Supervisor).map_err(err),
+            None => Ok(Supervisor(sup)),
+        }
     }
 
     /// Whether this supervises a muscle pair (else a motor).

@@ -263,6 +263,11 @@ pub struct SupervisorParams {
     vent_step: f64,
     /// Pressure change per period of the soft start, Pa.
     ramp_step: f64,
+    /// Control period T, s.
+    period: f64,
+    /// The valves' lag per period, `1 - e^{-T/τ}` ([`with_valve_lag`](Self::with_valve_lag));
+    /// 0: no model, the safe action starts from the last command.
+    lag: f64,
 }
 
 /// One joint's supervisor data (the caller owns it).
@@ -279,6 +284,10 @@ pub struct SupervisorState {
     pub last_transition: Option<Transition>,
     /// Transitions so far.
     pub transitions: u32,
+    /// The pressures (left, right, Pa) the muscles are believed to have reached: the
+    /// outputs sent through the valves' first-order lag with a lag model
+    /// ([`SupervisorParams::with_valve_lag`]), the pressures at the start without one.
+    pub estimate: [f64; 2],
     last_good: f64,
     has_good: bool,
     periods_since_good: u32,
@@ -359,7 +368,26 @@ impl SupervisorParams {
             slew_step: slew * period,
             vent_step: c.vent_rate * period,
             ramp_step: bias / c.soft_start_time * period,
+            period,
+            lag: 0.0,
         })
+    }
+
+    /// This supervisor with a model of its pair's valves: a first-order lag of
+    /// `time_constant` τ (s, in (0, 10]; the valve's, Eq. of `actuation::valve` without its
+    /// transport delay) from each output to the muscle's pressure. A stop then starts its safe
+    /// action from the modelled pressures, not from the last command: a command the valves
+    /// had not yet reached (a controller swinging ΔP across its range in a few periods, as
+    /// when a fault shakes the arm) is not completed by the stop, which would move the joint
+    /// the way the controller was only beginning to push it. The step to the model's
+    /// pressures is slew-limited as every command. A motor has no valves: refused. Beyond
+    /// the paper, and an option (`[safety] stop_from_valve_model`).
+    pub fn with_valve_lag(self, time_constant: f64) -> Result<Self, ParamError> {
+        if !self.is_pma() {
+            return Err(ParamError { name: "valve time_constant (a motor joint has no valves)", value: time_constant, min: 0.0, max: -1.0, min_open: false, max_open: false });
+        }
+        let tau = check("valve time_constant", time_constant, 0.0, 10.0, true, false)?;
+        Ok(SupervisorParams { lag: 1.0 - libm::exp(-self.period / tau), ..self })
     }
 
     /// The supervisor of an antagonistic pair: pressures within `[0, cap]` of each muscle
@@ -427,6 +455,7 @@ impl SupervisorParams {
             command: self.command_of(&output),
             last_transition: None,
             transitions: 0,
+            estimate: output,
             last_good: 0.0,
             has_good: false,
             periods_since_good: 0,
@@ -564,6 +593,7 @@ impl SupervisorParams {
     ) -> ActuatorCommand {
         let y = measurement;
         let fault = implausible(&self.config, s, y);
+        let was_stopped = s.mode == Mode::SafeStop;
         if s.mode != Mode::SafeStop {
             if let Some(reason) = self.stop_reason(s, reference, y, fault.is_none(), time, arm_stop) {
                 self.enter(s, Mode::SafeStop, reason, time);
@@ -625,9 +655,18 @@ impl SupervisorParams {
                 s.command = self.command_of(&s.output);
             }
             Mode::SafeStop => {
+                if !was_stopped && self.lag > 0.0 {
+                    // The stop starts where the muscles are, not where they were sent.
+                    if let Output::Pma { caps, .. } = self.output {
+                        s.output = core::array::from_fn(|i| approach(s.output[i], s.estimate[i].clamp(0.0, caps[i]), self.slew_step));
+                    }
+                }
                 s.output = self.safe_output(s);
                 s.command = self.command_of(&s.output);
             }
+        }
+        if self.lag > 0.0 {
+            s.estimate = core::array::from_fn(|i| s.estimate[i] + self.lag * (s.output[i] - s.estimate[i]));
         }
         self.actuator(s)
     }
@@ -1015,6 +1054,43 @@ mod tests {
             v
         });
         assert_eq!(volts, [20.0, 16.0, 12.0, 8.0, 4.0, 0.0, 0.0]);
+    }
+
+    /// With a 30 ms valve lag (α = 1 - e^{-1/30} per period) a controller that steps ΔP from
+    /// 0 to 1e5 Pa (4 and 2 bar) is stopped 10 periods later: the muscles are then at
+    /// P0 ± 1e5 (1 - (1 - α)^10) by the model, and hold blocks them there, where vent starts
+    /// its last-in first-out descent (the higher muscle falling 100 Pa per period). Without
+    /// the model, hold keeps the command, 4 and 2 bar. A motor has no valves.
+    #[test]
+    fn with_a_valve_lag_the_stop_starts_from_the_modelled_pressures() {
+        let alpha = 1.0 - libm::exp(-T / 0.03);
+        let reached = 1e5 * (1.0 - libm::pow(1.0 - alpha, 10.0));
+        let c = probe(1e6, 3e5);
+        let r = Reference::hold(0.1);
+        for (action, lagged) in [(SafeAction::Hold, true), (SafeAction::Hold, false), (SafeAction::Vent, true)] {
+            let p = sup(&SafetyConfig { action, ..config() });
+            let p = if lagged { p.with_valve_lag(0.03).unwrap() } else { p };
+            let (mut s, mut cs) = running(&p);
+            run(&p, &mut s, &c, &mut cs, &r, 10, T, |_| 0.0);
+            assert_eq!(s.output, [4e5, 2e5]);
+            if lagged {
+                assert!((s.estimate[0] - 3e5 - reached).abs() < 1e-6 && (3e5 - s.estimate[1] - reached).abs() < 1e-6, "{:?}", s.estimate);
+            }
+            p.request_stop(&mut s);
+            run(&p, &mut s, &c, &mut cs, &r, 1, 11.0 * T, |_| 0.0);
+            let expect = match (action, lagged) {
+                (SafeAction::Hold, true) => [3e5 + reached, 3e5 - reached],
+                (SafeAction::Hold, false) => [4e5, 2e5],
+                (SafeAction::Vent, _) => [3e5 + reached - 100.0, 3e5 - reached],
+            };
+            assert_eq!(s.mode, Mode::SafeStop);
+            assert!((s.output[0] - expect[0]).abs() < 1e-6 && (s.output[1] - expect[1]).abs() < 1e-6, "{action:?} {lagged}: {:?}", s.output);
+        }
+        assert!((reached - 1e5 * (1.0 - libm::exp(-10.0 / 30.0))).abs() < 1e-6, "(1 - α)^k = e^{{-kT/τ}}");
+        assert_eq!(sup(&config()).with_valve_lag(0.0).unwrap_err().name, "valve time_constant");
+        assert_eq!(sup(&config()).with_valve_lag(f64::NAN).unwrap_err().name, "valve time_constant");
+        let m = SupervisorParams::motor(&config(), &motor(), (-3.0, 3.0), T).unwrap();
+        assert!(m.with_valve_lag(0.03).is_err());
     }
 
     #[test]

@@ -55,8 +55,13 @@ pub enum FaultKind {
         /// Drift rate, rad/s.
         rate: f64,
     },
-    /// One muscle of the pair exerts no force: a burst muscle or a broken wire rope.
+    /// One muscle of the pair exerts no force, its pressure intact: a broken wire rope (its
+    /// gauge reads what the valve delivers, so a pressure check cannot see it).
     MuscleLost(Side),
+    /// One muscle bursts: it exerts no force and its air escapes, so its pressure is 0 Pa
+    /// from the fault on whatever its valve is sent (a gauge on it reads 0, which the
+    /// pressure check sees).
+    MuscleBurst(Side),
     /// The supply falls to `fraction` of its nominal pressure: every valve's set-point is
     /// capped there, so a muscle above it empties back towards it at the valve's lag (a
     /// proportional regulator has no check valve). One supply line feeds every pair, so this
@@ -339,6 +344,8 @@ impl LoopHooks for FaultInjector {
             FaultKind::ValveStuckOpen(Side::Right) => s.right.setpoint = supply,
             FaultKind::ValveStuckClosed(Side::Left) => s.left.setpoint = s.left.pressure,
             FaultKind::ValveStuckClosed(Side::Right) => s.right.setpoint = s.right.pressure,
+            FaultKind::MuscleBurst(Side::Left) => (s.left.setpoint, s.left.pressure) = (0.0, 0.0),
+            FaultKind::MuscleBurst(Side::Right) => (s.right.setpoint, s.right.pressure) = (0.0, 0.0),
             _ => {}
         }
     }
@@ -348,7 +355,7 @@ impl LoopHooks for FaultInjector {
             return torque;
         }
         match self.fault.kind {
-            FaultKind::MuscleLost(side) => torque - Self::side_torque(plant, state, side),
+            FaultKind::MuscleLost(side) | FaultKind::MuscleBurst(side) => torque - Self::side_torque(plant, state, side),
             FaultKind::Hold { angle, stiffness, damping } => {
                 let q: JointState = match state {
                     JointPlantState::Pma(s) => s.joint,
@@ -632,6 +639,23 @@ mod tests {
             // Joint 1 sees the same readings and commands, so the same pressures: both pull.
             let el = 0.125 + 0.03 * q / 0.3;
             assert!((tau[1] - (m.force(el, *pl) * 0.03 + right)).abs() < 1e-9, "joint 1 keeps both muscles");
+        }
+    }
+
+    /// A burst left muscle is empty from the fault's first period (0 Pa at every sub-step,
+    /// whatever its valve is sent) and pulls nothing, so the torque is the right one's alone,
+    /// `-F_R(ε_R, P_R) r`; before the fault (t < 5 ms) the pressure is the valve's.
+    #[test]
+    fn a_burst_muscle_is_empty_and_leaves_only_its_partners_torque() {
+        let q = 0.03;
+        let (_, p, t) = run(Fault::new(FaultKind::MuscleBurst(Side::Left), 0, 0.0045, f64::INFINITY).unwrap(), 20, q);
+        let m = MuscleParams::festo_mas20(0.3).unwrap();
+        let er = 0.125 - 0.03 * q / 0.3;
+        assert!(p[..20].iter().all(|&(l, _)| l > 2.9e5), "before the burst the muscle holds about P0");
+        for (i, (tau, (pl, pr))) in t.iter().zip(&p).enumerate().skip(20) {
+            assert_eq!(*pl, 0.0, "sub-step {i}");
+            let right = -m.force(er, *pr) * 0.03;
+            assert!((tau[0] - right).abs() < 1e-9, "sub-step {i}: {} vs {right}", tau[0]);
         }
     }
 
