@@ -151,22 +151,28 @@ def test_with_gauges_actuator_faults_are_detected_and_stopped_within_20_ms(desc,
     assert m["safe_stop"] and m["stop_delay"] <= d.experiments.safety.max_stop_delay
 
 
-def test_with_gauges_a_burst_muscle_is_found_but_the_vent_leaves_its_partner_pulling(desc):
+def test_with_gauges_a_burst_muscle_is_found_and_a_stop_from_the_valve_model_is_gentler(desc):
     """The burst (left) muscle's gauge reads 0 at once: the check stops the elbow
-    pressure_persistence (10 ms) after the burst. The vent then lowers the pressures as they
-    were commanded, last in first out, so the healthy right muscle falls no faster than
-    vent_rate (1e5 Pa/s: at most 1e4 Pa in 0.1 s) while nothing opposes it, and the joint
-    strikes its stop faster than with the controller fighting on, unstopped by gauges."""
+    pressure_persistence (10 ms) after the burst, and the arm with it. A stop from the last
+    commands completes the swings of ΔP the controllers had only begun (the fault shakes the
+    arm, and the valves lag 30 ms behind): the arm's joints then move faster than 30 rad/s. With
+    ``stop_from_valve_model`` the stop starts where the valves had got and the arm moves less
+    than half as fast; the elbow still strikes its stop in both (nothing opposes its healthy
+    muscle), so within_limits fails."""
     d, r, m = scenario(desc, "muscle-burst")
-    s = d.experiments.safety
     assert "pressure" in m["detected"]
     assert m["detection_time"] == pytest.approx(d.safety.pressure_persistence, abs=d.control.period + 1e-9)
-    k = int(np.argmax(r["time"] >= s.event_time + m["detection_time"] - 1e-9))
-    right = r["pressure_right"][k:k + 100, E]
-    assert right.min() >= right[0] - d.safety.vent_rate * 0.1 - 1.0
-    plain = safety.metrics(desc, "muscle-burst", safety.simulate(desc, "muscle-burst", "npsmc"))
-    assert not m["checks"]["within_limits"] and m["limit_margin"] < plain["limit_margin"]
-    assert m["peak_tool_speed"] > plain["peak_tool_speed"]
+    dm = description.apply_overrides(d, ["safety.stop_from_valve_model=true"])
+    rm = safety.simulate(dm, "muscle-burst", "npsmc")
+    mm = safety.metrics(dm, "muscle-burst", rm)
+    assert mm["detection_time"] == m["detection_time"] and mm["safe_stop"]
+
+    def speed(run):
+        return np.abs(run["velocity"][run["time"] >= d.experiments.safety.event_time]).max()
+
+    assert speed(r) > 30.0 and speed(rm) < 0.5 * speed(r)
+    assert not m["checks"]["within_limits"] and not mm["checks"]["within_limits"]
+    assert m["limit_margin"] < mm["limit_margin"] < 0.0
 
 
 def test_with_gauges_nothing_trips_on_a_healthy_run(desc):
