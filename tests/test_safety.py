@@ -93,14 +93,21 @@ def test_soft_start_by_hand(desc):
 
 
 def test_hardware_preset_soft_starts_over_ten_seconds(desc):
-    """``--config hardware`` changes the soft start alone: P0 / 10 s = 30 Pa per period, so
+    """``--config hardware`` changes the soft start and the vent rate alone: P0 / 10 s = 30 Pa per period, so
     vented muscles take 3e5 / 30 = 10000 periods to reach P0 (the shipped 2 s: 2000)."""
     hw = description.load("hardware")
     assert hw.safety.soft_start_time == 10.0
-    assert hw.safety == replace(desc.safety, soft_start_time=10.0)
+    assert hw.safety == replace(desc.safety, soft_start_time=10.0, vent_rate=2.0e4)
     assert hw.plant.canonical == desc.plant.canonical and hw.controllers == desc.controllers
     sup = models.supervisor(hw, "elbow")
     assert sup.ramp_periods((0.0, 0.0)) == 10000 and sup.ramp_periods((P0 - 30.0, P0)) == 1
+    # A stop at P0 vents both muscles together at 2e4 Pa/s, 20 Pa per period: 2 bar down to
+    # the safe 1 bar in 10000 periods (the shipped 1e5 Pa/s: 2000).
+    n = 10100
+    r = sup.run(pid(0.0, 3e5), hold(n), np.zeros(n), np.arange(n) * T, initial_pressures=(P0, P0), stop_at=10)
+    stopped = r["mode"] == 3
+    assert np.allclose(r["output"][stopped][:5, 0], P0 - 20.0 * np.arange(1, 6))
+    assert ((r["output"][:, 0] > 1e5 + 1e-6) & stopped).sum() == 9999 and r["output"][-1, 0] == pytest.approx(1e5)
 
 
 def test_a_stop_from_the_valve_model_holds_where_the_valves_got_by_hand(desc):
