@@ -1138,9 +1138,10 @@ mod tests {
 
     proptest! {
         /// Any measurement sequence (NaN, infinities, huge jumps, stuck values) and any
-        /// controller gain, pair or motor, hold or vent: every command is finite, within the
-        /// actuator's range, never more than the slew step from the last one, and the mode
-        /// is one of the four (SafeStop once entered stays).
+        /// controller gain, pair or motor, hold or vent, a pair with a valve model or without:
+        /// every command is finite, within the actuator's range, never more than the slew
+        /// step from the last one, and the mode is one of the four (SafeStop once entered
+        /// stays).
         #[test]
         fn commands_stay_finite_bounded_and_slew_limited(
             ys in prop::collection::vec(measurement(), 1..300),
@@ -1148,12 +1149,15 @@ mod tests {
             vent in any::<bool>(),
             start in prop::array::uniform2(-1e6f64..1e7),
             is_motor in any::<bool>(),
+            lag in prop_oneof![Just(None), (1e-4f64..1.0).prop_map(Some)],
         ) {
             let cfg = SafetyConfig { pressure_slew_rate: 1e8, action: if vent { SafeAction::Vent } else { SafeAction::Hold }, ..config() };
             let (p, limit, caps) = if is_motor {
                 (SupervisorParams::motor(&cfg, &motor(), (-1.0, 1.0), T).unwrap(), 24.0, [24.0, 0.0])
             } else {
-                (sup(&cfg), 3e5, [6e5, 6e5])
+                // With or without the valve model the stop starts from.
+                let p = sup(&cfg);
+                (lag.map_or(p, |tau| p.with_valve_lag(tau).unwrap()), 3e5, [6e5, 6e5])
             };
             let c = Probe { gain, limits: OutputLimits::symmetric(limit).unwrap() };
             let mut s = p.initial_state(start);
