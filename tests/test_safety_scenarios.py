@@ -252,14 +252,16 @@ def test_report_has_the_safety_table_with_every_scenario_and_controller():
     assert "hands and fingers" in page and "140 N" in page
 
 
-@pytest.mark.parametrize("name", ["safety.json", "safety_shoulder.json"])
+@pytest.mark.parametrize("name", ["reference/safety.json", "reference/safety_shoulder.json",
+                                  "safety_hardware_elbow.json", "safety_hardware_shoulder.json"])
 def test_every_committed_verdict_follows_its_threshold(name):
     """Every scenario's every verdict in the committed tables (the elbow's and the
-    shoulder's) is its threshold of docs/safety.md applied to the metrics beside it, written
-    out here from the table of thresholds, and ``passed`` is all of them."""
+    shoulder's, shipped and with ``--config hardware``) is its threshold of docs/safety.md
+    applied to the metrics beside it, written out here from the table of thresholds, and
+    ``passed`` is all of them."""
     import json
     from pathlib import Path
-    data = json.loads((Path(__file__).parent.parent / "results" / "reference" / name).read_text())
+    data = json.loads((Path(__file__).parent.parent / "results" / name).read_text())
     p = data["parameters"]
     assert set(data["scenarios"]) == set(safety.SCENARIOS)
     for sc, entry in data["scenarios"].items():
