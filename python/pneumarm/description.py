@@ -453,7 +453,8 @@ class Safety:
     docs/safety.md): the measured speed limit, the margin past each joint's angle limits,
     the command slew rates, the watchdog (a period longer than ``watchdog_factor`` T is
     late), the safe-stop ``action`` (hold | vent) with the vent's rate and safe pressure,
-    the soft-start time (0 to P0) and the plausibility thresholds."""
+    the soft-start time (0 to P0), the plausibility thresholds, and whether a stop starts from
+    the valve model's pressures instead of the last command (``stop_from_valve_model``)."""
 
     velocity_limit: float
     angle_margin: float
