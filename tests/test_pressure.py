@@ -139,7 +139,7 @@ def scenario(desc, name):
     return _RUNS[name]
 
 
-@pytest.mark.parametrize("name", ["supply-zero", "supply-half", "valve-open"])
+@pytest.mark.parametrize("name", ["supply-zero", "supply-half", "valve-open", "muscle-burst"])
 def test_with_gauges_actuator_faults_are_detected_and_stopped_within_20_ms(desc, name):
     """With the reference arm's gauges the supervisor's pressure check finds the fallen
     supply and the valve stuck open (reason ``pressure``) within 0.1 s of the fault, and the
@@ -149,6 +149,30 @@ def test_with_gauges_actuator_faults_are_detected_and_stopped_within_20_ms(desc,
     assert first is not None and first["reason"] == "pressure", first
     assert 0.0 <= m["detection_time"] <= 0.1
     assert m["safe_stop"] and m["stop_delay"] <= d.experiments.safety.max_stop_delay
+
+
+def test_with_gauges_a_burst_muscle_is_found_and_a_stop_from_the_valve_model_is_gentler(desc):
+    """The burst (left) muscle's gauge reads 0 at once: the check stops the elbow
+    pressure_persistence (10 ms) after the burst, and the arm with it. A stop from the last
+    commands completes the swings of ΔP the controllers had only begun (the fault shakes the
+    arm, and the valves lag 30 ms behind): the arm's joints then move faster than 30 rad/s. With
+    ``stop_from_valve_model`` the stop starts where the valves had got and the arm moves less
+    than half as fast; the elbow still strikes its stop in both (nothing opposes its healthy
+    muscle), so within_limits fails."""
+    d, r, m = scenario(desc, "muscle-burst")
+    assert "pressure" in m["detected"]
+    assert m["detection_time"] == pytest.approx(d.safety.pressure_persistence, abs=d.control.period + 1e-9)
+    dm = description.apply_overrides(d, ["safety.stop_from_valve_model=true"])
+    rm = safety.simulate(dm, "muscle-burst", "npsmc")
+    mm = safety.metrics(dm, "muscle-burst", rm)
+    assert mm["detection_time"] == m["detection_time"] and mm["safe_stop"]
+
+    def speed(run):
+        return np.abs(run["velocity"][run["time"] >= d.experiments.safety.event_time]).max()
+
+    assert speed(r) > 30.0 and speed(rm) < 0.5 * speed(r)
+    assert not m["checks"]["within_limits"] and not mm["checks"]["within_limits"]
+    assert m["limit_margin"] < mm["limit_margin"] < 0.0
 
 
 def test_with_gauges_nothing_trips_on_a_healthy_run(desc):
