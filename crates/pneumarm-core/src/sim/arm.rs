@@ -234,6 +234,26 @@ impl ArmPlant {
         })
     }
 
+    /// Latches what an I/O board receives for the coming period under
+    /// [`Dynamics::External`], without stepping any controller: per joint `(V_L, V_R)` for a
+    /// pair (each saturated by its valve, NaN to 0 V, as
+    /// [`PmaJointPlant::command_voltages`]) or `(V, ignored)` for a motor (saturated to its
+    /// limit, NaN to 0 V). A period is then `substeps` times
+    /// [`external_substep`](Self::external_substep) and one simulator step: the
+    /// hardware-in-the-loop server's MuJoCo plant (`pneumarm-rt`'s `ExternalIo`).
+    pub fn external_latch(&self, s: &mut ArmState, voltages: &[[f64; 2]; MAX_JOINTS]) -> [Actuation; MAX_JOINTS] {
+        core::array::from_fn(|i| {
+            if i >= self.n {
+                return Actuation::default();
+            }
+            match (&self.joints[i], &mut s.joints[i]) {
+                (JointPlant::Pma(p), JointPlantState::Pma(st)) => p.command_voltages(st, voltages[i]),
+                (JointPlant::Motor(p), JointPlantState::Motor(st)) => p.command_actuator(st, voltages[i][0]),
+                _ => Actuation::default(),
+            }
+        })
+    }
+
     /// The actuator torques (N m) of one further sub-step of the period under
     /// [`Dynamics::External`], at the simulator's joint states `q`. A period is
     /// [`period_step`](Self::period_step) (its first sub-step) and then this, `substeps - 1`
@@ -698,5 +718,38 @@ mod tests {
         assert_eq!((k, reason), (first_outside.unwrap() + 4, Reason::Pressure));
         assert_eq!(modes[2], Mode::SafeStop);
         assert!(k - 1000 <= 20, "detected {} ms after the supply went", k - 1000);
+    }
+
+    /// `external_latch` and `substeps` external sub-steps with the joints held leave each
+    /// pair's valves where the decoupled plant's `actuate_voltages` period leaves them (the
+    /// same discrete valve, Eq. 4), and a motor's torque is that of its saturated voltage:
+    /// 24 V for 1e9 V, 0 V for NaN (k_t N V / R at rest, written out: 0.03 × 50 × 24 / 2).
+    #[test]
+    fn external_latch_drives_valves_and_motor_as_a_board() {
+        let (arm, _) = arm();
+        let q = [0.1; MAX_JOINTS];
+        let mut ext = arm.initial_state(&q, 3);
+        let mut dec = arm.initial_state(&q, 3);
+        let states = arm.joint_states(&ext);
+        let mut v = [[7.0, 2.5]; MAX_JOINTS];
+        v[0] = [1e9, 0.0];
+        v[2] = [f64::NAN, 11.0];
+        let a = arm.external_latch(&mut ext, &v);
+        assert_eq!(a[0].voltages, [24.0, 0.0]);
+        assert_eq!(a[2].voltages, [0.0, 10.0], "NaN vents, past full scale saturates");
+        let mut torque = [0.0; MAX_JOINTS];
+        for _ in 0..4 {
+            torque = arm.external_substep(&mut ext, &states);
+        }
+        assert!((torque[0] - 0.03 * 50.0 * 24.0 / 2.0).abs() < 1e-9 * 18.0, "motor torque {}", torque[0]);
+        for i in 1..arm.joints() {
+            let (JointPlant::Pma(p), JointPlantState::Pma(d)) = (arm.joint(i), &mut dec.joints[i]) else { panic!() };
+            p.actuate_voltages(d, v[i], 0.0);
+            let JointPlantState::Pma(e) = &ext.joints[i] else { panic!() };
+            assert_eq!((e.left.pressure, e.right.pressure), (d.left.pressure, d.right.pressure));
+        }
+        v[0] = [f64::NAN, 0.0];
+        arm.external_latch(&mut ext, &v);
+        assert_eq!(arm.external_substep(&mut ext, &states)[0], 0.0);
     }
 }
