@@ -75,6 +75,28 @@ pub fn install_stop_handlers() {
     }
 }
 
+/// Runs `f` with [`install_stop_handlers`]'s handlers, the stop flag cleared first, and puts
+/// back the SIGINT and SIGTERM handlers that were there: for a server run inside a host
+/// process (`pneumarm-py`'s MuJoCo HIL server inside Python), whose own handlers must work
+/// again afterwards. A stop that came during `f` ends `f` and is not passed on.
+pub fn with_stop_handlers<R>(f: impl FnOnce() -> R) -> R {
+    // SAFETY: `sigaction` with valid out-pointers; zeroed `sigaction` structs are valid.
+    let mut old: [libc::sigaction; 2] = unsafe { core::mem::zeroed() };
+    for (sig, o) in [libc::SIGINT, libc::SIGTERM].into_iter().zip(old.iter_mut()) {
+        // SAFETY: a null new action only reads the current one.
+        unsafe { libc::sigaction(sig, core::ptr::null(), o) };
+    }
+    STOP.store(false, std::sync::atomic::Ordering::SeqCst);
+    install_stop_handlers();
+    let out = f();
+    for (sig, o) in [libc::SIGINT, libc::SIGTERM].into_iter().zip(old.iter()) {
+        // SAFETY: restores an action read above.
+        unsafe { libc::sigaction(sig, o, core::ptr::null_mut()) };
+    }
+    STOP.store(false, std::sync::atomic::Ordering::SeqCst);
+    out
+}
+
 /// Whether SIGINT or SIGTERM has arrived.
 #[inline]
 pub fn stop_requested() -> bool {

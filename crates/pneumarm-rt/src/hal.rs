@@ -115,6 +115,52 @@ pub fn counts_of(encoder: &EncoderParams, angle: f64) -> i64 {
     }
 }
 
+/// What a board reads of the simulated arm `plant` in `state`: every encoder (advancing its
+/// noise) and every pair's pressure gauges (the plant's where it has them: lag, noise,
+/// resolution, range; else ideal ones, its valves' pressures); NaN pressures for a motor.
+pub fn sense_arm(plant: &ArmPlant, state: &mut ArmState, inputs: &mut Inputs) {
+    for i in 0..plant.joints() {
+        match (plant.joint(i), &mut state.joints[i]) {
+            (JointPlant::Pma(p), JointPlantState::Pma(s)) => {
+                inputs.counts[i] = counts_of(p.encoder(), p.measure(s));
+                inputs.pressures[i] = if p.pressure_sensors().is_some() { p.measure_pressures(s) } else { [s.left.pressure, s.right.pressure] };
+            }
+            (JointPlant::Motor(p), JointPlantState::Motor(s)) => {
+                inputs.counts[i] = counts_of(p.encoder(), p.measure(s));
+                inputs.pressures[i] = [f64::NAN; 2];
+            }
+            _ => {}
+        }
+    }
+    inputs.fresh = true;
+}
+
+/// A simulated arm the HIL server ([`crate::link::serve_link`]) puts behind the protocol:
+/// the decoupled [`SimIo`], or [`crate::external::ExternalIo`] under another simulator's
+/// rigid-body dynamics (MuJoCo).
+pub trait ServedArm {
+    /// The joint plants (valves, muscles, motors, encoders).
+    fn plant(&self) -> &ArmPlant;
+    /// One period under the board's voltages (per joint `(V_L, V_R)`, a motor `(V, 0)`).
+    fn drive(&mut self, voltages: &[[f64; 2]; MAX_JOINTS]);
+    /// What the board reads now ([`sense_arm`]).
+    fn sense(&mut self, inputs: &mut Inputs);
+}
+
+impl ServedArm for SimIo {
+    fn plant(&self) -> &ArmPlant {
+        &self.plant
+    }
+
+    fn drive(&mut self, voltages: &[[f64; 2]; MAX_JOINTS]) {
+        SimIo::drive(self, voltages);
+    }
+
+    fn sense(&mut self, inputs: &mut Inputs) {
+        SimIo::sense(self, inputs);
+    }
+}
+
 /// The simulated arm in this process: the core's decoupled per-joint plants (Eq. 2), one
 /// period per `write`. The default backend, and the plant the HIL server serves.
 #[derive(Debug, Clone)]
@@ -145,22 +191,7 @@ impl SimIo {
 
     /// Reads every encoder (advancing its noise) and every pair's pressure gauges.
     pub fn sense(&mut self, inputs: &mut Inputs) {
-        for i in 0..self.plant.joints() {
-            match (self.plant.joint(i), &mut self.state.joints[i]) {
-                (JointPlant::Pma(p), JointPlantState::Pma(s)) => {
-                    inputs.counts[i] = counts_of(p.encoder(), p.measure(s));
-                    // The plant's gauges (lag, noise, resolution, range) where it has them;
-                    // a plant without gauges is read by ideal ones, its valves' pressures.
-                    inputs.pressures[i] = if p.pressure_sensors().is_some() { p.measure_pressures(s) } else { [s.left.pressure, s.right.pressure] };
-                }
-                (JointPlant::Motor(p), JointPlantState::Motor(s)) => {
-                    inputs.counts[i] = counts_of(p.encoder(), p.measure(s));
-                    inputs.pressures[i] = [f64::NAN; 2];
-                }
-                _ => {}
-            }
-        }
-        inputs.fresh = true;
+        sense_arm(&self.plant, &mut self.state, inputs);
     }
 
     /// One period of every joint under the voltages (no external torque).

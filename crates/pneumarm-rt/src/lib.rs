@@ -10,6 +10,7 @@
 //! | [`spec`] | the resolved arm (JSON written by the Python side) into core objects |
 //! | [`hal`] | the [`Hardware`](hal::Hardware) trait and the in-process simulated arm |
 //! | [`protocol`] | the versioned, CRC-32-checked UDP messages |
+//! | [`external`] | the simulated arm under another simulator's rigid-body dynamics (MuJoCo) |
 //! | [`link`] | the protocol over any message link: backend, HIL server, watchdog, lossy mode |
 //! | [`udp`] | that link over UDP datagrams |
 //! | [`serial`] | that link over a serial line (COBS frames), and pseudo-terminals for tests |
@@ -21,6 +22,7 @@
 #![allow(clippy::needless_range_loop)] // per-joint index loops over fixed arrays
 
 pub mod clock;
+pub mod external;
 pub mod hal;
 pub mod link;
 pub mod log;

@@ -5,9 +5,9 @@
 //! counted, held and stopped is the same on both.
 
 use crate::clock::{now_ns, sleep_until, stop_requested};
-use crate::hal::{Hardware, HwError, Inputs, LinkStats, Outputs, SimIo};
+use crate::hal::{Hardware, HwError, Inputs, LinkStats, Outputs, ServedArm};
 use crate::protocol::{self, Command, DecodeError, Header, Measurement, FLAG_SAFE, FLAG_STOP, MAX_MESSAGE};
-use pneumarm_core::sim::arm::JointPlant;
+use pneumarm_core::sim::arm::{ArmPlant, JointPlant};
 use pneumarm_core::MAX_JOINTS;
 use std::time::Duration;
 
@@ -327,12 +327,12 @@ pub struct ServerOptions {
 }
 
 /// Voltages of each joint's safe state: both valves at the pressure P0 (ΔP = 0), motors 0 V.
-pub fn safe_voltages(io: &SimIo) -> [[f64; 2]; MAX_JOINTS] {
+pub fn safe_voltages(plant: &ArmPlant) -> [[f64; 2]; MAX_JOINTS] {
     core::array::from_fn(|i| {
-        if i >= io.plant().joints() {
+        if i >= plant.joints() {
             return [0.0; 2];
         }
-        match io.plant().joint(i) {
+        match plant.joint(i) {
             JointPlant::Pma(p) => p.voltages(0.0),
             JointPlant::Motor(_) => [0.0; 2],
         }
@@ -347,18 +347,19 @@ struct Held {
     bytes: [u8; MAX_MESSAGE],
 }
 
-/// Runs the simulated arm `io` behind the protocol on `link` at `opts.period` on absolute
+/// Runs the simulated arm `io` (the decoupled [`crate::hal::SimIo`] or MuJoCo's
+/// [`crate::external::ExternalIo`]) behind the protocol on `link` at `opts.period` on absolute
 /// deadlines until the duration ends, a signal arrives or (with `exit_on_stop`) the runtime
 /// stops. Before the first command the arm is held still (as on its brakes); without a valid
 /// command for `watchdog` it ramps to [`safe_voltages`]. Measurements go out only once a
 /// command (or a message of another version, to be refused by its sender) has come in.
-pub fn serve_link(mut io: SimIo, link: &mut impl Transport, opts: &ServerOptions) -> Result<ServerStats, HwError> {
+pub fn serve_link(mut io: impl ServedArm, link: &mut impl Transport, opts: &ServerOptions) -> Result<ServerStats, HwError> {
     link.open()?;
     let n = io.plant().joints();
     let period_ns = (opts.period * 1e9) as u64;
     let watchdog_ns = (opts.watchdog * 1e9) as u64;
     let ramp_step = 1.0 / (opts.ramp_time / opts.period).max(1.0);
-    let safe = safe_voltages(&io);
+    let safe = safe_voltages(io.plant());
     let mut stats = ServerStats::default();
     let mut rng = Rng(opts.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
     let mut buf = [0u8; MAX_MESSAGE + 64];

@@ -11,7 +11,7 @@
 //! slave side as to a board's USB serial port.
 
 use crate::clock::{now_ns, sleep_until};
-use crate::hal::{HwError, SimIo};
+use crate::hal::{HwError, ServedArm};
 use crate::link::{self, LinkIo, ServerOptions, ServerStats, Transport};
 use crate::protocol::MAX_MESSAGE;
 use std::ffi::CString;
@@ -289,7 +289,7 @@ impl SerialIo {
 /// Runs the simulated arm `io` behind the protocol on a serial line ([`link::serve_link`]):
 /// `device` is a path opened at `baud`, or `pty` for a new pseudo-terminal pair; `ready`
 /// gets the path a runtime opens.
-pub fn serve(io: SimIo, opts: &ServerOptions, device: &str, baud: u32, ready: impl FnOnce(&str)) -> Result<ServerStats, HwError> {
+pub fn serve(io: impl ServedArm, opts: &ServerOptions, device: &str, baud: u32, ready: impl FnOnce(&str)) -> Result<ServerStats, HwError> {
     let (mut line, path) = if device == "pty" {
         SerialLink::pty()?
     } else {

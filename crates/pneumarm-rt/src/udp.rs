@@ -2,7 +2,7 @@
 //! hardware-in-the-loop I/O server [`serve`]. What they count, hold and stop is
 //! [`crate::link`]'s, shared with the serial line.
 
-use crate::hal::{HwError, SimIo};
+use crate::hal::{HwError, ServedArm};
 use crate::link::{self, LinkIo, Transport};
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::os::fd::AsRawFd;
@@ -97,7 +97,7 @@ impl Transport for UdpServer {
 
 /// Runs the simulated arm `io` behind the protocol on UDP at `opts.bind`
 /// ([`link::serve_link`]); calls `ready` with the bound address.
-pub fn serve(io: SimIo, opts: &ServerOptions, ready: impl FnOnce(SocketAddr)) -> Result<ServerStats, HwError> {
+pub fn serve(io: impl ServedArm, opts: &ServerOptions, ready: impl FnOnce(SocketAddr)) -> Result<ServerStats, HwError> {
     let socket = UdpSocket::bind(&opts.bind).map_err(|e| HwError(format!("--bind {}: {e}", opts.bind)))?;
     socket.set_nonblocking(true).map_err(|e| HwError(format!("udp: {e}")))?;
     ready(socket.local_addr().map_err(|e| HwError(format!("udp: {e}")))?);
