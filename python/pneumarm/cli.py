@@ -317,6 +317,9 @@ def _parser() -> argparse.ArgumentParser:
                                                "(a microcontroller I/O board; default 2000000 baud)")
     rn.add_argument("--controller", default="npsmc", choices=models.CONTROLLERS, help="controller (default: npsmc)")
     rn.add_argument("--path", choices=description.PATHS, help="tracking path (default: experiments.tracking.path)")
+    rn.add_argument("--coupled", action="store_true",
+                    help="design the controllers' b0 for the coupled arm (apparent inertia, as the MuJoCo "
+                         "simulation does): for hil-server --plant mujoco or a real arm")
     rn.add_argument("--priority", type=_count(0, 99), default=0,
                     help="SCHED_FIFO priority to ask for (0: none; a warning where refused)")
     rn.add_argument("--out", default=Path("out/run"), type=Path, help="output folder")
@@ -326,7 +329,8 @@ def _parser() -> argparse.ArgumentParser:
                         description="Serves the description's plant over UDP in real time, as an I/O board would: "
                                     "valve and motor voltages in, encoder counts and pressures out, a watchdog that "
                                     "ramps to the safe state when commands stop, and a lossy mode for tests.")
-    hs.add_argument("--plant", default="decoupled", choices=["decoupled"], help="arm plant (default: decoupled)")
+    hs.add_argument("--plant", default="decoupled", choices=["decoupled", "mujoco"],
+                    help="arm plant: decoupled (Eq. 2 per joint) or mujoco (the coupled chain; UDP only) (default: decoupled)")
     hs.add_argument("--bind", default="127.0.0.1:47800", help="IP:PORT to listen on (default: 127.0.0.1:47800)")
     hs.add_argument("--serial", metavar="DEVICE", help="serve on a serial line instead of UDP: a device path, or pty "
                                                        "for a new pseudo-terminal pair (its path is printed)")
@@ -673,7 +677,8 @@ def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
     ref = runtime.reference(desc)
     controller = getattr(args, "controller", "npsmc")
     spec = runtime.write_spec(args.out / "spec.json",
-                              runtime.spec(desc, controller, ref.reference, path_start=ref.path_start))
+                              runtime.spec(desc, controller, ref.reference, path_start=ref.path_start,
+                                           coupled=getattr(args, "coupled", False)))
     if args.command == "run":
         io = args.io
         if not (io == "sim" or io.startswith(("udp://", "serial://"))):
@@ -683,6 +688,14 @@ def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
         for name in ("log.mcap", "timing.json"):
             if (args.out / name).is_file():
                 results.record(args.out / name)
+    elif args.plant == "mujoco":
+        if args.serial:
+            raise ValueError(f"--serial {args.serial}: --plant mujoco serves UDP only (--bind)")
+        runtime.serve_mujoco(desc, spec, args.bind, args.out / "hil_stats.json", duration=args.duration,
+                             exit_on_stop=args.exit_on_stop, seed=desc.experiments.tracking.seed, drop=args.drop,
+                             delay=args.delay, duplicate=args.duplicate, corrupt=args.corrupt,
+                             delay_periods=args.delay_periods, cut_after=args.cut_after)
+        code = 0
     else:
         stats = args.out / "hil_stats.json"
         link = ["--serial", args.serial, "--baud", str(args.baud)] if args.serial else ["--bind", args.bind]

@@ -124,15 +124,17 @@ def reference(desc: Description) -> trajectory.JointReference:
 
 
 def spec(desc: Description, controller: str, ref: np.ndarray, seed: int | None = None,
-         path_start: int = 0) -> dict:
-    """The runtime spec: ``controller`` on every joint along ``ref`` (N, n, 3) on the
-    decoupled plant (so the controllers' b0 uses each joint's own inertia, as
-    :func:`pneumarm.plants.simulate` does there); ``path_start``: the first period of the
-    path after the approach (for the metrics of ``pneumarm log plot``)."""
+         path_start: int = 0, coupled: bool = False) -> dict:
+    """The runtime spec: ``controller`` on every joint along ``ref`` (N, n, 3) designed for
+    the decoupled plant (the controllers' b0 from each joint's own inertia, as
+    :func:`pneumarm.plants.simulate` does there) or, ``coupled``, for the coupled arm (b0 from
+    the apparent inertia, as on ``mujoco``: a MuJoCo HIL server or the real arm);
+    ``path_start``: the first period of the path after the approach (for the metrics of
+    ``pneumarm log plot``)."""
     r = desc.runtime
     return {"version": SPEC_VERSION, "period": desc.control.period, "substeps": desc.control.substeps,
             "seed": desc.experiments.tracking.seed if seed is None else seed, "names": list(desc.names),
-            "joints": joint_spec(desc, controller, coupled=False), "plant": plant_spec(desc),
+            "joints": joint_spec(desc, controller, coupled=coupled), "plant": plant_spec(desc),
             "initial_angles": [float(x) for x in ref[0, :, 0]], "path_start": int(path_start),
             "reference": np.ascontiguousarray(ref, dtype=float).ravel().tolist(),
             "runtime": {"hold_cycles": r.hold_cycles, "stop_ramp_time": r.stop_ramp_time,
@@ -144,6 +146,38 @@ def write_spec(path: Path, data: dict) -> Path:
     """Writes the spec atomically."""
     from pneumarm.results import write_text
     return write_text(Path(path), json.dumps(data))
+
+
+def serve_mujoco(desc: Description, spec_file: Path, bind: str, stats_file: Path, **options) -> dict:
+    """``pneumarm hil-server --plant mujoco``: the spec's plant behind the protocol on UDP at
+    ``bind``, its rigid bodies in MuJoCo (the description's chain, :func:`pneumarm.plants.mujoco_model`,
+    at the spec's initial angles), everything else the decoupled server's: pneumarm-rt's
+    protocol, pacing, watchdog and lossy mode (``options``: duration, exit_on_stop, seed, drop,
+    delay, delay_periods, duplicate, corrupt, cut_after), run in Rust with the GIL released
+    (``pneumarm._core.serve_mujoco``). Prints ``listening on ADDRESS`` when bound; SIGINT or
+    SIGTERM ends it cleanly. Writes and returns the server's statistics."""
+    import mujoco
+
+    from pneumarm import plants
+    from pneumarm._core import serve_mujoco as serve
+    from pneumarm.results import write_json
+
+    initial = json.loads(Path(spec_file).read_text())["initial_angles"]
+    model = plants.mujoco_model(desc)
+    data = mujoco.MjData(model)
+    data.qpos[:] = initial
+    mujoco.mj_forward(model, data)
+
+    def ready(address: str) -> None:
+        print(f"listening on {address}", flush=True)
+
+    try:
+        stats = json.loads(serve(str(spec_file), model, data, plants.mj_step_address(), bind, ready, **options))
+    except RuntimeError as exc:   # the socket (address in use, not ours): one line, as the binary's
+        raise ValueError(str(exc)) from None
+    write_json(Path(stats_file), stats)
+    print(f"stopped after {stats['periods']} periods, {stats['watchdog_trips']} watchdog trips")
+    return stats
 
 
 def call(args: list[str]) -> int:

@@ -21,6 +21,7 @@ mod pressure;
 mod safety;
 mod sim;
 mod mujoco;
+mod hil;
 
 pub(crate) fn err(e: ParamError) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -102,6 +103,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     pressure::register(m)?;
     m.add_class::<safety::Supervisor>()?;
     m.add_function(wrap_pyfunction!(control::leso_lyapunov, m)?)?;
+    m.add_function(wrap_pyfunction!(hil::serve_mujoco, m)?)?;
     m.add_function(wrap_pyfunction!(kinematics::dh_to_standard, m)?)?;
     m.add_function(wrap_pyfunction!(kinematics::pose_from_rpy, m)?)?;
     m.add_function(wrap_pyfunction!(kinematics::dh_to_modified, m)?)?;

@@ -23,7 +23,7 @@ use crate::sim::{joint_states, ArmLoop};
 const CHUNK: usize = 1000;
 
 /// MuJoCo's `mj_step(const mjModel* m, mjData* d)`.
-type MjStep = unsafe extern "C" fn(*const c_void, *mut c_void);
+pub(crate) type MjStep = unsafe extern "C" fn(*const c_void, *mut c_void);
 
 /// The MuJoCo side of a run: `mj_step`, the model and data, and the data's joint arrays.
 struct Sim {
@@ -72,7 +72,7 @@ impl Sim {
 }
 
 /// A contiguous, writeable float64 array attribute `name` of `data` with at least `n` entries.
-fn array<'py>(data: &Bound<'py, PyAny>, name: &str, n: usize) -> PyResult<PyReadwriteArray1<'py, f64>> {
+pub(crate) fn array<'py>(data: &Bound<'py, PyAny>, name: &str, n: usize) -> PyResult<PyReadwriteArray1<'py, f64>> {
     let a: PyReadwriteArray1<'py, f64> = data.getattr(name)?.extract()
         .map_err(|e| PyValueError::new_err(format!("data.{name}: expected a writeable float64 array ({e})")))?;
     let len = a.as_slice().map_err(|_| PyValueError::new_err(format!("data.{name}: must be contiguous")))?.len();
@@ -83,7 +83,7 @@ fn array<'py>(data: &Bound<'py, PyAny>, name: &str, n: usize) -> PyResult<PyRead
 }
 
 /// A nonzero address attribute `_address` of `obj` (MuJoCo's Python wrappers have one).
-fn address(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<usize> {
+pub(crate) fn address(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<usize> {
     let a: usize = obj.getattr("_address").and_then(|a| a.extract())
         .map_err(|_| PyValueError::new_err(format!("{what}: expected a mujoco.Mj{} (with an _address)", if what == "model" { "Model" } else { "Data" })))?;
     if a == 0 {

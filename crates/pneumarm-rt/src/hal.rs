@@ -147,6 +147,21 @@ pub trait ServedArm {
     fn sense(&mut self, inputs: &mut Inputs);
 }
 
+/// A borrowed arm serves as the arm, so the caller can read it after the server is done.
+impl<A: ServedArm> ServedArm for &mut A {
+    fn plant(&self) -> &ArmPlant {
+        (**self).plant()
+    }
+
+    fn drive(&mut self, voltages: &[[f64; 2]; MAX_JOINTS]) {
+        (**self).drive(voltages);
+    }
+
+    fn sense(&mut self, inputs: &mut Inputs) {
+        (**self).sense(inputs);
+    }
+}
+
 impl ServedArm for SimIo {
     fn plant(&self) -> &ArmPlant {
         &self.plant
