@@ -6,6 +6,7 @@ controllers designed for the coupled arm, same MuJoCo chain). Real time: about 2
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import subprocess
 import sys
@@ -118,3 +119,21 @@ def test_a_busy_port_is_one_line_exit_2(tmp_path):
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and f"--bind 127.0.0.1:{port}" in lines[0], p.stderr
+
+
+def test_sigterm_ends_the_mujoco_server_cleanly(tmp_path):
+    """The server's own SIGTERM handler (installed for the run, Python's put back after)
+    ends the loop: exit code 0 and the statistics written, no traceback."""
+    server = subprocess.Popen([sys.executable, "-m", "pneumarm.cli", "hil-server", "--plant", "mujoco",
+                               "--bind", f"127.0.0.1:{_free_port()}", "--out", str(tmp_path / "hil")],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert server.stdout.readline().startswith("listening on 127.0.0.1:")
+        server.send_signal(signal.SIGTERM)
+        out, err = server.communicate(timeout=30)
+    finally:
+        server.kill()
+    assert server.returncode == 0, err
+    assert "Traceback" not in err and out.startswith("stopped after")
+    stats = json.loads((tmp_path / "hil" / "hil_stats.json").read_text())
+    assert stats["periods"] > 0 and stats["stops"] == 0 and stats["link"]["received"] == 0
