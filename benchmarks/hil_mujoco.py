@@ -73,7 +73,7 @@ def main() -> None:
             f"{v['hil_rms_mm']:.3f} |" for p, v in points.items()]
     pe, rtt = results["period_error_us"], results["round_trip_us"]
     table = "\n".join([
-        f"NPSMC on the default path ({results['cycles']} cycles, outcome {results['outcome']}), the runtime "
+        f"NPSMC on {'one 1 s lap (smoke)' if args.smoke else 'the default path'} ({results['cycles']} cycles, outcome {results['outcome']}), the runtime "
         f"over loopback UDP to the MuJoCo HIL server, against the in-process MuJoCo run (same seed; encoder "
         f"readings in both). Load average {results['load_average']:.1f}.", "",
         "| point | max error in-process (mm) | max error HIL (mm) | RMS in-process (mm) | RMS HIL (mm) |",
