@@ -191,7 +191,8 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
     orientation = pose[:3, :3]
     n_samples, n = len(path.time), len(start_angles)
     rows = slice(0, 6) if n >= 6 else slice(0, 3)   # the task: pose, or position only
-    ref = np.zeros((n_samples, n, 3))
+    angles = np.zeros((n_samples, n))
+    jacs = np.zeros((n_samples, rows.stop, n))
     q = list(start_angles)
     target = pose.copy()
     redundant = n > rows.stop   # more joints than the task has rows: follow the minimum-norm path
@@ -199,6 +200,9 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
     zeros = np.zeros((n_samples, 3))
     twists = np.concatenate([path.velocity, zeros], axis=1)[:, rows]
     accels = np.concatenate([path.acceleration, zeros], axis=1)[:, rows]
+    # The IK runs sample by sample (each seeded by the previous solution); the rates are
+    # then solved for all samples at once (stacked solves: per-sample lstsq calls were a
+    # quarter of `pneumarm track`).
     for k in range(n_samples):
         target[:3, 3] = path.position[k]
         best = _min_norm_step(arm, target, q, rows) if redundant else arm.nearest(target.tolist(), q)
@@ -223,15 +227,27 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
             raise ValueError(f"path crosses a singularity at t = {path.time[k]:.3f} s, point "
                              f"{np.round(path.position[k], 4).tolist()} m (manipulability "
                              f"{manipulability:.2e} < {singular_tolerance:g})")
-        jac, twist = np.array(arm.jacobian(q))[rows], twists[k]
-        qd = np.linalg.lstsq(jac, twist, rcond=None)[0]
-        jd = np.array(arm.jacobian_derivative(q, qd.tolist()))[rows]
-        qdd = np.linalg.lstsq(jac, accels[k] - jd @ qd, rcond=None)[0]
-        if redundant:   # d/dt (J⁺) v also turns the null space: (I - J⁺J) J̇ᵀ (J Jᵀ)⁻¹ v
-            pinv = np.linalg.pinv(jac)
-            qdd += (np.eye(n) - pinv @ jac) @ jd.T @ np.linalg.solve(jac @ jac.T, twist)
-        ref[k, :, 0], ref[k, :, 1], ref[k, :, 2] = q, qd, qdd
+        angles[k] = q
+        jacs[k] = arm.jacobian(q)[:rows.stop]
+    qd = _least_squares(jacs, twists)
+    jds = np.array([arm.jacobian_derivative(a, v)[:rows.stop] for a, v in zip(angles.tolist(), qd.tolist())]
+                   ).reshape(jacs.shape)
+    qdd = _least_squares(jacs, accels - np.einsum("kij,kj->ki", jds, qd))
+    if redundant:   # d/dt (J⁺) v also turns the null space: (I - J⁺J) J̇ᵀ (J Jᵀ)⁻¹ v
+        pinv = np.linalg.pinv(jacs)
+        turn = np.linalg.solve(jacs @ jacs.transpose(0, 2, 1), twists[:, :, None])
+        qdd += ((np.eye(n) - pinv @ jacs) @ jds.transpose(0, 2, 1) @ turn)[:, :, 0]
+    ref = np.stack([angles, qd, qdd], axis=2)
     return JointReference(path, ref, orientation)
+
+
+def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``x[k]``, the minimum-norm least-squares solution of ``a[k] x = b[k]`` for every ``k``
+    (what ``np.linalg.lstsq`` gives one at a time): a stacked solve when ``a[k]`` is square
+    (nonsingular: the path keeps away from singularities), else the stacked pseudo-inverse."""
+    if a.shape[1] == a.shape[2]:
+        return np.linalg.solve(a, b[:, :, None])[:, :, 0]
+    return (np.linalg.pinv(a) @ b[:, :, None])[:, :, 0]
 
 
 def _min_norm_step(arm, target: np.ndarray, seed: list[float], rows: slice) -> list[float] | None:
