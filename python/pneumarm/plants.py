@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -79,7 +80,8 @@ def run_mujoco(loop: ArmLoop, model, data, periods: int, substeps: int, progress
 
 def simulate(desc: Description, plant: str, controller: str, reference: np.ndarray,
              seed: int = 0, progress: bool = True, disturbance: np.ndarray | None = None,
-             gains: dict | None = None, abort_error: float | None = None) -> dict:
+             gains: dict | None = None, abort_error: float | None = None,
+             cancelled: Callable[[], bool] | None = None) -> dict:
     """Runs ``controller`` on every joint along ``reference`` (N, n, 3).
 
     The controllers know ``desc.model``; the simulated arm is ``desc.plant``, so a perturbed
@@ -92,7 +94,9 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
     kept up to the stop; ``safety_mode`` the supervisors' mode codes), ``time`` (K,),
     ``completed`` (K), ``safety`` (every supervisor transition, :func:`safety_outcome`),
     ``stable`` (whether the run went the whole way with no joint held or stopped by its
-    supervisor) and ``stopped`` (why it did not, or None).
+    supervisor) and ``stopped`` (why it did not, or None). On MuJoCo, ``cancelled`` is asked
+    between chunks of periods; once it returns True the run raises ``KeyboardInterrupt``
+    (how a run in a thread, which sees no signal, is stopped).
     """
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(PLANTS)}")
@@ -109,7 +113,12 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
         mujoco.mj_forward(model, data)
         bar = tqdm(total=n, desc=f"mujoco {controller}", unit="step", disable=not progress,
                    mininterval=0.5, leave=False)
-        run_mujoco(loop, model, data, n, desc.control.substeps, bar.update)
+        def chunk(periods: int) -> None:
+            if cancelled is not None and cancelled():
+                raise KeyboardInterrupt(f"mujoco {controller}: cancelled")
+            bar.update(periods)
+
+        run_mujoco(loop, model, data, n, desc.control.substeps, chunk)
         bar.close()
     out = loop.results()
     completed = loop.steps

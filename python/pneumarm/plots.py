@@ -44,10 +44,21 @@ def setpoint_figure(runs: dict[str, dict[str, np.ndarray]], path: Path, title: s
     return _save(fig, path, dpi=120)
 
 
-def _save(fig, path: Path, dpi: int = 110) -> Path:
+def _save(fig, path: Path, dpi: int = 110, margins: dict | None = None) -> Path:
+    """Saves ``fig``, laid out by ``tight_layout`` or, given ``margins``, by those subplot
+    parameters (``subplots_adjust``): for a figure of fixed panels, ``tight_layout`` measured
+    every tick label once more and cost a third of the figure (``pneumarm track`` draws three)."""
     from pneumarm.results import save_figure
-    fig.tight_layout()
+    if margins is None:
+        fig.tight_layout()
+    else:
+        fig.subplots_adjust(**margins)
     return save_figure(fig, path, dpi)
+
+
+#: Figs. 13-15's layout: what ``tight_layout`` chose for them (left 0.108-0.119, hspace
+#: 0.21-0.23 over the joints of the reference arm), with room for wider tick labels.
+JOINT_TRACKING_MARGINS = {"left": 0.125, "right": 0.98, "bottom": 0.06, "top": 0.934, "hspace": 0.24}
 
 
 def joint_tracking_figure(runs: dict[str, dict], joint: int, start: int, path: Path, title: str) -> Path:
@@ -73,7 +84,7 @@ def joint_tracking_figure(runs: dict[str, dict], joint: int, start: int, path: P
     ax[3].set_xlabel("time (s)")
     ax[0].legend(fontsize=8, loc="upper right")
     fig.suptitle(f"Path tracking, {title}")
-    return _save(fig, path)
+    return _save(fig, path, margins=JOINT_TRACKING_MARGINS)
 
 
 def path_figure(desired: np.ndarray, tools: dict[str, np.ndarray], path: Path) -> Path:

@@ -127,9 +127,12 @@ def _version() -> str:
 
 
 def write_table(path: Path, columns: dict[str, Any]) -> Path:
-    """Writes equal-length columns (arrays or lists) to a Parquet file."""
+    """Writes equal-length columns (arrays or lists) to a Parquet file. Only the columns
+    that are not numbers are dictionary-encoded: trying it on every float column of a
+    tracking log cost three quarters of the write, and the file came out larger."""
+    arrays = {k: np.asarray(v) for k, v in columns.items()}
     with atomic(path) as tmp:
-        pq.write_table(pa.table({k: np.asarray(v) for k, v in columns.items()}), tmp)
+        pq.write_table(pa.table(arrays), tmp, use_dictionary=[k for k, a in arrays.items() if a.dtype.kind not in "biufc"])
     return path
 
 

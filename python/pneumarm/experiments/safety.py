@@ -16,6 +16,10 @@ and what the numbers mean: ``docs/safety.md``.
 
 from __future__ import annotations
 
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -26,6 +30,10 @@ from pneumarm import models, plants
 from pneumarm._core import ArmLoop, Fault
 from pneumarm.description import Description, DescriptionError, _error
 from pneumarm.results import write_json, write_table
+
+#: Periods between two looks at whether a run in a thread has been cancelled (a second of
+#: simulated time, the native loop's chunk).
+CHECK_PERIODS = 1000
 
 #: Scenario name -> (group, what happens).
 SCENARIOS: dict[str, tuple[str, str]] = {
@@ -102,10 +110,11 @@ def check(desc: Description) -> None:
                          f"[{lo:.4f}, {hi:.4f}] rad it must end {s.limit_margin:.4f} rad (limit_margin) inside them")
 
 
-def reference(desc: Description, scenario: str) -> np.ndarray:
+def reference(desc: Description, scenario: str, tracking: np.ndarray | None = None) -> np.ndarray:
     """The (N, n, 3) reference over the whole simulation: the approach from rest to the start
     pose, the hold, then (from the scenario's t = 0) the scenario joint steps by ``step``
-    (``step``) or moves by ``pose`` in ``move_time`` (every other scenario)."""
+    (``step``) or moves by ``pose`` in ``move_time`` (every other scenario). ``tracking``:
+    the tracking experiment's reference, if already built (``tracking-fault`` follows it)."""
     s = desc.experiments.safety
     t0 = origin(desc)
     n_periods = int(round((t0 + s.duration) / desc.control.period))
@@ -116,7 +125,7 @@ def reference(desc: Description, scenario: str) -> np.ndarray:
         ref[:, j] = _quintic(t, 0.0, q, desc.experiments.tracking.approach_time)
     i = desc.names.index(s.joint)
     if scenario == "tracking-fault":
-        return _tracking_reference(desc, n_periods)
+        return _tracking_reference(desc, n_periods, tracking)
     if scenario == "step":
         ref[t >= t0, i, 0] = target(desc, scenario)
     else:
@@ -125,12 +134,18 @@ def reference(desc: Description, scenario: str) -> np.ndarray:
     return ref
 
 
-def _tracking_reference(desc: Description, periods: int) -> np.ndarray:
-    """The first ``periods`` of ``pneumarm track``'s reference (the approach from rest, its
-    settling, then the path; held at its end if shorter): the path starts at scenario time
-    ``experiments.tracking.settle_time - settle_time``, at 0 with the shipped values."""
+def tracking_reference(desc: Description) -> np.ndarray:
+    """``pneumarm track``'s whole reference (the approach from rest, its settling, the path)."""
     from pneumarm import kinematics, trajectory
-    ref = trajectory.from_description(desc, kinematics.tracked(desc)).reference
+    return trajectory.from_description(desc, kinematics.tracked(desc)).reference
+
+
+def _tracking_reference(desc: Description, periods: int, ref: np.ndarray | None = None) -> np.ndarray:
+    """The first ``periods`` of ``pneumarm track``'s reference ``ref`` (built if not given;
+    held at its end if shorter): the path starts at scenario time
+    ``experiments.tracking.settle_time - settle_time``, at 0 with the shipped values."""
+    if ref is None:
+        ref = tracking_reference(desc)
     if len(ref) < periods:
         tail = np.repeat(ref[-1:], periods - len(ref), axis=0)
         tail[:, :, 1:] = 0.0
@@ -209,12 +224,16 @@ def _plant_desc(desc: Description, scenario: str) -> Description:
     return replace(desc, plant=heavy)
 
 
-def simulate(desc: Description, scenario: str, controller: str) -> dict:
+def simulate(desc: Description, scenario: str, controller: str, tracking: np.ndarray | None = None,
+             cancelled: Callable[[], bool] | None = None) -> dict:
     """One run of ``scenario`` with ``controller`` on every joint (designed from the model) on
     the MuJoCo plant. Returns the loop's columns ((K, n) arrays), ``time`` (s, the scenario's:
     negative during the approach and settling), ``stopped``,
     and for contact ``contact_force`` (N, the normal force on the plate, largest over each
-    period's sub-steps) and ``obstacle_displacement`` (m, the soft plate's spring)."""
+    period's sub-steps) and ``obstacle_displacement`` (m, the soft plate's spring).
+    ``tracking``: :func:`tracking_reference` if already built. ``cancelled`` is asked every
+    :data:`CHECK_PERIODS` periods; once it returns True the run raises ``KeyboardInterrupt``
+    (how a run in a thread, which sees no signal, is stopped)."""
     import mujoco
 
     from pneumarm.export import Obstacle, mjcf
@@ -223,8 +242,12 @@ def simulate(desc: Description, scenario: str, controller: str) -> dict:
     s = desc.experiments.safety
     if s.joint is None:
         raise ValueError("the safety scenarios need an antagonistic joint; this arm has none")
-    ref = reference(desc, scenario)
+    ref = reference(desc, scenario, tracking)
     n = len(desc.names)
+
+    def check_cancelled(_periods: int = 0) -> None:
+        if cancelled is not None and cancelled():
+            raise KeyboardInterrupt(f"safety {scenario} {controller}: cancelled")
     ctrls = [models.controller(desc, controller, name, coupled=True) for name in desc.names]
     loop = ArmLoop(models.arm_plant(desc), ctrls, models.supervisors(desc), ref, [0.0] * n, s.seed, names=list(desc.names),
                    fault=fault(desc, scenario))
@@ -264,13 +287,15 @@ def simulate(desc: Description, scenario: str, controller: str) -> dict:
 
     if obstacle is None:   # nothing read per sub-step: the native loop, split where the model changes
         first = event if light is not None else periods
-        plants.run_mujoco(loop, model, data, first, substeps)
+        plants.run_mujoco(loop, model, data, first, substeps, check_cancelled)
         if light is not None:   # the payload falls off
             model.body_mass[last], model.body_ipos[last], model.body_iquat[last], model.body_inertia[last] = light
-            plants.run_mujoco(loop, model, data, periods - first, substeps)
+            plants.run_mujoco(loop, model, data, periods - first, substeps, check_cancelled)
     else:   # the plate's contact force is read after every sub-step: MuJoCo stepped from Python
         model.geom_contype[plate] = model.geom_conaffinity[plate] = 0   # out of the way during the approach
         for k in range(periods):
+            if k % CHECK_PERIODS == 0:
+                check_cancelled()
             if k == begin:   # the obstacle is put in place
                 model.geom_contype[plate] = model.geom_conaffinity[plate] = 2
             if k == event:   # the obstacle is taken away
@@ -438,22 +463,24 @@ def run(desc: Description, scenarios: list[str], controllers: list[str], out: Pa
     check(desc)
     s = desc.experiments.safety
     results: dict[str, dict] = {}
-    columns: dict[str, list] = {"scenario": [], "controller": [], "time": []}
     jobs = [(sc, kind) for sc in scenarios for kind in controllers]
     runs: dict[str, dict[str, dict]] = {}
     i = desc.names.index(s.joint)
-    for sc, kind in tqdm(jobs, desc="safety", unit="run", disable=not progress):
-        r = simulate(desc, sc, kind)
+    tracking = tracking_reference(desc) if "tracking-fault" in scenarios else None
+    done = _simulate_all(desc, jobs, tracking, progress)
+    for sc, kind in jobs:   # in the jobs' order, whichever finished first
+        r = done[sc, kind]
         runs.setdefault(sc, {})[kind] = r
         results.setdefault(sc, {})[kind] = metrics(desc, sc, r)
-        k = len(r["time"])
-        columns["scenario"].extend([sc] * k)
-        columns["controller"].extend([kind] * k)
-        columns["time"].extend(r["time"].tolist())
-        for name in ("reference", "measured", "angle", "velocity", "command", "pressure_left", "pressure_right", "torque"):
-            columns.setdefault(name, []).extend(r[name][:, i].tolist())
-        for name in ("contact_force", "obstacle_displacement"):
-            columns.setdefault(name, []).extend((r[name] if name in r else np.full(k, np.nan)).tolist())
+    logged = [runs[sc][kind] for sc, kind in jobs]
+    columns: dict[str, np.ndarray] = {
+        "scenario": np.concatenate([np.full(len(r["time"]), sc) for (sc, _), r in zip(jobs, logged)]),
+        "controller": np.concatenate([np.full(len(r["time"]), kind) for (_, kind), r in zip(jobs, logged)]),
+        "time": np.concatenate([r["time"] for r in logged])}
+    for name in ("reference", "measured", "angle", "velocity", "command", "pressure_left", "pressure_right", "torque"):
+        columns[name] = np.concatenate([r[name][:, i] for r in logged])
+    for name in ("contact_force", "obstacle_displacement"):
+        columns[name] = np.concatenate([r[name] if name in r else np.full(len(r["time"]), np.nan) for r in logged])
     write_table(out / "safety.parquet", columns)
     for sc, by_kind in runs.items():
         plots.safety_figure(by_kind, s.joint, i, sc, SCENARIOS[sc], s.event_time, out / f"safety_{sc}.png")
@@ -469,6 +496,27 @@ def run(desc: Description, scenarios: list[str], controllers: list[str], out: Pa
     }
     write_json(out / "safety.json", summary)
     return summary
+
+
+def _simulate_all(desc: Description, jobs: list[tuple[str, str]], tracking: np.ndarray | None,
+                  progress: bool) -> dict[tuple[str, str], dict]:
+    """:func:`simulate` of every (scenario, controller) of ``jobs``, one thread per core: the
+    native loop releases the GIL, so the runs share the cores. Ctrl-C and SIGTERM, which
+    reach the main thread, stop the others within :data:`CHECK_PERIODS` periods."""
+    stop = threading.Event()
+    bar = tqdm(total=len(jobs), desc="safety", unit="run", disable=not progress)
+    done: dict[tuple[str, str], dict] = {}
+    pool = ThreadPoolExecutor(min(os.cpu_count() or 1, len(jobs)), thread_name_prefix="pneumarm-safety")
+    try:
+        futures = {pool.submit(simulate, desc, sc, kind, tracking, stop.is_set): (sc, kind) for sc, kind in jobs}
+        for future in as_completed(futures):
+            done[futures[future]] = future.result()
+            bar.update()
+    finally:
+        stop.set()   # a no-op once every run is in; else (an interrupt, an error) the rest stop
+        pool.shutdown(wait=True, cancel_futures=True)
+        bar.close()
+    return done
 
 
 def table_markdown(summary: dict) -> str:

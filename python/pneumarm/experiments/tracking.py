@@ -10,9 +10,9 @@ with the same point of the reference angles (the model's).
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-import signal
+import threading
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -83,23 +83,14 @@ def table_markdown(results: dict[str, dict], paper: bool = True) -> str:
     return "\n".join(lines + ([""] + stops if stops else [])) + "\n"
 
 
-def _simulate(job: tuple) -> tuple[str, dict]:
-    desc, plant, kind, reference, seed = job
-    return kind, plants.simulate(desc, plant, kind, reference, seed=seed, progress=False)
-
-
-def _ignore_interrupts() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
 def simulate_all(desc: Description, plant: str, controllers: list[str], reference: np.ndarray, seed: int,
                  workers: int | None = None, progress: bool = True) -> dict[str, dict]:
     """:func:`plants.simulate` of every controller along ``reference``, in order; with more
     than one worker (default: one per core, at most one per controller) the MuJoCo runs go to
-    "spawn" processes (see :mod:`pneumarm.experiments.robustness` for why not fork), which
-    leave Ctrl-C and SIGTERM to this one. The decoupled plant runs here: it is faster than a
-    process starts."""
+    threads: the native loop releases the GIL (:func:`plants.run_mujoco`), so they share the
+    cores without the second or so a spawned process spends importing, nor the copies of the
+    reference. Ctrl-C and SIGTERM, which reach the main thread, stop the threads at their next
+    chunk of periods. The decoupled plant runs here: it is faster than a thread pool pays off."""
     workers = min(workers or os.cpu_count() or 1, len(controllers))
     bar = tqdm(total=len(controllers), desc=f"tracking ({plant})", unit="controller", disable=not progress)
     runs: dict[str, dict] = {}
@@ -108,17 +99,17 @@ def simulate_all(desc: Description, plant: str, controllers: list[str], referenc
             runs[kind] = plants.simulate(desc, plant, kind, reference, seed=seed, progress=progress)
             bar.update()
     else:
-        pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_ignore_interrupts)
+        stop = threading.Event()
+        pool = ThreadPoolExecutor(workers, thread_name_prefix="pneumarm-track")
         try:
-            for kind, r in pool.imap_unordered(_simulate, [(desc, plant, k, reference, seed) for k in controllers]):
-                runs[kind] = r
+            jobs = {pool.submit(plants.simulate, desc, plant, kind, reference, seed=seed, progress=False,
+                                cancelled=stop.is_set): kind for kind in controllers}
+            for done in as_completed(jobs):
+                runs[jobs[done]] = done.result()
                 bar.update()
-            pool.close()
-        except KeyboardInterrupt:
-            pool.terminate()
-            raise
         finally:
-            pool.join()
+            stop.set()   # a no-op once every run is in; else (an interrupt, an error) the rest stop
+            pool.shutdown(wait=True, cancel_futures=True)
     bar.close()
     return {kind: runs[kind] for kind in controllers}
 
@@ -136,14 +127,13 @@ def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujo
     names = desc.names
     runs = simulate_all(desc, plant, controllers, ref.reference, seed, workers, progress)
     results = {kind: metrics(desc, ref, r) for kind, r in runs.items()}
-    columns: dict[str, list] = {"controller": [], "time": []}
-    for kind, r in runs.items():
-        columns["controller"].extend([kind] * r["completed"])
-        columns["time"].extend(r["time"].tolist())
-        for name, values in r.items():
-            if isinstance(values, np.ndarray) and values.ndim == 2:
-                for i, joint in enumerate(names):
-                    columns.setdefault(f"{name}_{joint}", []).extend(values[:, i].tolist())
+    logged = [name for name, values in runs[controllers[0]].items() if isinstance(values, np.ndarray) and values.ndim == 2]
+    columns: dict[str, np.ndarray] = {"controller": np.concatenate([np.full(r["completed"], kind) for kind, r in runs.items()]),
+                                      "time": np.concatenate([r["time"] for r in runs.values()])}
+    for name in logged:
+        values = np.concatenate([r[name] for r in runs.values()])
+        for i, joint in enumerate(names):
+            columns[f"{name}_{joint}"] = values[:, i]
     write_table(out / "tracking.parquet", columns)
     summary = {"experiment": "path tracking (Figs. 13-17, Table 2)", "plant": plant,
                "joints": list(names), "tracked_point": desc.experiments.tracking.tracked_point,
