@@ -60,6 +60,10 @@ def _save(fig, path: Path, dpi: int = 110, margins: dict | None = None) -> Path:
 #: 0.21-0.23 over the joints of the reference arm), with room for wider tick labels.
 JOINT_TRACKING_MARGINS = {"left": 0.125, "right": 0.98, "bottom": 0.06, "top": 0.934, "hspace": 0.24}
 
+#: A safety scenario's layout: what ``tight_layout`` chose (left 0.078-0.105 over the
+#: scenarios' panels), with room for wider tick labels.
+SAFETY_MARGINS = {"left": 0.115, "right": 0.98, "bottom": 0.098, "top": 0.894, "hspace": 0.18}
+
 
 def joint_tracking_figure(runs: dict[str, dict], joint: int, start: int, path: Path, title: str) -> Path:
     """Figs. 13-15: (a) response, (b) error, (c) estimated disturbance, (d) valve command."""
@@ -209,4 +213,4 @@ def safety_figure(runs: dict[str, dict[str, np.ndarray]], joint: str, index: int
     ax[0].legend(fontsize=8, loc="best")
     ax[1].legend(fontsize=7, loc="best", ncol=2)
     fig.suptitle(f"Safety: {scenario} ({group}): {what}", fontsize=9)
-    return _save(fig, path)
+    return _save(fig, path, margins=SAFETY_MARGINS)
