@@ -148,7 +148,7 @@ MUTANTS = [
       "a segment's peak speed above `speed`"),
     M("traj-segment-acc", "trajectory.py", "acc[window] = sdd[:, None] * d / dur**2", "acc[window] = sdd[:, None] * d / dur",
       "a segment's acceleration not scaled by its duration squared"),
-    M("traj-jdot", "trajectory.py", "qdd = _least_squares(jacs, accels - np.einsum(\"kij,kj->ki\", jds, qd))",
+    M("traj-jdot", "trajectory.py", "qdd = _least_squares(jacs, accels - (jds @ qd[:, :, None])[:, :, 0])",
       "qdd = _least_squares(jacs, accels)", "the joint accelerations leave out J̇ q̇"),
     M("traj-null-space", "trajectory.py", "    if redundant:   # d/dt", "    if False:   # d/dt",
       "a redundant arm's null-space turn left out"),

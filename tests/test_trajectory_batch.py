@@ -1,4 +1,4 @@
-"""The joint references' rates, solved for all samples at once, against the same rates solved
+"""The joint references' rates, solved for all samples at once, bit for bit against the same rates solved
 sample by sample with ``np.linalg.lstsq`` and ``np.linalg.pinv`` (the textbook ``q̇ = J⁺ v``,
 ``q̈ = J⁺ (a - J̇ q̇)`` plus, on a redundant arm, the null-space turn
 ``(I - J⁺J) J̇ᵀ (J Jᵀ)⁻¹ v``), written out here one sample at a time."""
@@ -47,5 +47,5 @@ def test_batched_rates_equal_the_per_sample_least_squares(config, joints):
     qd, qdd = _per_sample(arm, ref)
     scale_v, scale_a = np.abs(qd).max(), np.abs(qdd).max()
     assert scale_v > 0.1 and scale_a > 0.1   # the path moves every sample's rates away from zero
-    np.testing.assert_allclose(path[:, :, 1], qd, rtol=0, atol=1e-12 * scale_v)
-    np.testing.assert_allclose(path[:, :, 2], qdd, rtol=0, atol=1e-12 * scale_a)
+    np.testing.assert_array_equal(path[:, :, 1], qd)   # the same LAPACK routine per sample: bit for bit
+    np.testing.assert_array_equal(path[:, :, 2], qdd)

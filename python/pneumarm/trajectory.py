@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.linalg import _umath_linalg
 
 from pneumarm.description import Description
 
@@ -201,8 +202,8 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
     twists = np.concatenate([path.velocity, zeros], axis=1)[:, rows]
     accels = np.concatenate([path.acceleration, zeros], axis=1)[:, rows]
     # The IK runs sample by sample (each seeded by the previous solution); the rates are
-    # then solved for all samples at once (stacked solves: per-sample lstsq calls were a
-    # quarter of `pneumarm track`).
+    # then solved for all samples in one call (per-sample lstsq calls were a quarter of
+    # `pneumarm track`).
     for k in range(n_samples):
         target[:3, 3] = path.position[k]
         best = _min_norm_step(arm, target, q, rows) if redundant else arm.nearest(target.tolist(), q)
@@ -232,7 +233,7 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
     qd = _least_squares(jacs, twists)
     jds = np.array([arm.jacobian_derivative(a, v)[:rows.stop] for a, v in zip(angles.tolist(), qd.tolist())]
                    ).reshape(jacs.shape)
-    qdd = _least_squares(jacs, accels - np.einsum("kij,kj->ki", jds, qd))
+    qdd = _least_squares(jacs, accels - (jds @ qd[:, :, None])[:, :, 0])
     if redundant:   # d/dt (J⁺) v also turns the null space: (I - J⁺J) J̇ᵀ (J Jᵀ)⁻¹ v
         pinv = np.linalg.pinv(jacs)
         turn = np.linalg.solve(jacs @ jacs.transpose(0, 2, 1), twists[:, :, None])
@@ -242,12 +243,13 @@ def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
 
 
 def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``x[k]``, the minimum-norm least-squares solution of ``a[k] x = b[k]`` for every ``k``
-    (what ``np.linalg.lstsq`` gives one at a time): a stacked solve when ``a[k]`` is square
-    (nonsingular: the path keeps away from singularities), else the stacked pseudo-inverse."""
-    if a.shape[1] == a.shape[2]:
-        return np.linalg.solve(a, b[:, :, None])[:, :, 0]
-    return (np.linalg.pinv(a) @ b[:, :, None])[:, :, 0]
+    """``x[k]``, the minimum-norm least-squares solution of ``a[k] x = b[k]`` for every ``k``:
+    ``np.linalg.lstsq``'s own generalised ufunc (numpy's ``_umath_linalg.lstsq``, LAPACK
+    ``gelsd``), which loops over a stack where the public function takes one matrix. The same
+    routine per sample, so the rates are bit for bit those of one ``lstsq`` per sample (and
+    the committed reference results stay what they are), without the per-call overhead."""
+    rcond = np.finfo(float).eps * max(a.shape[1:])
+    return _umath_linalg.lstsq(a, b[:, :, None], rcond, signature="ddd->ddid")[0][:, :, 0]
 
 
 def _min_norm_step(arm, target: np.ndarray, seed: list[float], rows: slice) -> list[float] | None:
