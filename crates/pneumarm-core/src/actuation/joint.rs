@@ -123,6 +123,11 @@ impl JointLoad {
         self.viscous_friction
     }
 
+    /// Gravity angle φ of `-G sin(θ + φ)`, rad.
+    pub fn gravity_angle(&self) -> f64 {
+        self.gravity_angle
+    }
+
     /// Gravity torque `-G sin(θ + φ)` at `angle`, N m.
     #[inline]
     pub fn gravity(&self, angle: f64) -> f64 {

@@ -18,6 +18,10 @@
 //! exact (no iteration) in each of its three pieces (both pull, left slack, right slack).
 //! Beyond the range's torques it saturates at the range's end.
 //!
+//! The model's `exp(μ ε)` and `sin(θ_d + φ)` are the polynomial kernels of
+//! [`crate::control::exp`] and [`crate::kinematics::sincos`] (within 1e-15 of libm's, at a
+//! fraction of the cost); the reciprocal of the nominal torque gain is computed once.
+//!
 //! Coulomb friction in the reference torque is smoothed, `τ_c clamp(θ̇_d / v_s, -1, 1)`, so
 //! that a reference passing through rest does not flip the feed-forward by `2 τ_c` in one
 //! sample (`v_s` = `friction_velocity`).
@@ -40,7 +44,8 @@
 use crate::actuation::joint::{AntagonisticJointParams, PairSide};
 use crate::control::controller::Reference;
 use crate::error::{check, ParamError};
-use libm::exp;
+use crate::control::exp::exp;
+use crate::kinematics::sincos::sincos;
 
 /// Smallest and largest scheduled b0 over the nominal one: a slack side halves the gain, a
 /// muscle at its stroke end can lose almost all of it; the bounds keep `1 / b0` finite and
@@ -53,6 +58,8 @@ pub struct PairModel {
     joint: AntagonisticJointParams,
     friction_velocity: f64,
     nominal_gain: f64,
+    /// `1 / nominal_gain`, computed once (b0 scheduling multiplies by it every step).
+    inverse_nominal_gain: f64,
 }
 
 /// `(m(ε), h(ε))` of Eq. 1 for one side, with the contraction limited to `>= 0` as in
@@ -101,9 +108,10 @@ impl PairModel {
     /// with ΔP at θ = 0 (`∂τ/∂ΔP > 0` there), as every valid pair does.
     pub fn new(joint: AntagonisticJointParams, friction_velocity: f64) -> Result<Self, ParamError> {
         let friction_velocity = check("friction_velocity", friction_velocity, 0.0, 10.0, true, false)?;
-        let mut m = PairModel { joint, friction_velocity, nominal_gain: 1.0 };
+        let mut m = PairModel { joint, friction_velocity, nominal_gain: 1.0, inverse_nominal_gain: 1.0 };
         let g = m.torque_gain(0.0, 0.0);
         m.nominal_gain = check("nominal_torque_gain", g, 0.0, f64::INFINITY, true, true)?;
+        m.inverse_nominal_gain = 1.0 / m.nominal_gain;
         Ok(m)
     }
 
@@ -127,7 +135,8 @@ impl PairModel {
     #[inline]
     pub fn reference_torque(&self, r: &Reference) -> f64 {
         let load = self.joint.load();
-        load.inertia() * r.acceleration - load.gravity(r.position)
+        let gravity = -load.gravity_torque() * sincos(r.position + load.gravity_angle()).0;
+        load.inertia() * r.acceleration - gravity
             + load.viscous_friction() * r.velocity
             + load.coulomb_friction() * (r.velocity / self.friction_velocity).clamp(-1.0, 1.0)
     }
@@ -191,7 +200,7 @@ impl PairModel {
     #[inline]
     pub fn input_gain_ratio(&self, angle: f64, pressure_difference: f64) -> f64 {
         let (lo, hi) = INPUT_GAIN_RATIO_RANGE;
-        (self.torque_gain(angle, pressure_difference) / self.nominal_gain).clamp(lo, hi)
+        (self.torque_gain(angle, pressure_difference) * self.inverse_nominal_gain).clamp(lo, hi)
     }
 }
 
@@ -289,6 +298,27 @@ mod tests {
         }
         assert_eq!(model.input_gain_ratio(0.0, 0.0), 1.0);
         assert!(model.input_gain_ratio(1.2, 2.9e5) >= INPUT_GAIN_RATIO_RANGE.0);
+    }
+
+    /// The model's Eq. 1 laws (polynomial `exp`) against the muscle's own (`muscle.rs`, libm's
+    /// `exp`): the torque gain `m_L r_L + m_R r_R` where both pull, within 1e-13 relative,
+    /// over the whole stroke and beyond it (a slack side's contraction limited to 0).
+    #[test]
+    fn torque_gain_matches_the_muscles_pressure_gain() {
+        let j = elbow();
+        let model = PairModel::new(j, 0.01).unwrap();
+        let (alo, ahi) = j.angle_limits();
+        for i in 0..=400 {
+            let a = alo - 0.3 + (ahi - alo + 0.6) * i as f64 / 400.0;
+            let (el, er) = j.contractions(a);
+            let (l, r) = (j.left(), j.right());
+            let (pl, pr) = j.pressures(0.0);
+            let pulls = |s: &PairSide, e: f64, p: f64| s.muscle().force(e, p) > 0.0;
+            let want = if pulls(l, el, pl) { l.muscle().pressure_gain(el) * l.pulley_radius() } else { 0.0 }
+                + if pulls(r, er, pr) { r.muscle().pressure_gain(er) * r.pulley_radius() } else { 0.0 };
+            let got = model.torque_gain(a, 0.0);
+            assert!((got - want).abs() <= 1e-13 * want.abs().max(1e-12), "a {a}: {got} vs {want}");
+        }
     }
 
     /// The reference torque is Eq. 2 solved for the muscles' torque: J θ̈ + G sin(θ + φ) +

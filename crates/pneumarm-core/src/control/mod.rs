@@ -12,3 +12,4 @@ pub mod pressure_loop;
 pub mod feedforward;
 pub mod valve_compensation;
 pub mod options;
+pub mod exp;

@@ -35,7 +35,7 @@
 
 use crate::control::controller::{inputs_ok, Controller, OutputLimits, Reference, Terms};
 use crate::error::{non_negative, positive, ParamError};
-use crate::control::observer::{LesoParams, LesoState};
+use crate::control::observer::{LesoParams, LesoState, LesoStep};
 use crate::control::options::{ControlOptions, OptionsState};
 
 /// NPSMC gains and its observer.
@@ -51,6 +51,10 @@ pub struct NpsmcParams {
     stiffness: f64,
     /// `stiffness / (1 + λ_H T)`: the coupling force per unit free sliding variable.
     sliding_gain: f64,
+    /// `1 / stiffness` and `1 / b0`, computed once: the step multiplies (a division's latency
+    /// sits on the loop's critical path twice per step). Round-off differs from dividing.
+    inverse_stiffness: f64,
+    inverse_input_gain: f64,
     /// Feed-forward, b0 scheduling and valve compensation (options.rs); none: the paper's.
     options: ControlOptions,
 }
@@ -100,6 +104,8 @@ impl NpsmcParams {
             limits,
             stiffness,
             sliding_gain: stiffness / (1.0 + lambda * leso.period()),
+            inverse_stiffness: 1.0 / stiffness,
+            inverse_input_gain: 1.0 / leso.input_gain(),
             options: ControlOptions::NONE,
         })
     }
@@ -118,6 +124,57 @@ impl NpsmcParams {
     pub fn leso(&self) -> &LesoParams {
         &self.leso
     }
+
+    /// The step with control options on (options.rs), kept out of line so that the paper's
+    /// step (no options) is compiled without their registers and branches.
+    #[inline(never)]
+    fn step_with_options(&self, s: &mut NpsmcState, r: &Reference, measurement: f64) -> f64 {
+        let leso = self.leso.propose_limited(&s.leso, measurement, self.options.observer_input(&s.options, s.command),
+                                             s.command, &self.limits);
+        let (x1, x2, x3) = (leso.position, leso.velocity, leso.disturbance);
+        let free_coupling = self.kp * (s.proxy - x1) - self.kd * x2;
+        let free_sliding = r.velocity + self.lambda * (r.position - s.proxy);
+        let f = symmetric_clamp(self.sliding_gain * free_sliding + free_coupling, self.coupling_limit);
+        let proxy_velocity = (f - free_coupling) * self.inverse_stiffness;
+        let proxy = s.proxy + self.leso.period() * proxy_velocity;
+        let (b0, spring) = (self.leso.input_gain(), leso.spring_command(&self.leso));
+        let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
+        let u = (sh.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / sh.input_gain + spring + sh.feedforward;
+        let (command, options) = self.options.finish(&s.options, u, &sh, spring, b0, &self.limits);
+        if !(u.is_finite() && proxy.is_finite() && x3.is_finite() && options.is_finite()) {
+            return self.limits.neutral();
+        }
+        self.commit(s, r, &leso, proxy, proxy_velocity, f, command);
+        s.options = options;
+        s.command
+    }
+
+    /// Writes an accepted step into the state.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn commit(&self, s: &mut NpsmcState, r: &Reference, leso: &LesoStep, proxy: f64, proxy_velocity: f64, f: f64,
+              command: f64) {
+        self.leso.commit(&mut s.leso, leso);
+        s.proxy = proxy;
+        s.proxy_velocity = proxy_velocity;
+        s.sliding_proxy = r.velocity - proxy_velocity + self.lambda * (r.position - proxy);
+        s.sliding_joint = r.velocity - leso.velocity + self.lambda * (r.position - leso.position);
+        s.coupling = f;
+        s.command = command;
+    }
+}
+
+/// `x` limited to `[-limit, limit]` (`limit > 0`, validated): `f64::clamp` without its check
+/// that the bounds are ordered (a branch on every step); NaN stays NaN, as with `clamp`.
+#[inline(always)]
+fn symmetric_clamp(x: f64, limit: f64) -> f64 {
+    if x > limit {
+        limit
+    } else if x < -limit {
+        -limit
+    } else {
+        x
+    }
 }
 
 impl Controller for NpsmcParams {
@@ -132,31 +189,22 @@ impl Controller for NpsmcParams {
         if !inputs_ok(r, measurement) {
             return self.limits.neutral();
         }
-        let leso = self.leso.propose_limited(&s.leso, measurement, self.options.observer_input(&s.options, s.command),
-                                             s.command, &self.limits);
-        let t = self.leso.period();
+        if self.options.is_active() {
+            return self.step_with_options(s, r, measurement);
+        }
+        let leso = self.leso.propose_limited(&s.leso, measurement, s.command, s.command, &self.limits);
         let (x1, x2, x3) = (leso.position, leso.velocity, leso.disturbance);
         let free_coupling = self.kp * (s.proxy - x1) - self.kd * x2;
         let free_sliding = r.velocity + self.lambda * (r.position - s.proxy);
-        let f = (self.sliding_gain * free_sliding + free_coupling)
-            .clamp(-self.coupling_limit, self.coupling_limit);
-        let proxy_velocity = (f - free_coupling) / self.stiffness;
-        let proxy = s.proxy + t * proxy_velocity;
-        let (b0, spring) = (self.leso.input_gain(), leso.spring_command(&self.leso));
-        let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
-        let u = (sh.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / sh.input_gain + spring + sh.feedforward;
-        let (command, options) = self.options.finish(&s.options, u, &sh, spring, b0, &self.limits);
-        if !(u.is_finite() && proxy.is_finite() && leso.disturbance.is_finite() && options.is_finite()) {
+        let f = symmetric_clamp(self.sliding_gain * free_sliding + free_coupling, self.coupling_limit);
+        let proxy_velocity = (f - free_coupling) * self.inverse_stiffness;
+        let proxy = s.proxy + self.leso.period() * proxy_velocity;
+        let u = (r.acceleration + self.lambda * (r.velocity - x2) - x3 + f) * self.inverse_input_gain
+            + leso.spring_command(&self.leso);
+        if !(u.is_finite() && proxy.is_finite() && x3.is_finite()) {
             return self.limits.neutral();
         }
-        self.leso.commit(&mut s.leso, &leso);
-        s.proxy = proxy;
-        s.proxy_velocity = proxy_velocity;
-        s.sliding_proxy = r.velocity - proxy_velocity + self.lambda * (r.position - proxy);
-        s.sliding_joint = r.velocity - x2 + self.lambda * (r.position - x1);
-        s.coupling = f;
-        s.command = command;
-        s.options = options;
+        self.commit(s, r, &leso, proxy, proxy_velocity, f, self.limits.saturate(u));
         s.command
     }
 
@@ -343,5 +391,54 @@ mod tests {
             speed += T * acc;
         }
         assert!(saturated > 10 && saturated < 2900, "both regimes visited ({saturated} saturated)");
+    }
+
+    proptest::proptest! {
+        /// Random sequences (references that jump and move, readings anywhere in ±1 rad, and
+        /// now and then an applied command other than the one computed, as a supervisor's)
+        /// against the law written out here (as in the long run above, with the plain
+        /// divisions by `K_p T + K_d` and b0 of the print): every command within 1e-12
+        /// relative. The step multiplies by reciprocals computed once, so the two differ by
+        /// round-off only; a wrong term, sign or gain shows up at 1e-3 or more.
+        #[test]
+        fn random_sequences_match_the_written_out_law(
+            steps in proptest::collection::vec(
+                (-1.0f64..1.0, -2.0f64..2.0, -20.0f64..20.0, -1.0f64..1.0, proptest::option::weighted(0.1, -40.0f64..40.0)),
+                1..400),
+            spring in proptest::prop_oneof![proptest::strategy::Just(0.0), 0.0f64..2.0],
+        ) {
+            let (w, lag, delay) = (60.0, 0.004, 0.002);
+            let leso = LesoParams::new(w, B0, T).unwrap().with_input_model(lag, delay).unwrap()
+                .with_spring_compensation(spring).unwrap();
+            let c = NpsmcParams::new(KP, KD, LAMBDA, GAMMA, leso, OutputLimits::symmetric(40.0).unwrap()).unwrap();
+            let mut s = c.initial_state(0.0);
+            let z = (-w * T).exp();
+            let l = [1.0 - z * z * z, 1.5 / T * (1.0 - z) * (1.0 - z) * (1.0 + z), (1.0 - z).powi(3) / (T * T)];
+            let a = 1.0 - (-T / lag).exp();
+            let (mut x, mut line, mut m, mut proxy, mut last) = ([0.0f64; 3], [0.0f64; 2], 0.0, 0.0, 0.0);
+            for (k, (position, velocity, acceleration, y, applied)) in steps.into_iter().enumerate() {
+                let r = Reference { position, velocity, acceleration };
+                let got = c.step(&mut s, &r, y);
+                let delayed = line[k % 2];
+                line[k % 2] = last - spring * x[0];
+                m += (delayed - m) * a;
+                let p = [x[0] + T * x[1] + 0.5 * T * T * (x[2] + B0 * m), x[1] + T * (x[2] + B0 * m), x[2]];
+                let e = y - p[0];
+                x = [p[0] + l[0] * e, p[1] + l[1] * e, p[2] + l[2] * e];
+                let free_coupling = KP * (proxy - x[0]) - KD * x[1];
+                let stiffness = KP * T + KD;
+                let free = velocity + LAMBDA * (position - proxy);
+                let f = (stiffness / (1.0 + LAMBDA * T) * free + free_coupling).clamp(-GAMMA, GAMMA);
+                proxy += T * (f - free_coupling) / stiffness;
+                let u = ((acceleration + LAMBDA * (velocity - x[1]) - x[2] + f) / B0 + spring * x[0]).clamp(-40.0, 40.0);
+                proptest::prop_assert!((got - u).abs() <= 1e-12 * u.abs().max(1.0), "step {}: {} vs {}", k, got, u);
+                proptest::prop_assert!((s.proxy - proxy).abs() <= 1e-12 * proxy.abs().max(1.0));
+                last = got;
+                if let Some(v) = applied {
+                    c.applied(&mut s, v);
+                    last = v;
+                }
+            }
+        }
     }
 }
