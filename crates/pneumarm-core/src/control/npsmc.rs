@@ -168,13 +168,28 @@ impl NpsmcParams {
 /// that the bounds are ordered (a branch on every step); NaN stays NaN, as with `clamp`.
 #[inline(always)]
 fn symmetric_clamp(x: f64, limit: f64) -> f64 {
-    if x > limit {
-        limit
-    } else if x < -limit {
-        -limit
-    } else {
-        x
+    let mut y = x;
+    if y < -limit {
+        y = -limit;
     }
+    if y > limit {
+        y = limit;
+    }
+    y
+}
+
+/// `x` limited to `limits` for a finite `x`: [`OutputLimits::saturate`] without its NaN test
+/// (the step has checked) and `clamp`'s ordering check (validated once).
+#[inline(always)]
+fn finite_saturate(x: f64, limits: &OutputLimits) -> f64 {
+    let mut y = x;
+    if y < limits.min() {
+        y = limits.min();
+    }
+    if y > limits.max() {
+        y = limits.max();
+    }
+    y
 }
 
 impl Controller for NpsmcParams {
@@ -204,7 +219,7 @@ impl Controller for NpsmcParams {
         if !(u.is_finite() && proxy.is_finite() && x3.is_finite()) {
             return self.limits.neutral();
         }
-        self.commit(s, r, &leso, proxy, proxy_velocity, f, self.limits.saturate(u));
+        self.commit(s, r, &leso, proxy, proxy_velocity, f, finite_saturate(u, &self.limits));
         s.command
     }
 

@@ -68,6 +68,11 @@ pub struct LesoParams {
     anti_windup: bool,
     /// `T²/2`, computed once.
     half_period_squared: f64,
+    /// `1 - input_lag_factor`: the input model's weight on its last output.
+    input_hold: f64,
+    /// What one unit of modelled input adds to each corrected estimate, `(I - L H) Γ`
+    /// (with `Γ = b0 (T²/2, T, 0)`); see [`LesoParams::propose`].
+    input_response: [f64; 3],
 }
 
 /// Estimates `(θ̂, θ̂', f̂)` = `(x̂1, x̂2, x̂3)` of Eq. 14.
@@ -105,7 +110,9 @@ impl LesoParams {
             1.5 / t * (1.0 - z) * (1.0 - z) * (1.0 + z),
             (1.0 - z) * (1.0 - z) * (1.0 - z) / (t * t),
         ];
-        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0, spring_compensation: 0.0, anti_windup: false, half_period_squared: 0.5 * t * t })
+        let (h, tb) = (0.5 * t * t * b0, t * b0);
+        let input_response = [(1.0 - gains[0]) * h, tb - gains[1] * h, -gains[2] * h];
+        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0, spring_compensation: 0.0, anti_windup: false, half_period_squared: 0.5 * t * t, input_hold: 0.0, input_response })
     }
 
     /// The same observer with an input model: first-order `lag` (s, >= 0; 0 = none) after a
@@ -113,8 +120,10 @@ impl LesoParams {
     pub fn with_input_model(self, lag: f64, delay: f64) -> Result<Self, ParamError> {
         let lag = non_negative("input_lag", lag)?;
         let delay = check("input_delay", delay, 0.0, (MAX_INPUT_DELAY as f64 - 0.5) * self.period, false, true)?;
+        let input_lag_factor = if lag > 0.0 { 1.0 - exp(-self.period / lag) } else { 1.0 };
         Ok(LesoParams {
-            input_lag_factor: if lag > 0.0 { 1.0 - exp(-self.period / lag) } else { 1.0 },
+            input_lag_factor,
+            input_hold: 1.0 - input_lag_factor,
             input_delay: round(delay / self.period) as usize,
             ..self
         })
@@ -192,21 +201,27 @@ impl LesoParams {
     /// What [`update`](Self::update) would write, without writing it: a controller that may
     /// still reject the sample reads the estimates from here and commits them only if it
     /// accepts, instead of copying the whole state (with its delay line) to keep it intact.
+    ///
+    /// Predict-correct, `x̂ = x̄ + L (y - x̄1)` with `x̄ = Φ x̂[k-1] + Γ u`, evaluated as
+    /// `x̂ = (x̄⁰ + L (y - x̄⁰1)) + (I - L H) Γ u` where `x̄⁰ = Φ x̂[k-1]` is the prediction
+    /// without the input: the same sum in another order (round-off only), in which the input,
+    /// the value a controller computed last and so the one its next step waits for, enters
+    /// through one product and one sum instead of six operations in a row.
     #[inline]
     pub fn propose(&self, state: &LesoState, measurement: f64, previous_input: f64) -> LesoStep {
         let t = self.period;
         let input = previous_input - self.spring_command(state);
         let delayed = if self.input_delay == 0 { input } else { state.delay_line[state.head] };
-        let modelled_input = state.modelled_input + (delayed - state.modelled_input) * self.input_lag_factor;
-        let bu = self.input_gain * modelled_input;
-        let x1 = state.position + t * state.velocity + self.half_period_squared * (state.disturbance + bu);
-        let x2 = state.velocity + t * (state.disturbance + bu);
-        let x3 = state.disturbance;
-        let innovation = measurement - x1;
+        let modelled_input = self.input_hold * state.modelled_input + self.input_lag_factor * delayed;
+        let d = state.disturbance;
+        let free_position = state.position + t * state.velocity + self.half_period_squared * d;
+        let free_innovation = measurement - free_position;
+        let [l1, l2, l3] = self.gains;
+        let [k1, k2, k3] = self.input_response;
         LesoStep {
-            position: x1 + self.gains[0] * innovation,
-            velocity: x2 + self.gains[1] * innovation,
-            disturbance: x3 + self.gains[2] * innovation,
+            position: (free_position + l1 * free_innovation) + k1 * modelled_input,
+            velocity: ((state.velocity + t * d) + l2 * free_innovation) + k2 * modelled_input,
+            disturbance: (d + l3 * free_innovation) + k3 * modelled_input,
             modelled_input,
             input,
         }
