@@ -55,6 +55,8 @@ pub struct NpsmcParams {
     /// sits on the loop's critical path twice per step). Round-off differs from dividing.
     inverse_stiffness: f64,
     inverse_input_gain: f64,
+    /// `T / stiffness`: the proxy's step per unit of `f - free coupling`.
+    period_over_stiffness: f64,
     /// Feed-forward, b0 scheduling and valve compensation (options.rs); none: the paper's.
     options: ControlOptions,
 }
@@ -106,6 +108,7 @@ impl NpsmcParams {
             sliding_gain: stiffness / (1.0 + lambda * leso.period()),
             inverse_stiffness: 1.0 / stiffness,
             inverse_input_gain: 1.0 / leso.input_gain(),
+            period_over_stiffness: leso.period() / stiffness,
             options: ControlOptions::NONE,
         })
     }
@@ -136,7 +139,7 @@ impl NpsmcParams {
         let free_sliding = r.velocity + self.lambda * (r.position - s.proxy);
         let f = symmetric_clamp(self.sliding_gain * free_sliding + free_coupling, self.coupling_limit);
         let proxy_velocity = (f - free_coupling) * self.inverse_stiffness;
-        let proxy = s.proxy + self.leso.period() * proxy_velocity;
+        let proxy = s.proxy + (f - free_coupling) * self.period_over_stiffness;
         let (b0, spring) = (self.leso.input_gain(), leso.spring_command(&self.leso));
         let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
         let u = (sh.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / sh.input_gain + spring + sh.feedforward;
@@ -213,9 +216,10 @@ impl Controller for NpsmcParams {
         let free_sliding = r.velocity + self.lambda * (r.position - s.proxy);
         let f = symmetric_clamp(self.sliding_gain * free_sliding + free_coupling, self.coupling_limit);
         let proxy_velocity = (f - free_coupling) * self.inverse_stiffness;
-        let proxy = s.proxy + self.leso.period() * proxy_velocity;
-        let u = (r.acceleration + self.lambda * (r.velocity - x2) - x3 + f) * self.inverse_input_gain
-            + leso.spring_command(&self.leso);
+        let proxy = s.proxy + (f - free_coupling) * self.period_over_stiffness;
+        // `(θ̈_d + λ_H (θ̇_d - x̂2) - x̂3 + f) / b0 + g_s x̂1` with f, the step's last value, added last.
+        let u = ((r.acceleration + self.lambda * (r.velocity - x2) - x3) * self.inverse_input_gain
+            + leso.spring_command(&self.leso)) + f * self.inverse_input_gain;
         if !(u.is_finite() && proxy.is_finite() && x3.is_finite()) {
             return self.limits.neutral();
         }

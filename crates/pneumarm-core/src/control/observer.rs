@@ -73,6 +73,8 @@ pub struct LesoParams {
     /// What one unit of modelled input adds to each corrected estimate, `(I - L H) Γ`
     /// (with `Γ = b0 (T²/2, T, 0)`); see [`LesoParams::propose`].
     input_response: [f64; 3],
+    /// `input_response · input_lag_factor`: what one unit of the newest input adds.
+    source_response: [f64; 3],
 }
 
 /// Estimates `(θ̂, θ̂', f̂)` = `(x̂1, x̂2, x̂3)` of Eq. 14.
@@ -112,7 +114,7 @@ impl LesoParams {
         ];
         let (h, tb) = (0.5 * t * t * b0, t * b0);
         let input_response = [(1.0 - gains[0]) * h, tb - gains[1] * h, -gains[2] * h];
-        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0, spring_compensation: 0.0, anti_windup: false, half_period_squared: 0.5 * t * t, input_hold: 0.0, input_response })
+        Ok(LesoParams { bandwidth: w, input_gain: b0, period: t, gains, input_lag_factor: 1.0, input_delay: 0, spring_compensation: 0.0, anti_windup: false, half_period_squared: 0.5 * t * t, input_hold: 0.0, input_response, source_response: input_response })
     }
 
     /// The same observer with an input model: first-order `lag` (s, >= 0; 0 = none) after a
@@ -124,6 +126,7 @@ impl LesoParams {
         Ok(LesoParams {
             input_lag_factor,
             input_hold: 1.0 - input_lag_factor,
+            source_response: self.input_response.map(|k| k * input_lag_factor),
             input_delay: round(delay / self.period) as usize,
             ..self
         })
@@ -206,23 +209,29 @@ impl LesoParams {
     /// `x̂ = (x̄⁰ + L (y - x̄⁰1)) + (I - L H) Γ u` where `x̄⁰ = Φ x̂[k-1]` is the prediction
     /// without the input: the same sum in another order (round-off only), in which the input,
     /// the value a controller computed last and so the one its next step waits for, enters
-    /// through one product and one sum instead of six operations in a row.
+    /// through one product and one sum instead of six operations in a row. For the same
+    /// reason the input model `m = (1 - a) m[k-1] + a (source + offset)` (source: the input, or
+    /// the delay line's oldest entry; offset: the spring part `-g_s x̂1[k-1]` when there is no
+    /// delay line) enters as `(I - L H) Γ ((1 - a) m[k-1] + a offset) + (I - L H) Γ a source`.
     #[inline]
     pub fn propose(&self, state: &LesoState, measurement: f64, previous_input: f64) -> LesoStep {
         let t = self.period;
-        let input = previous_input - self.spring_command(state);
-        let delayed = if self.input_delay == 0 { input } else { state.delay_line[state.head] };
-        let modelled_input = self.input_hold * state.modelled_input + self.input_lag_factor * delayed;
+        let spring = self.spring_command(state);
+        let input = previous_input - spring;
+        let (source, offset) =
+            if self.input_delay == 0 { (previous_input, -spring) } else { (state.delay_line[state.head], 0.0) };
+        let carried = self.input_hold * state.modelled_input + self.input_lag_factor * offset;
         let d = state.disturbance;
         let free_position = state.position + t * state.velocity + self.half_period_squared * d;
         let free_innovation = measurement - free_position;
         let [l1, l2, l3] = self.gains;
         let [k1, k2, k3] = self.input_response;
+        let [s1, s2, s3] = self.source_response;
         LesoStep {
-            position: (free_position + l1 * free_innovation) + k1 * modelled_input,
-            velocity: ((state.velocity + t * d) + l2 * free_innovation) + k2 * modelled_input,
-            disturbance: (d + l3 * free_innovation) + k3 * modelled_input,
-            modelled_input,
+            position: ((free_position + l1 * free_innovation) + k1 * carried) + s1 * source,
+            velocity: (((state.velocity + t * d) + l2 * free_innovation) + k2 * carried) + s2 * source,
+            disturbance: ((d + l3 * free_innovation) + k3 * carried) + s3 * source,
+            modelled_input: carried + self.input_lag_factor * source,
             input,
         }
     }
