@@ -3,7 +3,7 @@ loops, and the closed-form kinematics, in one ``cargo bench`` run.
 
 Run: ``python benchmarks/core.py [--markdown] [--smoke]``. Runs the ``joint``, ``arm``,
 ``kinematics`` and ``options`` benches of ``pneumarm-core`` (1 s warm-up, 3 s measurement each), reads
-criterion's median estimates from ``target/criterion`` (the joint and kinematics benches in
+criterion's median estimates from ``target/criterion`` (the joint, kinematics and options benches in
 thread CPU time, ``benches/cpu_time.rs``: the machine is shared, and wall time would count
 the waits for a core), writes ``benchmarks/results/core.json``
 and prints a Markdown table; ``--markdown`` rewrites BENCHMARKS.md's ``core`` section.

@@ -1,7 +1,12 @@
 //! What the control options (feed-forward, b0 scheduling, valve compensation; control/options.rs)
 //! add to one NPSMC step on a PMA joint: the same controller and moving reference without and
-//! with each option. Run: `cargo bench -p pneumarm-core --bench options`.
+//! with each option. Thread CPU time (see `cpu_time.rs`), as the joint bench whose step it
+//! extends. Run: `cargo bench -p pneumarm-core --bench options`.
 
+#[path = "cpu_time.rs"]
+mod cpu_time;
+
+use cpu_time::ThreadCpuTime;
 use criterion::{criterion_group, criterion_main, Criterion};
 use pneumarm_core::actuation::joint::{AntagonisticJointParams, JointLoad};
 use pneumarm_core::actuation::muscle::MuscleParams;
@@ -13,7 +18,7 @@ use pneumarm_core::control::options::ControlOptions;
 use pneumarm_core::control::valve_compensation::ValveCompensation;
 use std::hint::black_box;
 
-fn steps(c: &mut Criterion) {
+fn steps(c: &mut Criterion<ThreadCpuTime>) {
     let load = JointLoad::new(0.054, 2.45, 0.0, 0.3, 0.05).unwrap();
     let joint = AntagonisticJointParams::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125, 3.0e5, 6.0e5, load).unwrap();
     let model = PairModel::new(joint, 0.01).unwrap();
@@ -45,5 +50,9 @@ fn steps(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, steps);
+criterion_group! {
+    name = benches;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = steps
+}
 criterion_main!(benches);
