@@ -142,7 +142,11 @@ impl NpsmcParams {
         let proxy = s.proxy + (f - free_coupling) * self.period_over_stiffness;
         let (b0, spring) = (self.leso.input_gain(), leso.spring_command(&self.leso));
         let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
-        let u = (sh.acceleration + self.lambda * (r.velocity - x2) - x3 + f) / sh.input_gain + spring + sh.feedforward;
+        // As the plain step (bit for bit when the options pass the command through), with the
+        // scheduled b0's reciprocal when there is one.
+        let inverse = if sh.input_gain == b0 { self.inverse_input_gain } else { 1.0 / sh.input_gain };
+        let u = (((sh.acceleration + self.lambda * (r.velocity - x2) - x3) * inverse + spring) + f * inverse)
+            + sh.feedforward;
         let (command, options) = self.options.finish(&s.options, u, &sh, spring, b0, &self.limits);
         if !(u.is_finite() && proxy.is_finite() && x3.is_finite() && options.is_finite()) {
             return self.limits.neutral();
