@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pneumarm import cli, kinematics, models
+from pneumarm import cli, description, kinematics, models
 from pneumarm.description import PHYSICAL, leaves
 from pneumarm.experiments import evaluate
 from pneumarm.results import read_table
@@ -60,8 +60,13 @@ def test_plant_cases_change_the_plant_only(desc):
     assert any(a[k] != b[k] for k in physical)
 
 
+def _raw(desc):
+    """``desc`` with the raw set-point steps (the set-point filter off; tests/test_setpoint_filter.py)."""
+    return description.apply_overrides(desc, ["controllers.setpoint_filter.enabled=false"])
+
+
 def test_step_reference(desc):
-    case = evaluate.reference(desc, "step_60")
+    case = evaluate.reference(_raw(desc), "step_60")
     t = np.arange(len(case.reference)) * desc.control.period
     assert len(t) == 10500 and not case.reference[:, :, 1:].any()
     # 60 deg for every joint: the smallest upper limit of the reference arm is 71.6 deg.
@@ -81,6 +86,7 @@ def _hand_run(desc, case, k=None):
 
 
 def test_metrics_on_hand_built_runs(desc):
+    desc = _raw(desc)
     case = evaluate.reference(desc, "step_15")
     period = desc.control.period
     run = _hand_run(desc, case)

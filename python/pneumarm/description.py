@@ -312,6 +312,17 @@ class PressureLoop:
 
 
 @dataclass(frozen=True)
+class SetpointFilter:
+    """``[controllers.setpoint_filter]``: joint set-points (the scorecard's steps) reach the
+    controller through a rate- (rad/s) and acceleration- (rad/s²) limited follower
+    (:mod:`pneumarm.setpoint_filter`; docs/design.md deviation 15); off: the raw step."""
+
+    enabled: bool = False
+    rate: float = 1.0
+    acceleration: float = 5.0
+
+
+@dataclass(frozen=True)
 class ControllerOptions:
     """``[controllers.options]``: the options beyond the paper for the LESO-based controllers
     (NPSMC, ADRC; docs/options.md), each off by default. ``feedforward``: the static muscle
@@ -347,6 +358,7 @@ class Controllers:
     observer_anti_windup: bool = False   # the LESO's conditional integration (observer.rs)
     pressure_loop: PressureLoop = PressureLoop(False, 0.03)
     options: ControllerOptions = ControllerOptions()
+    setpoint_filter: SetpointFilter = SetpointFilter()
 
     def input_gain_scale(self, kind: str, motor: bool) -> float:
         """b0 / nominal input gain of a LESO-based controller ``kind``."""
@@ -1010,7 +1022,8 @@ def _arm(canonical: dict) -> PhysicalArm:
 
 def _controllers(layers: _Layers, data: dict, model: PhysicalArm, plant: PhysicalArm) -> Controllers:
     t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "observer_anti_windup", "motor",
-                                             "options", *CONTROLLERS, "pressure_loop"))
+                                             "options", *CONTROLLERS, "pressure_loop",
+                                             "setpoint_filter"))
     motor = t.table("motor", ("input_gain_scale",))
     tables = {kind: t.table(kind, ("input_gain_scale", "derivative_filter", "defaults", "gains")) for kind in CONTROLLERS}
     gains: dict[str, dict[str, Any]] = {}
@@ -1045,7 +1058,13 @@ def _controllers(layers: _Layers, data: dict, model: PhysicalArm, plant: Physica
         tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where,
         observer_anti_windup=t.boolean("observer_anti_windup"),
         pressure_loop=_pressure_loop(t.table("pressure_loop", ("enabled", "time_constant")), model, plant),
-        options=_controller_options(t))
+        options=_controller_options(t), setpoint_filter=_setpoint_filter(t))
+
+
+def _setpoint_filter(t: _Table) -> SetpointFilter:
+    f = t.table("setpoint_filter", ("enabled", "rate", "acceleration"))
+    return SetpointFilter(f.boolean("enabled"), f.number("rate", lo=0.0, hi=100.0, lo_open=True),
+                          f.number("acceleration", lo=0.0, hi=1e4, lo_open=True))
 
 
 def _pressure_loop(t: _Table, model: PhysicalArm, plant: PhysicalArm) -> PressureLoop:

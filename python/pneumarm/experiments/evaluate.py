@@ -14,7 +14,10 @@ Paths (:data:`PATHS`):
 - ``waypoints``: rest-to-rest straight segments round the rectangle that bounds the default
   circle (2 r by 2 r, in the path's plane) at ``experiments.tracking.speed``;
 - ``step_15``, ``step_60``: joint-space set-points: from rest every joint steps to +15° (+60°;
-  at most 10° inside its upper limit) at 0.5 s, holds for 5 s, steps back to 0 and holds 5 s.
+  at most 10° inside its upper limit) at 0.5 s, holds for 5 s, steps back to 0 and holds 5 s;
+  with ``controllers.setpoint_filter`` on (the default) the steps reach the controllers through
+  its rate- and acceleration-limited follower (:mod:`pneumarm.setpoint_filter`), as a lab's
+  set-point interface does; the overshoot and settling are still measured against the step.
 
 The first five start with the approach from rest and are scored on the path only, exactly as
 Table 2 (:mod:`pneumarm.experiments.tracking`). A step cannot be tracked, so a set-point case is
@@ -52,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pneumarm import kinematics, models, plants, sweep, trajectory
+from pneumarm import kinematics, models, plants, setpoint_filter, sweep, trajectory
 from pneumarm.description import Description, apply_overrides, perturbed
 from pneumarm.experiments.setpoint import settling_time
 from pneumarm.experiments.tracking import POINTS
@@ -164,6 +167,9 @@ def _step_reference(desc: Description, degrees: float) -> CaseReference:
     up = (t >= STEP_REST) & (t < STEP_REST + STEP_HOLD)
     ref = np.zeros((n, len(desc.names), 3))
     ref[up, :, 0] = target
+    f = desc.controllers.setpoint_filter
+    if f.enabled:
+        ref = setpoint_filter.shape(ref[:, :, 0], period, f.rate, f.acceleration)
     first, second = STEP_REST + STEP_HOLD, STEP_REST + 2 * STEP_HOLD
     scored = ((t >= first - STEP_SCORED) & (t < first)) | (t >= second - STEP_SCORED)
     return CaseReference(ref, 0, scored, target)
