@@ -99,7 +99,8 @@ def test_tune_chooses_on_validation_and_records_its_study_and_provenance(planar,
     assert result["chosen"] == min(totals, key=totals.get)
     assert sum(j["validation_deg"] for j in result["joints"].values()) == pytest.approx(totals[result["chosen"]])
     assert result["provenance"] == {"command": ["test"], "seed": 0, "budget": 3, "robust": False, "workers": 1,
-                                    "storage": "study.log (journal file in --out)"}
+                                    "storage": "study.log (journal file in --out)", "battery": False,
+                                    "around": None, "combine": tuning.COMBINE_CANDIDATES}
     assert len(result["training"]) == 5 and len(result["validation"]) == 3
     assert [p.split(":")[0] for p in result["validation_paths_left_out"]] == ["lemniscate"], "beyond a 2R's reach"
     tuned = description.load(["examples/planar_2dof.toml", tmp_path / "gains.toml"])
@@ -162,3 +163,75 @@ def test_accurate_preset_loads_by_name_and_changes_only_gains(desc):
     assert len(robust_spread) == len(tuning.training_set(desc)) + 3
     assert [c.weight for c in robust_spread] == [1.0] * 5 + [tuning.ROBUST_WEIGHT] * 3
     assert all(c.desc.model is desc.model for c in robust_spread), "the spread perturbs the plant only"
+
+
+def test_battery_spread_trains_on_every_scorecard_plant_axis_at_both_ends(desc):
+    """Independent truth: the scorecard's own plants (experiments.evaluate.plant_case)."""
+    from pneumarm.experiments import evaluate
+    training = tuning.training_set(desc, battery=True)
+    plants = {c.plant: [] for c in training}
+    for c in training:
+        plants[c.plant].append(c.desc.plant.canonical)
+    for name in evaluate.PLANT_FACTORS:
+        assert evaluate.plant_case(desc, name).plant.canonical in plants["decoupled"], name
+    for name in ("nominal", "lag_0.5", "delay_2", "payload_3"):
+        assert evaluate.plant_case(desc, name).plant.canonical in plants["mujoco"], name
+    assert evaluate.plant_case(desc, "payload_3").plant.payload.mass == pytest.approx(3 * desc.plant.payload.mass)
+    assert all(c.desc.model.canonical == desc.model.canonical for c in training), "the plant only"
+    step = training[-1]
+    assert step.weight == tuning.STEP_WEIGHT and step.plant == "mujoco"
+    assert step.reference.reference == pytest.approx(evaluate.reference(desc, "step_60").reference)
+    assert len(step.reference.reference) - step.reference.path_start == 2000, "scored on the last 2 s"
+    assert len({c.seed for c in training}) == len(training)
+
+
+def test_battery_validation_shares_no_path_plant_or_seed_with_training_or_the_scorecard(desc):
+    from pneumarm.experiments import evaluate
+    training = tuning.training_set(desc, battery=True)
+    validation, skipped = tuning.validation_set(desc, battery=True)
+    assert skipped == [] and len(validation) == 8
+    assert not {c.seed for c in training} & {c.seed for c in validation}
+    train_refs = {c.reference.reference.tobytes() for c in training}
+    assert all(c.reference.reference.tobytes() not in train_refs for c in validation)
+    scorecard = [evaluate.plant_case(desc, p).plant.canonical for p in evaluate.PLANTS]
+    train_plants = [c.desc.plant.canonical for c in training]
+    for c in validation:
+        assert c.desc.plant.canonical not in train_plants and c.desc.plant.canonical not in scorecard, c.label
+    assert not set(tuning.BATTERY_RANDOM_SEEDS + tuning.BATTERY_VALIDATION_SEEDS) & set(evaluate.RANDOM_SEEDS.values())
+
+
+def test_search_around_the_gains_is_a_factor_each_way_within_the_global_ranges(desc):
+    own = asdict(desc.controllers.gains["npsmc"]["wrist"])
+    got = tuning.search_ranges(desc, "npsmc", "wrist", 4.0)
+    assert got["kp"] == pytest.approx((own["kp"] / 4, own["kp"] * 4))
+    assert got["kd"] == pytest.approx((own["kd"] / 4, tuning.SEARCH["npsmc"]["kd"][1])), "clipped at the range"
+    assert tuning.search_ranges(desc, "npsmc", "wrist", None) == tuning.SEARCH["npsmc"]
+    with pytest.raises(ValueError, match="around = 1.0"):
+        tuning.search_ranges(desc, "npsmc", "wrist", 1.0)
+
+
+def _ship_gains():
+    """scripts/ship_gains.py loaded from its file (scripts/ never goes on sys.path: its
+    numbers.py would shadow the standard library's)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("ship_gains", tuning.__file__.rsplit("python", 1)[0]
+                                                  + "scripts/ship_gains.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_ship_gains_replaces_one_table_in_place_and_refuses_bad_arguments(tmp_path):
+    ship = _ship_gains()
+    text = ("# head\n[controllers.pid.gains]   # comment kept\nbase = { kp = 1.0 }\nelbow = { kp = 2.0 }\n"
+            "[controllers.psmc.gains]\nbase = { kp = 3.0 }\n")
+    got = ship.replace_gains(text, "pid", {"base": {"kp": 10.0, "kd": 0.5}})
+    assert got == ("# head\n[controllers.pid.gains]   # comment kept\nbase = { kp = 10.0, kd = 0.5 }\n"
+                   "[controllers.psmc.gains]\nbase = { kp = 3.0 }\n")
+    assert ship.replace_gains(got, "psmc", {"hand": {"kp": 4.0}}).endswith("[controllers.psmc.gains]\nhand = { kp = 4.0 }\n")
+    with pytest.raises(ValueError, match="no \\[controllers.adrc.gains\\] table"):
+        ship.replace_gains(text, "adrc", {})
+    for bad, says in ((["--trials", "0"], "--trials = 0: must be >= 1"), (["--around", "1"], "--around = 1.0: must be > 1")):
+        p = subprocess.run([sys.executable, "scripts/ship_gains.py", *bad, "--out", str(tmp_path)],
+                           capture_output=True, text=True, cwd=tuning.__file__.rsplit("python", 1)[0])
+        assert p.returncode == 2 and p.stderr.strip() == f"ship_gains: {says}"

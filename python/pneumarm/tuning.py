@@ -27,6 +27,22 @@ the lemniscate and the circle at twice the speed, each on MuJoCo with every phys
 off by up to ±20 % (seeds 2000 and 2001) and on the decoupled arm with friction × 1.3 and the
 valves × 1.2. A path the arm cannot follow is left out and the result says so.
 
+**The battery spread** (``battery``, :func:`battery_training_set`, :func:`battery_validation_set`;
+how the shipped gains are made: ``scripts/ship_gains.py``): training covers every plant axis of
+the scorecard (``pneumarm evaluate``) at both ends of its range: valve lag and delay × 0.5 and
+× 2, payload × 0 and × 3, muscle force × 0.8 and × 1.2, friction × 2, each on the decoupled arm
+and, at the ends that hurt on the coupled arm (:data:`BATTERY_MUJOCO`: the faster valve, the
+longer delay, the heaviest payload), on MuJoCo, besides a ±20 % random MuJoCo plant (seed
+900) and a 60° joint step through the set-point filter on MuJoCo (stable throughout, scored
+on the last 2 s of its return hold as the scorecard scores it, weighted :data:`STEP_WEIGHT`), the
+rest weighted 1: a gain set is as good as its worst plant. Validation shares no path,
+seed or plant with it, all on MuJoCo: the lemniscate with lag × 0.7, payload × 2, friction × 1.5
+and a ±20 % random plant (seed 2000); the circle at twice the speed with delay × 1.6, force × 0.9,
+lag × 1.5 with delay × 0.7 and a random plant (seed 2001): the axes inside their ranges, at
+values the training never ran. The battery's own random plants (seeds
+1000-1003) and paths (but the default circle) stay unseen; its default-path plants at the
+axes' ends are in the training spread, so those scorecard numbers are in-sample.
+
 **Choice** (:func:`select`): the per-joint bests come from different trials and on the coupled
 arm may not work together, so each joint's best few candidates are tried with the others fixed
 (coordinate descent on the training score); every gain set this passes through, the first
@@ -121,9 +137,11 @@ def _reference(desc: Description) -> trajectory.JointReference:
     return trajectory.from_description(desc, kinematics.tracked(desc))
 
 
-def training_set(desc: Description, robust: bool = False) -> list[Case]:
-    """The cases a tuning searches on (see the module doc); case ``k`` draws its sensor noise
-    from seed ``k``."""
+def training_set(desc: Description, robust: bool = False, battery: bool = False) -> list[Case]:
+    """The cases a tuning searches on (see the module doc; ``battery``: the battery spread,
+    :func:`battery_training_set`); case ``k`` draws its sensor noise from seed ``k``."""
+    if battery:
+        return battery_training_set(desc)
     slow = {"valves.*.time_constant": 1.5, "valves.*.transport_delay": 1.5}
     last = {f"joints.{n}.link.mass": 0.7 for n in desc.names[-3:]}
     payload = {"payload.mass": 2.5} if desc.plant.payload.mass > 0 else {}
@@ -146,8 +164,11 @@ def training_set(desc: Description, robust: bool = False) -> list[Case]:
     return [Case(label, plant, d, ref, w, k) for k, (label, plant, d, w) in enumerate(plants_)]
 
 
-def validation_set(desc: Description) -> tuple[list[Case], list[str]]:
-    """The held-out cases (see the module doc) and a note for each path left out."""
+def validation_set(desc: Description, battery: bool = False) -> tuple[list[Case], list[str]]:
+    """The held-out cases (see the module doc; ``battery``: :func:`battery_validation_set`) and a
+    note for each path left out."""
+    if battery:
+        return battery_validation_set(desc)
     t = desc.experiments.tracking
     paths = [("lemniscate", ["experiments.tracking.path=lemniscate"]),
              ("circle at 2x speed", ["experiments.tracking.path=circle", f"experiments.tracking.lap_time={t.lap_time / 2!r}"])]
@@ -165,6 +186,99 @@ def validation_set(desc: Description) -> tuple[list[Case], list[str]]:
                               perturbed(d, random_factors(d, k, 0.2)), ref, 1.0, k))
         cases.append(Case(f"{name}, friction ×1.3, valves ×1.2, decoupled", "decoupled", perturbed(d, off), ref,
                           1.0, 3000 + len(cases)))
+    if not cases:
+        raise ValueError("tuning: no validation path can be followed by this arm: " + "; ".join(skipped))
+    return cases, skipped
+
+
+#: The battery spread's plant axes (see the module doc): factors on the plant's canonical keys;
+#: ``payload.mass`` scales the description's payload.
+BATTERY_AXES: dict[str, dict[str, float]] = {
+    "lag ×0.5": {"valves.*.time_constant": 0.5}, "lag ×2": {"valves.*.time_constant": 2.0},
+    "delay ×0.5": {"valves.*.transport_delay": 0.5}, "delay ×2": {"valves.*.transport_delay": 2.0},
+    "payload ×0": {"payload.mass": 0.0}, "payload ×3": {"payload.mass": 3.0},
+    "force ×0.8": {"muscles.*.force_scale": 0.8}, "force ×1.2": {"muscles.*.force_scale": 1.2},
+    "friction ×2": {"joints.*.coulomb_friction": 2.0, "joints.*.viscous_friction": 2.0},
+}
+#: The axes' ends also run on MuJoCo, where the coupled arm decides (the faster valve and the
+#: longer delay destabilised the wrist of the earlier gains, the heavy payload the shoulder).
+BATTERY_MUJOCO = ("lag ×0.5", "delay ×2", "payload ×3")
+#: Seeds of the battery spread's random ±20 % MuJoCo plants (training) and validation plants.
+BATTERY_RANDOM_SEEDS = (900,)
+BATTERY_VALIDATION_SEEDS = (2000, 2001)
+#: The joint step (deg) of the battery spread's set-point case, and its weight: a stability
+#: constraint more than a target (its held error after the return, several degrees with the
+#: earlier gains, would otherwise decide every joint's gains over the path's tenths).
+BATTERY_STEP = 60.0
+STEP_WEIGHT = 0.02
+#: Validation axes: inside the training ranges, at values the training never ran.
+#: Validation axes per path: inside the training ranges, at values the training never ran.
+BATTERY_VALIDATION_AXES: dict[str, dict[str, dict[str, float]]] = {
+    "lemniscate": {"lag ×0.7": {"valves.*.time_constant": 0.7}, "payload ×2": {"payload.mass": 2.0},
+                   "friction ×1.5": {"joints.*.coulomb_friction": 1.5, "joints.*.viscous_friction": 1.5}},
+    "circle at 2x speed": {"delay ×1.6": {"valves.*.transport_delay": 1.6}, "force ×0.9": {"muscles.*.force_scale": 0.9},
+                           "lag ×1.5, delay ×0.7": {"valves.*.time_constant": 1.5, "valves.*.transport_delay": 0.7}},
+}
+
+
+def scaled_plant(desc: Description, factors: dict[str, float]) -> Description:
+    """``desc`` with its plant scaled by ``factors`` (canonical keys; ``payload.mass`` scales
+    the description's payload, which :func:`perturbed` leaves out of the physical parameters)."""
+    factors = dict(factors)
+    if "payload.mass" in factors:
+        desc = apply_overrides(desc, [f"plant.payload.mass={desc.plant.payload.mass * factors.pop('payload.mass')!r}"])
+    return perturbed(desc, factors) if factors else desc
+
+
+def step_case_reference(desc: Description, degrees: float) -> trajectory.JointReference:
+    """The scorecard's joint step of ``degrees`` (``experiments.evaluate``: up from rest, hold,
+    back), through the description's set-point filter, as a tuning reference scored on the last
+    :data:`pneumarm.experiments.evaluate.STEP_SCORED` s (the held error; stability throughout)."""
+    from pneumarm.experiments import evaluate
+
+    name = f"step_{degrees:g}"
+    if name not in evaluate.STEPS:
+        raise ValueError(f"tuning: no battery step of {degrees} deg")
+    case = evaluate.reference(desc, name)
+    held = int(np.nonzero(case.scored)[0][-1]) + 1 - int(round(evaluate.STEP_SCORED / desc.control.period))
+    return trajectory.JointReference(path=None, reference=case.reference, orientation=np.eye(3), path_start=held)
+
+
+def battery_training_set(desc: Description) -> list[Case]:
+    """The battery spread's training cases (see the module doc); case ``k`` draws its noise from
+    seed ``k``, so that none is a validation or scorecard seed."""
+    ref = _reference(desc)
+    plants_ = [("nominal", "decoupled", desc, ref), ("nominal on MuJoCo", "mujoco", desc, ref)]
+    for label, factors in BATTERY_AXES.items():
+        d = scaled_plant(desc, factors)
+        plants_.append((label, "decoupled", d, ref))
+        if label in BATTERY_MUJOCO:
+            plants_.append((f"{label} on MuJoCo", "mujoco", d, ref))
+    plants_ += [(f"random ±20 % on MuJoCo (seed {k})", "mujoco", perturbed(desc, random_factors(desc, k, 0.2)), ref)
+                for k in BATTERY_RANDOM_SEEDS]
+    cases = [Case(label, plant, d, r, 1.0, k) for k, (label, plant, d, r) in enumerate(plants_)]
+    return cases + [Case(f"{BATTERY_STEP:g}° joint step on MuJoCo", "mujoco", desc,
+                         step_case_reference(desc, BATTERY_STEP), STEP_WEIGHT, len(cases))]
+
+
+def battery_validation_set(desc: Description) -> tuple[list[Case], list[str]]:
+    """The battery spread's held-out cases (see the module doc) and a note for each path left out."""
+    t = desc.experiments.tracking
+    paths = [("lemniscate", ["experiments.tracking.path=lemniscate"]),
+             ("circle at 2x speed", ["experiments.tracking.path=circle", f"experiments.tracking.lap_time={t.lap_time / 2!r}"])]
+    cases, skipped = [], []
+    for name, overrides in paths:
+        try:
+            d = apply_overrides(desc, overrides)
+            ref = _reference(d)
+        except ValueError as exc:
+            skipped.append(f"{name}: {' '.join(str(exc).split())}")
+            continue
+        k = BATTERY_VALIDATION_SEEDS[len(cases) and 1]
+        plants_ = [(label, scaled_plant(d, f)) for label, f in BATTERY_VALIDATION_AXES[name].items()]
+        plants_.append((f"random ±20 % (seed {k})", perturbed(d, random_factors(d, k, 0.2))))
+        for label, pd in plants_:
+            cases.append(Case(f"{name}, {label} on MuJoCo", "mujoco", pd, ref, 1.0, 3000 + len(cases)))
     if not cases:
         raise ValueError("tuning: no validation path can be followed by this arm: " + "; ".join(skipped))
     return cases, skipped
@@ -236,12 +350,14 @@ def open_storage(url: str | None, out: Path | None):
         raise ValueError(f"--storage = {url!r} cannot be opened: {why[:300]}") from None
 
 
-def fingerprint(desc: Description, kind: str, robust: bool) -> str:
+def fingerprint(desc: Description, kind: str, robust: bool, battery: bool = False) -> str:
     """What a study's trials depend on: both arms, control, the tracking experiment, the
     controller, the training set."""
     data = {"model": desc.model.canonical, "plant": desc.plant.canonical, "control": asdict(desc.control),
             "tracking": asdict(desc.experiments.tracking), "controller": kind, "robust": robust,
             "design": {k: v for k, v in asdict(desc.controllers).items() if k not in ("gains", "where")}}
+    if battery:
+        data["battery"] = True
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -250,23 +366,45 @@ def study_name(kind: str, joint: str) -> str:
     return f"pneumarm-{kind}-{joint}"
 
 
-def create_studies(desc: Description, kind: str, storage, trials: int, robust: bool) -> None:
-    """One study per joint in ``storage`` with the budget and fingerprint as attributes, the
-    description's gains enqueued as their first trial; an existing study of the same
-    description is resumed (its budget raised to ``trials``), one of another refused."""
+def search_ranges(desc: Description, kind: str, joint: str, around: float | None) -> dict[str, tuple[float, float]]:
+    """The search range of each of ``kind``'s gains on ``joint``: :data:`SEARCH`, or with
+    ``around`` the description's gain ÷/× ``around`` within it (a refinement: a budget of a few
+    hundred trials cannot search five decades of five gains)."""
+    if around is None:
+        return dict(SEARCH[kind])
+    if not around > 1.0:
+        raise ValueError(f"around = {around}: must be > 1")
+    own = asdict(desc.controllers.gains[kind][joint])
+    out = {}
+    for key, (lo, hi) in SEARCH[kind].items():
+        g = min(max(own[key], lo), hi)
+        out[key] = (max(lo, g / around), min(hi, g * around))
+    return out
+
+
+def create_studies(desc: Description, kind: str, storage, trials: int, robust: bool, battery: bool = False,
+                   around: float | None = None) -> None:
+    """One study per joint in ``storage`` with the budget, the training spread, the search
+    ranges (:func:`search_ranges`) and the fingerprint as attributes, the description's gains
+    enqueued as their first trial; an existing study of the same description is resumed (its
+    budget raised to ``trials``), one of another refused."""
     import optuna
 
     _check(kind, trials)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    training_set(desc, robust)  # a path the arm cannot follow fails here, before any study exists
-    mark = fingerprint(desc, kind, robust)
+    training_set(desc, robust, battery)  # a path the arm cannot follow fails here, before any study exists
+    mark = fingerprint(desc, kind, robust, battery)
     for n in desc.names:
         s = optuna.create_study(storage=storage, study_name=study_name(kind, n), load_if_exists=True)
         old = s.user_attrs.get("fingerprint")
         if old is None:
+            ranges = search_ranges(desc, kind, n, around)
             s.set_user_attr("fingerprint", mark)
             s.set_user_attr("robust", robust)
-            s.enqueue_trial(asdict(desc.controllers.gains[kind][n]))
+            s.set_user_attr("battery", battery)
+            s.set_user_attr("search", {k: list(v) for k, v in ranges.items()})
+            s.enqueue_trial({k: min(max(v, ranges[k][0]), ranges[k][1])
+                             for k, v in asdict(desc.controllers.gains[kind][n]).items()})
         elif old != mark:
             raise ValueError(f"tuning: the storage's study {study_name(kind, n)!r} was made for another description "
                              f"or controller setting (fingerprint {old}, this one {mark}); use another --storage")
@@ -301,12 +439,22 @@ def load_studies(desc: Description, kind: str, storage, seed: int = 0) -> tuple[
             raise ValueError(f"tuning: the storage has no study {study_name(kind, n)!r}; start one with "
                              f"`pneumarm tune --controller {kind} --storage ...`") from None
     robust = bool(studies[desc.names[0]].user_attrs.get("robust", False))
-    mark = fingerprint(desc, kind, robust)
+    mark = fingerprint(desc, kind, robust, _battery(studies))
     for n, s in studies.items():
         if s.user_attrs.get("fingerprint") != mark:
             raise ValueError(f"tuning: study {study_name(kind, n)!r} was made for another description (fingerprint "
                              f"{s.user_attrs.get('fingerprint')}, this one {mark}); pass the same --config and --set")
     return studies, robust
+
+
+def _battery(studies: dict) -> bool:
+    """Whether ``studies`` train on the battery spread."""
+    return bool(next(iter(studies.values())).user_attrs.get("battery", False))
+
+
+def _ranges(study, kind: str) -> dict[str, tuple[float, float]]:
+    """The search ranges a study was made with (:data:`SEARCH` for a study made before they were kept)."""
+    return {k: tuple(v) for k, v in study.user_attrs.get("search", SEARCH[kind]).items()}
 
 
 def work(desc: Description, kind: str, storage, seed: int = 0, progress: bool = True) -> int:
@@ -316,7 +464,8 @@ def work(desc: Description, kind: str, storage, seed: int = 0, progress: bool = 
     import optuna
 
     studies, robust = load_studies(desc, kind, storage, seed)
-    cases = training_set(desc, robust)
+    cases = training_set(desc, robust, _battery(studies))
+    ranges = {n: _ranges(s, kind) for n, s in studies.items()}
     first = studies[desc.names[0]]
     budget = int(first.user_attrs["budget"])
     done = 0
@@ -325,7 +474,7 @@ def work(desc: Description, kind: str, storage, seed: int = 0, progress: bool = 
     while min(len(_finished(s)) for s in studies.values()) < budget:
         asked = {n: s.ask() for n, s in studies.items()}
         try:
-            proposal = {n: {key: t.suggest_float(key, lo, hi, log=True) for key, (lo, hi) in SEARCH[kind].items()}
+            proposal = {n: {key: t.suggest_float(key, lo, hi, log=True) for key, (lo, hi) in ranges[n].items()}
                         for n, t in asked.items()}
             per_joint = worst(cases, scores(cases, kind, proposal))
         except BaseException:
@@ -342,14 +491,16 @@ def work(desc: Description, kind: str, storage, seed: int = 0, progress: bool = 
     return done
 
 
-def select(desc: Description, kind: str, storage, progress: bool = True) -> dict:
-    """The gains chosen from the finished trials of ``kind``'s studies (see the module doc),
-    with every candidate's training and validation scores."""
+def select(desc: Description, kind: str, storage, progress: bool = True, combine: int = COMBINE_CANDIDATES) -> dict:
+    """The gains chosen from the finished trials of ``kind``'s studies (see the module doc;
+    ``combine`` candidates per joint in the coupled stage), with every candidate's training and
+    validation scores."""
     import optuna
 
     studies, robust = load_studies(desc, kind, storage)
-    training = training_set(desc, robust)
-    validation, skipped = validation_set(desc)
+    battery = _battery(studies)
+    training = training_set(desc, robust, battery)
+    validation, skipped = validation_set(desc, battery)
     names = desc.names
     finished = {n: sorted(_finished(s), key=lambda t: t.value) for n, s in studies.items()}
     if any(not f for f in finished.values()):
@@ -363,10 +514,10 @@ def select(desc: Description, kind: str, storage, progress: bool = True) -> dict
 
     candidates = [("best of each joint's study, together", chosen, combined)]
     order = [names[i] for i in np.argsort(-worst(training, combined))]
-    steps = tqdm(total=sum(min(COMBINE_CANDIDATES, len(f)) for f in finished.values()), desc=f"combining {kind}",
+    steps = tqdm(total=sum(min(combine, len(f)) for f in finished.values()), desc=f"combining {kind}",
                  unit="run", disable=not progress)
     for n in order:
-        for t in finished[n][:COMBINE_CANDIDATES]:
+        for t in finished[n][:combine]:
             steps.update()
             if t.params == chosen[n]:
                 continue
@@ -414,19 +565,22 @@ def select(desc: Description, kind: str, storage, progress: bool = True) -> dict
 
 def tune(desc: Description, kind: str, trials: int, out: Path | None = None, seed: int = 0,
          progress: bool = True, robust: bool = False, storage_url: str | None = None,
-         provenance: dict | None = None, workers: list[list[str]] = ()) -> dict:
+         provenance: dict | None = None, workers: list[list[str]] = (), battery: bool = False,
+         around: float | None = None, combine: int = COMBINE_CANDIDATES) -> dict:
     """Tunes ``kind``'s gains of every joint (see the module doc): creates or resumes the
     studies in ``storage_url`` (default: ``out/study.log``), works on them here and in a
     process per command of ``workers`` (``pneumarm tune-worker`` command lines) until the
     budget of ``trials`` per joint, chooses on the validation set. Returns, and writes into
     ``out`` as ``tuning.json`` and ``gains.toml`` (a ``--config`` file), the chosen gains with
-    their scores and ``provenance`` (with the seed, budget and storage)."""
+    their scores and ``provenance`` (with the seed, budget and storage). ``battery``: the
+    battery spread; ``around``: search within that factor of the description's gains
+    (:func:`search_ranges`); ``combine``: candidates per joint in the coupled stage."""
     import subprocess
     import sys
 
     _check(kind, trials)
     storage = open_storage(storage_url, out)
-    create_studies(desc, kind, storage, trials, robust)
+    create_studies(desc, kind, storage, trials, robust, battery, around)
     procs = [subprocess.Popen(cmd, stdout=subprocess.DEVNULL) for cmd in workers]
     try:
         work(desc, kind, storage, seed, progress)
@@ -439,8 +593,9 @@ def tune(desc: Description, kind: str, trials: int, out: Path | None = None, see
             if p.poll() is None:
                 p.terminate()
                 p.wait()
-    result = select(desc, kind, storage, progress)
+    result = select(desc, kind, storage, progress, combine)
     result["provenance"] = {**(provenance or {}), "seed": seed, "budget": trials, "robust": robust,
+                            "battery": battery, "around": around, "combine": combine,
                             "workers": 1 + len(procs), "storage": storage_url or "study.log (journal file in --out)"}
     if out is not None:
         write_json(out / "tuning.json", result)

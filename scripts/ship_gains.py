@@ -1,0 +1,225 @@
+"""Regenerates every controller's shipped gains, one procedure and one budget for all four.
+
+    nice -n 10 python scripts/ship_gains.py --out out/ship            # tune, choose, write the gains
+    python scripts/ship_gains.py --smoke --out out/ship-smoke --no-write  # a few trials: does it run
+
+Per controller (NPSMC, PID, PSMC, linear ADRC): ``pneumarm.tuning.tune`` on the battery spread
+(``battery=True``: every plant axis of the scorecard at both ends of its range, random plants
+and a filtered 60° step; docs/tuning.md), ``--trials`` trials per joint searched within
+``--around`` of the gains shipped before, the coupled stage over ``--combine`` candidates per
+joint, the choice on the held-out validation cases. Then, for the LESO-based controllers, the
+chosen gains are scored on the same validation cases with each option variant of
+``[controllers.options]`` (:data:`OPTION_VARIANTS`), and the lowest validation total is
+recorded as the variant that wins (the scorecard is not used for any choice).
+
+Writes the chosen gains into ``python/pneumarm/data/reference_arm.toml`` (its
+``[controllers.<kind>.gains]`` tables, replaced in place) and their provenance into
+``python/pneumarm/data/shipped_gains.json``: the command, seed, budget, the training and
+validation cases, every candidate's scores, the option variants' validation totals; and
+OUT/<kind>/ (the optuna study, ``tuning.json``, ``gains.toml``). and a summary for the docs into ``results/reference/ship_gains.json``
+(``--summary-only`` rewrites it from the provenance). ``--no-write`` leaves
+``python/pneumarm/data/`` alone. Ctrl-C or SIGTERM stops the tuning (the finished trials stay
+in OUT/<kind>/study.log; running the same command again resumes them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+# This folder holds numbers.py, which would shadow the standard library's `numbers` (numpy needs it).
+if sys.path and Path(sys.path[0]).resolve() == ROOT / "scripts":
+    sys.path.pop(0)
+
+CONTROLLERS = ("npsmc", "pid", "psmc", "adrc")
+#: Option variants scored on validation for the LESO-based controllers (``--set`` overrides).
+OPTION_VARIANTS = {
+    "none": [],
+    "valve_preview": ["controllers.options.valve_preview=true"],
+    "feedforward_preview": ["controllers.options.feedforward=true", "controllers.options.valve_preview=true"],
+}
+LESO = ("npsmc", "adrc")
+ARM = ROOT / "python" / "pneumarm" / "data" / "reference_arm.toml"
+PROVENANCE = ROOT / "python" / "pneumarm" / "data" / "shipped_gains.json"
+#: The summary the docs quote (numbers markers read results/ only).
+SUMMARY = ROOT / "results" / "reference" / "ship_gains.json"
+
+
+def summary(provenance: dict) -> dict:
+    """Per controller: budget, trials, seed, the choice and its training (in-sample) and
+    validation (held-out) totals, the description's former gains' totals, the option variants'
+    validation totals and the winner."""
+    out = {}
+    for kind, r in provenance.items():
+        totals = {c["label"]: c for c in r["candidates"]}
+        chosen, former = totals[r["chosen"]], totals.get("the description's gains")
+        out[kind] = {"budget": r["budget"], "seed": r["provenance"]["seed"], "around": r["provenance"]["around"],
+                     "finished_trials": min(r["finished_trials"].values()), "chosen": r["chosen"],
+                     "training_total_deg": chosen["training_total_deg"],
+                     "validation_total_deg": chosen["validation_total_deg"],
+                     "former_training_total_deg": former["training_total_deg"] if former else None,
+                     "former_validation_total_deg": former["validation_total_deg"] if former else None,
+                     "training_cases": len(r["training"]), "validation_cases": len(r["validation"]),
+                     "command": " ".join(r["provenance"]["command"]), "date": r.get("date")}
+        if "options_validation_deg" in r:
+            out[kind]["options_validation_deg"] = r["options_validation_deg"]
+            out[kind]["options_winner"] = r["options_winner"]
+    return out
+
+
+def replace_gains(text: str, kind: str, gains: dict[str, dict[str, float]]) -> str:
+    """``text`` (a description file) with the entries of its ``[controllers.<kind>.gains]`` table
+    replaced by ``gains`` (joint -> gains), the header line and its comment kept."""
+    from pneumarm import tuning
+
+    header = re.compile(rf"^\[controllers\.{kind}\.gains\][^\n]*\n", re.M)
+    m = header.search(text)
+    if m is None:
+        raise ValueError(f"{ARM.name}: no [controllers.{kind}.gains] table")
+    end = re.compile(r"^\[", re.M).search(text, m.end())
+    stop = end.start() if end else len(text)
+    body = tuning.gains_toml({kind: gains}).split("\n", 1)[1].rstrip("\n") + "\n"
+    return text[:m.end()] + body + text[stop:]
+
+
+def options_validation(desc, kind: str, gains: dict[str, dict]) -> dict[str, float]:
+    """Validation total (deg, :func:`pneumarm.tuning.select`'s measure) of ``gains`` with each
+    option variant on."""
+    from pneumarm import tuning
+    from pneumarm.description import apply_overrides
+
+    totals = {}
+    for name, overrides in OPTION_VARIANTS.items():
+        d = apply_overrides(desc, overrides) if overrides else desc
+        cases, _ = tuning.validation_set(d, battery=True)
+        totals[name] = float(tuning.worst(cases, tuning.scores(cases, kind, gains)).sum())
+    return totals
+
+
+def ship_one(kind: str, args: argparse.Namespace, command: list[str], progress: bool) -> dict:
+    """Tunes ``kind`` as the module doc says; its result (``tuning.json``) with the option
+    variants' validation totals for a LESO-based controller."""
+    from pneumarm import description, tuning
+
+    desc = description.load()
+    out = args.out / kind
+    out.mkdir(parents=True, exist_ok=True)
+    url = str(out / "study.log")
+    workers = [[sys.executable, "-m", "pneumarm.cli", "tune-worker", "--controller", kind, "--storage", url,
+                "--seed", str(args.seed + 1000 * k), "--quiet"] for k in range(1, args.workers)]
+    r = tuning.tune(desc, kind, args.trials, out, seed=args.seed, robust=False, storage_url=url, workers=workers,
+                    battery=True, around=args.around, combine=args.combine, progress=progress,
+                    provenance={"command": command, "git_commit": _git_commit()})
+    if kind in LESO:
+        r["options_validation_deg"] = options_validation(desc, kind, {n: j["gains"] for n, j in r["joints"].items()})
+        r["options_winner"] = min(r["options_validation_deg"], key=r["options_validation_deg"].get)
+    return r
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt("terminated")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, default=Path("out/ship"), help="output folder (studies, tuning.json)")
+    p.add_argument("--trials", type=int, default=16, help="trials per joint and controller (the budget)")
+    p.add_argument("--seed", type=int, default=0, help="TPE seed")
+    p.add_argument("--around", type=float, default=4.0, help="search within this factor of the shipped gains")
+    p.add_argument("--combine", type=int, default=2, help="candidates per joint in the coupled stage")
+    p.add_argument("--workers", type=int, default=1, help="processes per study (this one and tune-workers)")
+    p.add_argument("--jobs", type=int, default=1, help="controllers tuned at once, each in its own process")
+    p.add_argument("--controller", action="append", choices=CONTROLLERS, help="only these (repeatable; default all)")
+    p.add_argument("--smoke", action="store_true", help="two trials, one candidate: checks that it runs")
+    p.add_argument("--no-write", action="store_true", help="leave python/pneumarm/data/ unchanged")
+    p.add_argument("--summary-only", action="store_true",
+                   help=f"only rewrite {SUMMARY.relative_to(ROOT)} from {PROVENANCE.relative_to(ROOT)}")
+    args = p.parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminate)
+    for name, value, lo in (("--trials", args.trials, 1), ("--combine", args.combine, 1), ("--workers", args.workers, 1),
+                           ("--jobs", args.jobs, 1)):
+        if value < lo:
+            print(f"ship_gains: {name} = {value}: must be >= {lo}", file=sys.stderr)
+            return 2
+    if not args.around > 1.0:
+        print(f"ship_gains: --around = {args.around}: must be > 1", file=sys.stderr)
+        return 2
+    if args.smoke:
+        args.trials, args.combine = 2, 1
+    if args.summary_only:
+        import json
+
+        from pneumarm import results
+        results.write_json(SUMMARY, summary(json.loads(PROVENANCE.read_text())))
+        return 0
+
+    import json
+
+    import multiprocessing
+
+    from pneumarm import results
+
+    kinds = args.controller or list(CONTROLLERS)
+    command = ["python", "scripts/ship_gains.py", *(sys.argv[1:] if argv is None else argv)]
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"ship_gains: --out {str(args.out)!r} cannot be created: {exc.strerror}", file=sys.stderr)
+        return 2
+    shipped = {}
+    pool = None
+    try:
+        if args.jobs == 1:
+            done = ((kind, ship_one(kind, args, command, True)) for kind in kinds)
+        else:
+            pool = multiprocessing.get_context("spawn").Pool(min(args.jobs, len(kinds)))
+            pending = {kind: pool.apply_async(ship_one, (kind, args, command, False)) for kind in kinds}
+            done = ((kind, job.get()) for kind, job in pending.items())
+        for kind, r in done:
+            shipped[kind] = r
+            best = next(c for c in r["candidates"] if c["label"] == r["chosen"])
+            print(f"{kind}: chose {r['chosen']}: training {best['training_total_deg']:.3f} deg (in-sample), "
+                  f"validation {best['validation_total_deg']:.3f} deg"
+                  + (f"; options on validation: {r['options_validation_deg']}" if kind in LESO else ""))
+    except KeyboardInterrupt:
+        print("ship_gains: interrupted; the finished trials are kept in the studies, nothing written to "
+              "python/pneumarm/data/", file=sys.stderr)
+        return 130
+    except ValueError as exc:
+        print(f"ship_gains: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+    if args.no_write:
+        return 0
+    text = ARM.read_text()
+    for kind, r in shipped.items():
+        text = replace_gains(text, kind, {n: j["gains"] for n, j in r["joints"].items()})
+    results.write_text(ARM, text)
+    old = json.loads(PROVENANCE.read_text()) if PROVENANCE.exists() else {}
+    old.update({kind: {**r, "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+                for kind, r in shipped.items()})
+    results.write_json(PROVENANCE, old)
+    results.write_json(SUMMARY, summary(old))
+    print(f"gains written into {ARM.relative_to(ROOT)}, provenance into {PROVENANCE.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
