@@ -61,7 +61,14 @@ def test_score_adds_saturation_and_chattering_to_the_error_as_documented():
     assert got[0] == pytest.approx(0.3 + 0.25 * tuning.SATURATION_WEIGHT + chatter0 * tuning.CHATTER_WEIGHT)
     assert got[1] == pytest.approx(0.2 + chatter1 * tuning.CHATTER_WEIGHT)
     assert list(tuning.joint_scores(run, ref, limits, t, abort_error=np.radians(4))) == [tuning.UNSTABLE_SCORE, got[1]]
-    assert list(tuning.joint_scores({**run, "stable": False}, ref, limits, t, 1.0)) == [tuning.UNSTABLE_SCORE] * 2
+    # A run that did not finish: the joint that ended it takes the whole score, the other a tenth.
+    bystander = tuning.UNSTABLE_SCORE * tuning.BYSTANDER_FRACTION
+    unfinished = {**run, "stable": False, "completed": k}
+    assert list(tuning.joint_scores(unfinished, ref, limits, t, 1.0)) == [tuning.UNSTABLE_SCORE, bystander], \
+        "no fault named: the largest error (joint 0's 5 deg) ended it"
+    stopped = {**unfinished, "safety": {"first_fault": {"joint": "b", "reason": "velocity_limit"}}}
+    assert list(tuning.joint_scores(stopped, ref, limits, t, 1.0, ["a", "b"])) == [bystander, tuning.UNSTABLE_SCORE]
+    assert tuning.BYSTANDER_FRACTION < 1
 
 
 def test_validation_cases_share_no_path_plant_or_seed_with_training(desc):

@@ -13,7 +13,9 @@ along the path (Table 2's measure; the approach from rest only has to stay stabl
 :data:`SATURATION_WEIGHT` deg per unit of the fraction of time the command sits at a limit,
 plus :data:`CHATTER_WEIGHT` deg per unit of the command's total variation per second over its
 range (valve chattering wears valves and excites the arm); a run that passes
-``experiments.tracking.abort_error`` or does not finish scores :data:`UNSTABLE_SCORE`. A gain
+``experiments.tracking.abort_error`` or ends the run (its supervisor's fault, or the largest
+error of a run that went non-finite) scores :data:`UNSTABLE_SCORE`, the other joints of a run
+that did not finish :data:`BYSTANDER_FRACTION` of it. A gain
 set's score for a joint over a set of cases is the largest weighted case score.
 
 **Training** (:func:`training_set`): the description's path on the nominal decoupled plant,
@@ -102,6 +104,12 @@ COMBINE_CANDIDATES = 6
 
 #: Score of a joint whose run did not finish (deg).
 UNSTABLE_SCORE = 1e3
+
+#: Fraction of :data:`UNSTABLE_SCORE` a joint scores when another joint ended the run: on the
+#: coupled arm one joint's failure stops all, and a study of each joint has to learn which of
+#: its own gains failed (with the whole score for every joint, every study saw 1000 whenever
+#: any joint of the trial failed, and none learned anything).
+BYSTANDER_FRACTION = 0.1
 
 #: deg added per unit of the fraction of time a joint's command is saturated: 10 % of the
 #: path at a limit costs 0.1 deg, about the size of a good joint's error.
@@ -284,12 +292,32 @@ def battery_validation_set(desc: Description) -> tuple[list[Case], list[str]]:
     return cases, skipped
 
 
+def unstable_scores(run: dict, names: list[str] | None, n: int) -> np.ndarray:
+    """The scores of a run that did not finish: :data:`UNSTABLE_SCORE` for the joint that ended
+    it (its supervisor's first fault, else the largest error before the end), the
+    :data:`BYSTANDER_FRACTION` of it for the others."""
+    out = np.full(n, UNSTABLE_SCORE * BYSTANDER_FRACTION)
+    fault = (run.get("safety") or {}).get("first_fault")
+    if fault and names and fault.get("joint") in names:
+        out[names.index(fault["joint"])] = UNSTABLE_SCORE
+        return out
+    error = np.abs(np.asarray(run["angle"])[:run.get("completed")] - np.asarray(run["reference"])[:run.get("completed")])
+    error = np.where(np.isfinite(error), error, np.inf)
+    if len(error):
+        out[int(np.argmax(error.max(axis=0)))] = UNSTABLE_SCORE
+    else:
+        out[:] = UNSTABLE_SCORE
+    return out
+
+
 def joint_scores(run: dict, reference: trajectory.JointReference, limits: np.ndarray, period: float,
-                 abort_error: float) -> np.ndarray:
+                 abort_error: float, names: list[str] | None = None) -> np.ndarray:
     """Each joint's score (deg, see the module doc) of a simulation ``run`` (``plants.simulate``)
-    along ``reference``, with command ``limits`` (n, 2) and control ``period`` (s)."""
+    along ``reference``, with command ``limits`` (n, 2) and control ``period`` (s); ``names``
+    (the joints) lets a supervisor's fault name the joint that ended an unfinished run
+    (:func:`unstable_scores`)."""
     if not run["stable"]:
-        return np.full(len(limits), UNSTABLE_SCORE)
+        return unstable_scores(run, names, len(limits))
     error = np.abs(run["angle"] - run["reference"])
     command = run["command"]
     span = limits[:, 1] - limits[:, 0]
@@ -307,7 +335,7 @@ def case_scores(case: Case, kind: str, gains: dict | None = None) -> np.ndarray:
     r = plants.simulate(d, case.plant, kind, case.reference.reference, seed=case.seed, progress=False,
                         gains=gains, abort_error=math.inf)
     limits = np.array([models.command_limits(d, n) for n in d.names])
-    return joint_scores(r, case.reference, limits, d.control.period, d.experiments.tracking.abort_error)
+    return joint_scores(r, case.reference, limits, d.control.period, d.experiments.tracking.abort_error, list(d.names))
 
 
 def scores(cases: list[Case], kind: str, gains: dict[str, dict] | None = None) -> np.ndarray:
