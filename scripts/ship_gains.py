@@ -17,7 +17,9 @@ Writes the chosen gains into ``python/pneumarm/data/reference_arm.toml`` (its
 ``python/pneumarm/data/shipped_gains.json``: the command, seed, budget, the training and
 validation cases, every candidate's scores, the option variants' validation totals; and
 OUT/<kind>/ (the optuna study, ``tuning.json``, ``gains.toml``). and a summary for the docs into ``results/reference/ship_gains.json``
-(``--summary-only`` rewrites it from the provenance). ``--no-write`` leaves
+(``--summary-only`` rewrites it from the provenance, with issue 10's targets from the
+scorecard in ``results/reference/evaluate.json`` against ``evaluate_former_gains.json``, the
+scorecard of the gains shipped before). ``--no-write`` leaves
 ``python/pneumarm/data/`` alone. Ctrl-C or SIGTERM stops the tuning (the finished trials stay
 in OUT/<kind>/study.log; running the same command again resumes them).
 """
@@ -51,6 +53,51 @@ PROVENANCE = ROOT / "python" / "pneumarm" / "data" / "shipped_gains.json"
 SUMMARY = ROOT / "results" / "reference" / "ship_gains.json"
 
 
+#: Issue 10's targets for NPSMC (mm, mm, deg): the paper's p95 over the plants, the nominal path.
+PAPER_P95_MM, NOMINAL_MM, NOMINAL_JOINT_DEG = 8.68, 2.0, 0.15
+#: The scorecard of the shipped gains (``pneumarm reproduce --evaluate``, kept by numbers.py) and
+#: that of the gains shipped before this procedure (the comparison the docs quote).
+SCORECARD = ROOT / "results" / "reference" / "evaluate.json"
+FORMER_SCORECARD = ROOT / "results" / "reference" / "evaluate_former_gains.json"
+
+
+def scorecard_digest(card: dict) -> dict:
+    """Per controller, the scorecard numbers issue 10's targets are about, and (NPSMC) whether
+    each target is met; the chattering target compares with ``former`` (the paper's NPSMC
+    without options, the gains shipped before)."""
+    s, nominal = card["summary"], card["default_nominal"]
+    out = {}
+    for kind in card["controllers"]:
+        ev = nominal.get(kind) or {}
+        metrics = s["default_path"][kind]["metrics"]
+        out[kind] = {"stable_all": s["all"][kind]["stable_fraction"],
+                     "stable_all_cases": s["all"][kind]["stable"], "cases": s["all"][kind]["cases"],
+                     "stable_default_path": s["default_path"][kind]["stable_fraction"],
+                     "default_path_p95_mm": (metrics.get("end_effector_max_mm") or {}).get("p95"),
+                     "nominal_mm": ev.get("end_effector_max_mm"), "nominal_joint_deg": ev.get("joint_max_deg"),
+                     "chattering_median_v_per_s": (s["all"][kind]["metrics"].get("chattering_v_per_s") or {}).get("median"),
+                     "saturation_median_s": (s["all"][kind]["metrics"].get("saturation_s") or {}).get("median"),
+                     "saturation_worst_s": (s["all"][kind]["metrics"].get("saturation_s") or {}).get("worst"),
+                     "unstable": s["all"][kind]["unstable"]}
+    return out
+
+
+def targets(now: dict, former: dict) -> dict:
+    """Issue 10's targets for NPSMC, met or not, from :func:`scorecard_digest` of the shipped
+    gains (``now``) and of the former ones."""
+    n, f = now["npsmc"], former["npsmc"]
+    return {"stable_everywhere": n["stable_all"] == 1.0,
+            "p95_within_paper": n["default_path_p95_mm"] is not None and n["default_path_p95_mm"] <= PAPER_P95_MM,
+            "nominal_within_2mm": n["nominal_mm"] is not None and n["nominal_mm"] <= NOMINAL_MM,
+            "joints_within_0_15deg": n["nominal_joint_deg"] is not None and n["nominal_joint_deg"] <= NOMINAL_JOINT_DEG,
+            "chattering_not_higher": n["chattering_median_v_per_s"] <= f["chattering_median_v_per_s"]}
+
+
+PRESET_HEADER = """# Preset `{name}`: the gains of `python scripts/ship_gains.py --preset {name}` (docs/tuning.md),
+# their provenance in gains_{name}.json. Use with `--config {name}`.
+"""
+
+
 def summary(provenance: dict) -> dict:
     """Per controller: budget, trials, seed, the choice and its training (in-sample) and
     validation (held-out) totals, the description's former gains' totals, the option variants'
@@ -70,6 +117,11 @@ def summary(provenance: dict) -> dict:
         if "options_validation_deg" in r:
             out[kind]["options_validation_deg"] = r["options_validation_deg"]
             out[kind]["options_winner"] = r["options_winner"]
+    if SCORECARD.exists() and FORMER_SCORECARD.exists():
+        import json
+
+        now, former = (scorecard_digest(json.loads(p.read_text())) for p in (SCORECARD, FORMER_SCORECARD))
+        out["scorecard"], out["former_scorecard"], out["targets"] = now, former, targets(now, former)
     return out
 
 
@@ -146,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--controller", action="append", choices=CONTROLLERS, help="only these (repeatable; default all)")
     p.add_argument("--smoke", action="store_true", help="two trials, one candidate: checks that it runs")
     p.add_argument("--no-write", action="store_true", help="leave python/pneumarm/data/ unchanged")
+    p.add_argument("--preset", metavar="NAME", help="write the gains into the preset python/pneumarm/data/"
+                   "gains_NAME.toml (`--config NAME`) and its provenance beside it, not into the reference arm")
     p.add_argument("--summary-only", action="store_true",
                    help=f"only rewrite {SUMMARY.relative_to(ROOT)} from {PROVENANCE.relative_to(ROOT)}")
     args = p.parse_args(argv)
@@ -160,11 +214,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.smoke:
         args.trials, args.combine = 2, 1
+    if args.preset is not None and not re.fullmatch(r"[a-z][a-z0-9_]*", args.preset):
+        print(f"ship_gains: --preset = {args.preset!r}: must be lower-case letters, digits and _", file=sys.stderr)
+        return 2
     if args.summary_only:
         import json
 
         from pneumarm import results
-        results.write_json(SUMMARY, summary(json.loads(PROVENANCE.read_text())))
+        source = PROVENANCE if args.preset is None else PROVENANCE.with_name(f"gains_{args.preset}.json")
+        results.write_json(SUMMARY, summary(json.loads(source.read_text())))
         return 0
 
     import json
@@ -208,16 +266,19 @@ def main(argv: list[str] | None = None) -> int:
             pool.join()
     if args.no_write:
         return 0
-    text = ARM.read_text()
+    target = ARM if args.preset is None else ROOT / "python" / "pneumarm" / "data" / f"gains_{args.preset}.toml"
+    text = target.read_text() if target.exists() else PRESET_HEADER.format(name=args.preset) + "".join(
+        f"[controllers.{k}.gains]\n" for k in CONTROLLERS)
     for kind, r in shipped.items():
         text = replace_gains(text, kind, {n: j["gains"] for n, j in r["joints"].items()})
-    results.write_text(ARM, text)
-    old = json.loads(PROVENANCE.read_text()) if PROVENANCE.exists() else {}
+    results.write_text(target, text)
+    provenance = PROVENANCE if args.preset is None else PROVENANCE.with_name(f"gains_{args.preset}.json")
+    old = json.loads(provenance.read_text()) if provenance.exists() else {}
     old.update({kind: {**r, "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
                 for kind, r in shipped.items()})
-    results.write_json(PROVENANCE, old)
+    results.write_json(provenance, old)
     results.write_json(SUMMARY, summary(old))
-    print(f"gains written into {ARM.relative_to(ROOT)}, provenance into {PROVENANCE.relative_to(ROOT)}")
+    print(f"gains written into {target.relative_to(ROOT)}, provenance into {provenance.relative_to(ROOT)}")
     return 0
 
 

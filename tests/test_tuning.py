@@ -242,3 +242,14 @@ def test_ship_gains_replaces_one_table_in_place_and_refuses_bad_arguments(tmp_pa
         p = subprocess.run([sys.executable, "scripts/ship_gains.py", *bad, "--out", str(tmp_path)],
                            capture_output=True, text=True, cwd=tuning.__file__.rsplit("python", 1)[0])
         assert p.returncode == 2 and p.stderr.strip() == f"ship_gains: {says}"
+
+
+def test_a_validation_tie_goes_to_the_lower_training_total():
+    """Two candidates unstable on the same validation case score the same there: the one
+    with fewer training failures wins (hand-made score tables, weights 1)."""
+    case = tuning.Case("c", "decoupled", None, None, 1.0, 0)
+    a = {"training": np.array([[1000.0, 100.0]]), "validation": np.array([[1000.0, 0.2]])}
+    b = {"training": np.array([[100.0, 100.0]]), "validation": np.array([[1000.0, 0.2]])}
+    c = {"training": np.array([[1000.0, 1000.0]]), "validation": np.array([[0.3, 0.2]])}
+    assert min([a, b], key=lambda r: tuning.choice_key([case], [case], r)) is b
+    assert min([a, b, c], key=lambda r: tuning.choice_key([case], [case], r)) is c, "validation first"

@@ -49,7 +49,8 @@ axes' ends are in the training spread, so those scorecard numbers are in-sample.
 arm may not work together, so each joint's best few candidates are tried with the others fixed
 (coordinate descent on the training score); every gain set this passes through, the first
 combination and the description's own gains are then scored on the validation set, and the
-lowest validation total wins. Its validation score is out of sample for the choice among the
+lowest validation total wins (a tie, as between two sets unstable on the same validation cases,
+goes to the lower training total). Its validation score is out of sample for the choice among the
 candidates' training, though the candidates were themselves chosen on training: it is the
 number to quote, the training score is in-sample.
 
@@ -519,6 +520,12 @@ def work(desc: Description, kind: str, storage, seed: int = 0, progress: bool = 
     return done
 
 
+def choice_key(training: list[Case], validation: list[Case], row: dict) -> tuple[float, float]:
+    """What :func:`select` minimises over the candidates: the validation total, ties (two sets
+    unstable on the same validation cases score the same) broken by the training total."""
+    return (float(worst(validation, row["validation"]).sum()), float(worst(training, row["training"]).sum()))
+
+
 def select(desc: Description, kind: str, storage, progress: bool = True, combine: int = COMBINE_CANDIDATES) -> dict:
     """The gains chosen from the finished trials of ``kind``'s studies (see the module doc;
     ``combine`` candidates per joint in the coupled stage), with every candidate's training and
@@ -560,7 +567,7 @@ def select(desc: Description, kind: str, storage, progress: bool = True, combine
     for label, gains, train in tqdm(candidates, desc=f"validating {kind}", unit="set", disable=not progress):
         held_out = scores(validation, kind, gains)
         rows.append({"label": label, "gains": gains, "training": train, "validation": held_out})
-    best = min(rows, key=lambda r: float(worst(validation, r["validation"]).sum()))
+    best = min(rows, key=lambda r: choice_key(training, validation, r))
     running = sum(len(s.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))) for s in studies.values())
     failed = sum(len(s.get_trials(deepcopy=False, states=(optuna.trial.TrialState.FAIL,))) for s in studies.values())
 
