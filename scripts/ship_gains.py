@@ -78,7 +78,9 @@ def scorecard_digest(card: dict) -> dict:
                      "chattering_median_v_per_s": (s["all"][kind]["metrics"].get("chattering_v_per_s") or {}).get("median"),
                      "saturation_median_s": (s["all"][kind]["metrics"].get("saturation_s") or {}).get("median"),
                      "saturation_worst_s": (s["all"][kind]["metrics"].get("saturation_s") or {}).get("worst"),
-                     "unstable": s["all"][kind]["unstable"]}
+                     "unstable": s["all"][kind]["unstable"],
+                     "step_cases_unstable": sum(u.startswith("step_") for u in s["all"][kind]["unstable"]),
+                     "path_cases_unstable": sum(not u.startswith("step_") for u in s["all"][kind]["unstable"])}
     return out
 
 

@@ -253,3 +253,21 @@ def test_a_validation_tie_goes_to_the_lower_training_total():
     c = {"training": np.array([[1000.0, 1000.0]]), "validation": np.array([[0.3, 0.2]])}
     assert min([a, b], key=lambda r: tuning.choice_key([case], [case], r)) is b
     assert min([a, b, c], key=lambda r: tuning.choice_key([case], [case], r)) is c, "validation first"
+
+
+def test_the_battery_preset_is_its_provenance_and_one_budget_served_every_controller(desc):
+    import json
+    from importlib import resources
+    preset = description.load("battery")
+    prov = json.loads(resources.files("pneumarm").joinpath("data/gains_battery.json").read_text())
+    assert set(prov) == set(description.GAINS)
+    for kind, r in prov.items():
+        for n in desc.names:
+            assert asdict(preset.controllers.gains[kind][n]) == pytest.approx(r["joints"][n]["gains"], rel=1e-5)
+        assert r["provenance"]["battery"] and r["provenance"]["command"][:2] == ["python", "scripts/ship_gains.py"]
+        assert min(r["finished_trials"].values()) >= r["budget"]
+        totals = {c["label"]: (c["validation_total_deg"], c["training_total_deg"]) for c in r["candidates"]}
+        assert r["chosen"] == min(totals, key=totals.get), "the lowest validation total, ties by training"
+    assert len({r["budget"] for r in prov.values()}) == 1 and len({r["provenance"]["around"] for r in prov.values()}) == 1
+    assert preset.model.canonical == desc.model.canonical and preset.plant.canonical == desc.plant.canonical
+    assert preset.experiments == desc.experiments and preset.control == desc.control

@@ -49,7 +49,7 @@ from typing import Any
 from pneumarm._core import MAX_JOINTS
 
 #: Shipped configs that ``--config NAME`` finds by name.
-PRESETS = {"accurate": "data/gains_accurate.toml"}
+PRESETS = {"accurate": "data/gains_accurate.toml", "battery": "data/gains_battery.toml"}
 
 CONTROLLERS = ("npsmc", "pid", "psmc", "adrc")
 ACTUATORS = ("pma", "motor")
