@@ -52,6 +52,7 @@ nav:
       - Identifying your arm: identification.md
       - The scorecard: scorecard.md
       - Control options: options.md
+      - Shipped gains: tuning.md
       - Safety: safety.md
       - Beyond one machine: cluster.md
       - The C interface: c-api.md

@@ -59,6 +59,9 @@ PAPER_P95_MM, NOMINAL_MM, NOMINAL_JOINT_DEG = 8.68, 2.0, 0.15
 #: that of the gains shipped before this procedure (the comparison the docs quote).
 SCORECARD = ROOT / "results" / "reference" / "evaluate.json"
 FORMER_SCORECARD = ROOT / "results" / "reference" / "evaluate_former_gains.json"
+#: The preset's scorecard on the cases that decide issue 10's targets (``pneumarm evaluate
+#: --config battery --cases 'default/*' --cases nominal``, its evaluate.json kept under this name).
+PRESET_SCORECARD = ROOT / "results" / "reference" / "evaluate_battery.json"
 
 
 def scorecard_digest(card: dict) -> dict:
@@ -124,6 +127,10 @@ def summary(provenance: dict) -> dict:
 
         now, former = (scorecard_digest(json.loads(p.read_text())) for p in (SCORECARD, FORMER_SCORECARD))
         out["scorecard"], out["former_scorecard"], out["targets"] = now, former, targets(now, former)
+    if PRESET_SCORECARD.exists():
+        import json
+
+        out["preset_scorecard"] = scorecard_digest(json.loads(PRESET_SCORECARD.read_text()))
     return out
 
 
