@@ -61,7 +61,14 @@ def test_score_adds_saturation_and_chattering_to_the_error_as_documented():
     assert got[0] == pytest.approx(0.3 + 0.25 * tuning.SATURATION_WEIGHT + chatter0 * tuning.CHATTER_WEIGHT)
     assert got[1] == pytest.approx(0.2 + chatter1 * tuning.CHATTER_WEIGHT)
     assert list(tuning.joint_scores(run, ref, limits, t, abort_error=np.radians(4))) == [tuning.UNSTABLE_SCORE, got[1]]
-    assert list(tuning.joint_scores({**run, "stable": False}, ref, limits, t, 1.0)) == [tuning.UNSTABLE_SCORE] * 2
+    # A run that did not finish: the joint that ended it takes the whole score, the other a tenth.
+    bystander = tuning.UNSTABLE_SCORE * tuning.BYSTANDER_FRACTION
+    unfinished = {**run, "stable": False, "completed": k}
+    assert list(tuning.joint_scores(unfinished, ref, limits, t, 1.0)) == [tuning.UNSTABLE_SCORE, bystander], \
+        "no fault named: the largest error (joint 0's 5 deg) ended it"
+    stopped = {**unfinished, "safety": {"first_fault": {"joint": "b", "reason": "velocity_limit"}}}
+    assert list(tuning.joint_scores(stopped, ref, limits, t, 1.0, ["a", "b"])) == [bystander, tuning.UNSTABLE_SCORE]
+    assert tuning.BYSTANDER_FRACTION < 1
 
 
 def test_validation_cases_share_no_path_plant_or_seed_with_training(desc):
@@ -99,7 +106,8 @@ def test_tune_chooses_on_validation_and_records_its_study_and_provenance(planar,
     assert result["chosen"] == min(totals, key=totals.get)
     assert sum(j["validation_deg"] for j in result["joints"].values()) == pytest.approx(totals[result["chosen"]])
     assert result["provenance"] == {"command": ["test"], "seed": 0, "budget": 3, "robust": False, "workers": 1,
-                                    "storage": "study.log (journal file in --out)"}
+                                    "storage": "study.log (journal file in --out)", "battery": False,
+                                    "around": None, "combine": tuning.COMBINE_CANDIDATES}
     assert len(result["training"]) == 5 and len(result["validation"]) == 3
     assert [p.split(":")[0] for p in result["validation_paths_left_out"]] == ["lemniscate"], "beyond a 2R's reach"
     tuned = description.load(["examples/planar_2dof.toml", tmp_path / "gains.toml"])
@@ -162,3 +170,104 @@ def test_accurate_preset_loads_by_name_and_changes_only_gains(desc):
     assert len(robust_spread) == len(tuning.training_set(desc)) + 3
     assert [c.weight for c in robust_spread] == [1.0] * 5 + [tuning.ROBUST_WEIGHT] * 3
     assert all(c.desc.model is desc.model for c in robust_spread), "the spread perturbs the plant only"
+
+
+def test_battery_spread_trains_on_every_scorecard_plant_axis_at_both_ends(desc):
+    """Independent truth: the scorecard's own plants (experiments.evaluate.plant_case)."""
+    from pneumarm.experiments import evaluate
+    training = tuning.training_set(desc, battery=True)
+    plants = {c.plant: [] for c in training}
+    for c in training:
+        plants[c.plant].append(c.desc.plant.canonical)
+    for name in evaluate.PLANT_FACTORS:
+        assert evaluate.plant_case(desc, name).plant.canonical in plants["decoupled"], name
+    for name in ("nominal", "lag_0.5", "delay_2", "payload_3"):
+        assert evaluate.plant_case(desc, name).plant.canonical in plants["mujoco"], name
+    assert evaluate.plant_case(desc, "payload_3").plant.payload.mass == pytest.approx(3 * desc.plant.payload.mass)
+    assert all(c.desc.model.canonical == desc.model.canonical for c in training), "the plant only"
+    step = training[-1]
+    assert step.weight == tuning.STEP_WEIGHT and step.plant == "mujoco"
+    assert step.reference.reference == pytest.approx(evaluate.reference(desc, "step_60").reference)
+    assert len(step.reference.reference) - step.reference.path_start == 2000, "scored on the last 2 s"
+    assert len({c.seed for c in training}) == len(training)
+
+
+def test_battery_validation_shares_no_path_plant_or_seed_with_training_or_the_scorecard(desc):
+    from pneumarm.experiments import evaluate
+    training = tuning.training_set(desc, battery=True)
+    validation, skipped = tuning.validation_set(desc, battery=True)
+    assert skipped == [] and len(validation) == 8
+    assert not {c.seed for c in training} & {c.seed for c in validation}
+    train_refs = {c.reference.reference.tobytes() for c in training}
+    assert all(c.reference.reference.tobytes() not in train_refs for c in validation)
+    scorecard = [evaluate.plant_case(desc, p).plant.canonical for p in evaluate.PLANTS]
+    train_plants = [c.desc.plant.canonical for c in training]
+    for c in validation:
+        assert c.desc.plant.canonical not in train_plants and c.desc.plant.canonical not in scorecard, c.label
+    assert not set(tuning.BATTERY_RANDOM_SEEDS + tuning.BATTERY_VALIDATION_SEEDS) & set(evaluate.RANDOM_SEEDS.values())
+
+
+def test_search_around_the_gains_is_a_factor_each_way_within_the_global_ranges(desc):
+    own = asdict(desc.controllers.gains["npsmc"]["wrist"])
+    got = tuning.search_ranges(desc, "npsmc", "wrist", 4.0)
+    assert got["kp"] == pytest.approx((own["kp"] / 4, own["kp"] * 4))
+    assert got["kd"] == pytest.approx((own["kd"] / 4, tuning.SEARCH["npsmc"]["kd"][1])), "clipped at the range"
+    assert tuning.search_ranges(desc, "npsmc", "wrist", None) == tuning.SEARCH["npsmc"]
+    with pytest.raises(ValueError, match="around = 1.0"):
+        tuning.search_ranges(desc, "npsmc", "wrist", 1.0)
+
+
+def _ship_gains():
+    """scripts/ship_gains.py loaded from its file (scripts/ never goes on sys.path: its
+    numbers.py would shadow the standard library's)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("ship_gains", tuning.__file__.rsplit("python", 1)[0]
+                                                  + "scripts/ship_gains.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_ship_gains_replaces_one_table_in_place_and_refuses_bad_arguments(tmp_path):
+    ship = _ship_gains()
+    text = ("# head\n[controllers.pid.gains]   # comment kept\nbase = { kp = 1.0 }\nelbow = { kp = 2.0 }\n"
+            "[controllers.psmc.gains]\nbase = { kp = 3.0 }\n")
+    got = ship.replace_gains(text, "pid", {"base": {"kp": 10.0, "kd": 0.5}})
+    assert got == ("# head\n[controllers.pid.gains]   # comment kept\nbase = { kp = 10.0, kd = 0.5 }\n"
+                   "[controllers.psmc.gains]\nbase = { kp = 3.0 }\n")
+    assert ship.replace_gains(got, "psmc", {"hand": {"kp": 4.0}}).endswith("[controllers.psmc.gains]\nhand = { kp = 4.0 }\n")
+    with pytest.raises(ValueError, match="no \\[controllers.adrc.gains\\] table"):
+        ship.replace_gains(text, "adrc", {})
+    for bad, says in ((["--trials", "0"], "--trials = 0: must be >= 1"), (["--around", "1"], "--around = 1.0: must be > 1")):
+        p = subprocess.run([sys.executable, "scripts/ship_gains.py", *bad, "--out", str(tmp_path)],
+                           capture_output=True, text=True, cwd=tuning.__file__.rsplit("python", 1)[0])
+        assert p.returncode == 2 and p.stderr.strip() == f"ship_gains: {says}"
+
+
+def test_a_validation_tie_goes_to_the_lower_training_total():
+    """Two candidates unstable on the same validation case score the same there: the one
+    with fewer training failures wins (hand-made score tables, weights 1)."""
+    case = tuning.Case("c", "decoupled", None, None, 1.0, 0)
+    a = {"training": np.array([[1000.0, 100.0]]), "validation": np.array([[1000.0, 0.2]])}
+    b = {"training": np.array([[100.0, 100.0]]), "validation": np.array([[1000.0, 0.2]])}
+    c = {"training": np.array([[1000.0, 1000.0]]), "validation": np.array([[0.3, 0.2]])}
+    assert min([a, b], key=lambda r: tuning.choice_key([case], [case], r)) is b
+    assert min([a, b, c], key=lambda r: tuning.choice_key([case], [case], r)) is c, "validation first"
+
+
+def test_the_battery_preset_is_its_provenance_and_one_budget_served_every_controller(desc):
+    import json
+    from importlib import resources
+    preset = description.load("battery")
+    prov = json.loads(resources.files("pneumarm").joinpath("data/gains_battery.json").read_text())
+    assert set(prov) == set(description.GAINS)
+    for kind, r in prov.items():
+        for n in desc.names:
+            assert asdict(preset.controllers.gains[kind][n]) == pytest.approx(r["joints"][n]["gains"], rel=1e-5)
+        assert r["provenance"]["battery"] and r["provenance"]["command"][:2] == ["python", "scripts/ship_gains.py"]
+        assert min(r["finished_trials"].values()) >= r["budget"]
+        totals = {c["label"]: (c["validation_total_deg"], c["training_total_deg"]) for c in r["candidates"]}
+        assert r["chosen"] == min(totals, key=totals.get), "the lowest validation total, ties by training"
+    assert len({r["budget"] for r in prov.values()}) == 1 and len({r["provenance"]["around"] for r in prov.values()}) == 1
+    assert preset.model.canonical == desc.model.canonical and preset.plant.canonical == desc.plant.canonical
+    assert preset.experiments == desc.experiments and preset.control == desc.control
