@@ -1,31 +1,52 @@
-"""Issue 13's comparison: on a plant with hidden parameters, the shipped controllers built
-from the identified model against the same controllers built from the datasheet model, on
-the scorecard (``pneumarm evaluate``).
+"""Issue 13's comparison, the fair one: on hidden perturbed plants, a lab that builds and
+tunes its controllers from the datasheet model against a lab that builds and tunes them
+from the model it identified on the plant's own logs, both scored by the scorecard on the
+hidden plant.
 
-Run: ``python -m pneumarm.identify.compare [--cases PATTERN ...] [--smoke] [--out FILE]``.
-It excites the elbow and the base on the hidden plant (60 s each, the reference encoder),
-identifies the default valve from the elbow's run, the elbow (with its muscles' hysteresis)
-and the base motor, writes ``model.toml`` with ``pneumarm identify all``, then runs the
-scorecard twice on the *same* plant: once with the reference arm's datasheet model and once
-with ``model.toml`` layered on it. The hidden plant is written in absolute values (no
-``force_scale``, which is relative to the model) and pins every key the identified model
-changes, so the two descriptions' plants are equal; the script checks that before it runs.
+Run: ``python -m pneumarm.identify.compare [--seeds 0 1 2] [--trials N] [--cases PATTERN ...]
+[--controller KIND ...] [--jobs 2] [--smoke] [--out FILE]``.
 
-Writes ``results/identify/compare.json`` (``--out`` elsewhere): per controller and group the
-median and worst of the scorecard's metrics for both models, the identified parameters
-against the hidden truth, and ``identified_no_worse`` per controller (the worst end-effector
-and joint errors over the cases, and the number of stable runs, each no worse).
-docs/identification.md shows its numbers through scripts/numbers.py. The default battery is
-the scorecard's ``--quick`` one (4 cases); ``--smoke`` runs one case with NPSMC.
+For every hidden plant P (:func:`hidden_plant`; seed 0 is the hand-written :data:`HIDDEN`,
+the others are drawn from :data:`RANGES`):
+
+1. **identify**: excite the elbow and the base on P (60 s each, the reference encoder),
+   identify the default valve from the elbow's run, the elbow (with its muscles' hysteresis)
+   and the base motor, write ``model.toml`` with ``pneumarm identify all``;
+2. **tune**: lab A runs ``pneumarm tune`` on the datasheet model, lab B ``pneumarm tune
+   --config model.toml``, the same controllers, budget (``--trials``) and sampler seed; each
+   lab's tuner sees only its own model (its training plants are perturbations of that model).
+   Lab A's model is the same for every P, so it is tuned once;
+3. **score**: ``pneumarm evaluate`` of both labs' descriptions (model + tuned gains) with P as
+   the plant, over ``--cases`` (default: the default path on every plant axis of the
+   scorecard, ``default/*``, 14 cases; the scorecard's plant cases change P, the controllers
+   stay). P is written in absolute values and pins every key the identified model changes,
+   so both labs run on one plant (checked before any run).
+
+Writes ``results/identify/compare.json`` (``--out`` elsewhere) and ``compare.png`` beside it:
+the hidden plants, each identified value against its hidden truth, each tuning's choice, and
+per controller, per plant and pooled over the plants: the stable fraction and the median,
+p95 and worst of the end-effector and joint errors over the stable runs (the scorecard's
+statistics), and ``identified_no_worse``: lab B's stable fraction at least lab A's and its
+median and p95 end-effector error at least as low, an unstable run counting as an infinite
+error (so the two are compared over the same runs; the JSON writes an infinite value as
+``null``). docs/identification.md shows its numbers
+through scripts/numbers.py. ``--smoke``: one plant, NPSMC, 2 trials, one case.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import math
+import signal
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
 
 from pneumarm import description, models
 from pneumarm.experiments import evaluate
@@ -33,36 +54,56 @@ from pneumarm.identify import loop
 from pneumarm.results import write_json
 
 ROOT = Path(__file__).resolve().parents[3]
-#: The hidden plant: slower valves, a stickier elbow and base, a heavier payload, a narrower
-#: loop in the 0.3 m muscles; the viscous frictions pinned at the datasheet's 0.05 N m s/rad.
+#: Hidden plant 0: slower valves, a stickier elbow, a less sticky base, a heavier payload, a
+#: 12 N loop in the 0.3 m muscles; the viscous frictions pinned at the datasheet's 0.05 N m s/rad.
 HIDDEN = {"valve.time_constant": 0.042, "valve.transport_delay": 0.007, "payload.mass": 0.35,
           "joints.elbow.coulomb_friction": 0.45, "joints.elbow.viscous_friction": 0.05,
           "joints.base.coulomb_friction": 0.2, "joints.base.viscous_friction": 0.05,
           "muscles.mas20_300.hysteresis_half_width": 12.0}
-#: Metrics compared (the scorecard's summary names).
-METRICS = ("end_effector_max_mm", "joint_max_deg", "tool_max_mm")
+#: Ranges (uniform) of the other hidden plants' values; the valve delay is rounded to the
+#: control period (1 ms), the grid the valve fit scans.
+RANGES = {"valve.time_constant": (0.02, 0.05), "valve.transport_delay": (0.003, 0.009),
+          "payload.mass": (0.1, 0.4), "joints.elbow.coulomb_friction": (0.2, 0.5),
+          "joints.base.coulomb_friction": (0.15, 0.45), "muscles.mas20_300.hysteresis_half_width": (6.0, 15.0)}
+#: Metrics compared: the end-effector error (the scorecard's ``end_effector.max_error_mm``)
+#: and the largest joint error (deg) of a run.
+METRICS = ("end_effector_max_mm", "joint_max_deg")
+LABS = ("datasheet", "identified")
 
 
-def _sets() -> list[str]:
-    return [f"plant.{k}={v!r}" for k, v in HIDDEN.items()]
+def hidden_plant(seed: int) -> dict[str, float]:
+    """Hidden plant ``seed``'s pinned values (keys under ``plant.``): :data:`HIDDEN` for 0,
+    else each key of :data:`RANGES` drawn from ``numpy``'s generator seeded ``seed``."""
+    if seed == 0:
+        return dict(HIDDEN)
+    rng = np.random.default_rng(seed)
+    drawn = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in RANGES.items()}
+    drawn["valve.transport_delay"] = round(drawn["valve.transport_delay"], 3)
+    drawn = {k: round(v, 4) for k, v in drawn.items()}
+    return {**drawn, "joints.elbow.viscous_friction": 0.05, "joints.base.viscous_friction": 0.05}
 
 
-def identify(work: Path) -> Path:
+def _sets(hidden: dict[str, float] | None = None) -> list[str]:
+    return [f"plant.{k}={v!r}" for k, v in (HIDDEN if hidden is None else hidden).items()]
+
+
+def identify(work: Path, hidden: dict[str, float] | None = None) -> Path:
     """Excites, logs and identifies on the hidden plant; returns the written model.toml."""
-    hidden = description.load(None, _sets())
+    plant = description.load(None, _sets(hidden))
     logs = work / "logs"
-    loop.excite_joint(hidden, "elbow", logs, 60.0, seed=0)
-    loop.excite_joint(hidden, "base", logs, 60.0, seed=0)
+    loop.excite_joint(plant, "elbow", logs, 60.0, seed=0)
+    loop.excite_joint(plant, "base", logs, 60.0, seed=0)
     loop.identify_all([], [], [f"default={logs / 'valve_elbow_left.csv'}"],
                       [f"elbow={logs / 'joint_elbow.csv'}", f"base={logs / 'joint_base.csv'}"], work / "identified")
     return work / "identified" / "model.toml"
 
 
-def _truth_table(model_toml: Path) -> dict:
+def _truth_table(model_toml: Path, hidden: dict[str, float] | None = None) -> dict:
     """Each identified model value beside the hidden plant's and the datasheet's (keys
     without dots, for scripts/numbers.py's paths)."""
-    hidden = description.load(None, _sets())
-    fitted = description.load(model_toml, _sets())
+    sets = _sets(hidden)
+    plant = description.load(None, sets)
+    fitted = description.load(model_toml, sets)
     rows = {}
     for key, get in {
         "valve_time_constant": lambda a: a.joint("elbow").left.valve.time_constant,
@@ -72,80 +113,265 @@ def _truth_table(model_toml: Path) -> dict:
         "base_coulomb_friction": lambda a: a.joint("base").coulomb_friction,
         "hysteresis_half_width": lambda a: a.joint("elbow").left.muscle.hysteresis_half_width,
     }.items():
-        truth, ident, sheet = get(hidden.plant), get(fitted.model), get(hidden.model)
+        truth, ident, sheet = get(plant.plant), get(fitted.model), get(plant.model)
         rows[key] = {"hidden": truth, "identified": ident, "datasheet": sheet,
                      "identified_error_percent": 100 * (ident / truth - 1) if truth else None}
     b = {}
     for joint in ("elbow", "base"):
-        true_gain = (models.motor_plant(hidden, joint).input_gain if hidden.plant.joint(joint).is_motor
-                     else models.pma_joint(hidden, joint).input_gain(0.0))
+        true_gain = (models.motor_plant(plant, joint).input_gain if plant.plant.joint(joint).is_motor
+                     else models.pma_joint(plant, joint).input_gain(0.0))
         b[joint] = {"hidden": true_gain, "identified": models.nominal_input_gain(fitted, joint),
-                    "datasheet": models.nominal_input_gain(hidden, joint)}
+                    "datasheet": models.nominal_input_gain(plant, joint)}
         for k in ("identified", "datasheet"):
             b[joint][f"{k}_error_percent"] = 100 * (b[joint][k] / true_gain - 1)
     rows["input_gain"] = b
     return rows
 
 
-def _worst(stat: dict | None) -> float:
-    """A summary cell's worst value; no stable run counts as infinitely bad."""
-    return math.inf if stat is None else stat["worst"]
+def _tune_command(configs: list[Path], controllers: list[str], trials: int, seed: int, out: Path) -> list[str]:
+    """``pneumarm tune`` for one lab: its own model only (no plant overrides)."""
+    return [sys.executable, "-m", "pneumarm.cli", "tune", *[a for c in configs for a in ("--config", str(c))],
+            *[a for k in controllers for a in ("--controller", k)], "--trials", str(trials), "--seed", str(seed),
+            "--out", str(out), "--quiet"]
 
 
-def main() -> int:
-    """The command line: identifies, runs the scorecard for both models, writes the JSON;
-    exit 1 if the two descriptions' plants are not one."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cases", nargs="*", help="scorecard cases (PATH/PLANT patterns); default: the --quick battery")
-    ap.add_argument("--controller", action="append", choices=models.CONTROLLERS, help="default: all four")
-    ap.add_argument("--smoke", action="store_true", help="one case, NPSMC only")
-    ap.add_argument("--out", type=Path, default=ROOT / "results" / "identify" / "compare.json")
-    args = ap.parse_args()
-    controllers = ["npsmc"] if args.smoke else (args.controller or list(models.CONTROLLERS))
-    cases = ["default/nominal"] if args.smoke else args.cases
-    with tempfile.TemporaryDirectory() as tmp:
+def tune_all(jobs: dict[str, list[str]], parallel: int) -> None:
+    """Runs the ``pneumarm tune`` command lines of ``jobs`` (label -> argv), ``parallel`` at
+    a time, with a progress bar; a failed one raises naming its label. Interrupted, the
+    running ones are stopped."""
+    pending, running = list(jobs.items()), {}
+    bar = tqdm(total=len(jobs), desc="tuning", unit="lab")
+    try:
+        while pending or running:
+            while pending and len(running) < parallel:
+                label, cmd = pending.pop(0)
+                running[label] = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+            for label, proc in list(running.items()):
+                try:
+                    code = proc.wait(timeout=1.0)
+                except subprocess.TimeoutExpired:
+                    continue
+                del running[label]
+                bar.update()
+                if code != 0:
+                    raise RuntimeError(f"identify compare: the tuning of {label} ended with exit code {code}")
+    finally:
+        for proc in running.values():
+            proc.terminate()
+            proc.wait()
+        bar.close()
+
+
+def _rows(folder: Path) -> list[dict]:
+    """The scorecard's rows (``evaluate.parquet``) of one run."""
+    import pyarrow.parquet as pq
+    return pq.read_table(folder / "evaluate.parquet").to_pylist()
+
+
+def _joint_max(row: dict, joints: list[str]) -> float | None:
+    values = [row[f"{n}.max_abs_error_deg"] for n in joints]
+    return None if any(v is None or not math.isfinite(v) for v in values) else max(values)
+
+
+def statistics(rows: list[dict]) -> dict:
+    """Stable fraction, and the median, p95 and worst of each metric over the stable rows
+    (the scorecard's statistics); ``inf_aware``: the median and p95 of the end-effector
+    error over every row, an unstable one counting as infinite."""
+    ok = [r for r in rows if r["stable"]]
+    out = {"cases": len(rows), "stable": len(ok), "stable_fraction": len(ok) / len(rows) if rows else None,
+           "unstable": sorted(r["case"] for r in rows if not r["stable"])}
+    for name in METRICS:
+        v = np.array([r[name] for r in ok if r[name] is not None and math.isfinite(r[name])], dtype=float)
+        out[name] = ({"median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "worst": float(v.max())}
+                     if len(v) else None)
+    scores = np.array([r["end_effector_max_mm"] if r["stable"] else math.inf for r in rows], dtype=float)
+    out["inf_aware_end_effector_mm"] = {"median": _percentile(scores, 50), "p95": _percentile(scores, 95)}
+    return out
+
+
+def _percentile(values: np.ndarray, q: float) -> float | None:
+    """The q-th percentile by nearest rank (the ceil(q n / 100)-th smallest: defined with
+    infinities, no interpolation)."""
+    if not len(values):
+        return None
+    return float(np.percentile(values, q, method="inverted_cdf"))
+
+
+def no_worse(a: dict, b: dict) -> dict:
+    """Lab B (``b``) at least as good as lab A (``a``): stable fraction, and the median and
+    p95 of the infinity-aware end-effector error."""
+    checks = {"stable_fraction": b["stable_fraction"] >= a["stable_fraction"]}
+    for q in ("median", "p95"):
+        x, y = a["inf_aware_end_effector_mm"][q], b["inf_aware_end_effector_mm"][q]
+        checks[f"end_effector_{q}"] = y <= x
+    return {**checks, "all": all(checks.values())}
+
+
+def figure(per_case: dict, controllers: list[str], path: Path) -> Path:
+    """End-effector error per case and hidden plant, lab A against lab B (unstable: a cross
+    on the top edge)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(controllers), 1, figsize=(11, 3.2 * len(controllers)), squeeze=False)
+    for ax, kind in zip(axes[:, 0], controllers):
+        labels = [f"{p}:{r['case'].split('/')[1]}" for p, rows in per_case.items() for r in rows[kind]["datasheet"]]
+        x = np.arange(len(labels))
+        finite = [r["end_effector_max_mm"] for p in per_case.values() for lab in LABS for r in p[kind][lab]
+                  if r["stable"] and r["end_effector_max_mm"] is not None]
+        top = 2 * max(finite) if finite else 1.0
+        for lab, marker, dx in (("datasheet", "o", -0.15), ("identified", "s", 0.15)):
+            rows = [r for p in per_case.values() for r in p[kind][lab]]
+            ok = np.array([r["stable"] for r in rows])
+            y = np.array([r["end_effector_max_mm"] if r["stable"] else np.nan for r in rows], dtype=float)
+            line = ax.plot(x[ok] + dx, y[ok], marker, label=f"lab {'A' if lab == 'datasheet' else 'B'}: {lab} model")
+            ax.plot(x[~ok] + dx, np.full((~ok).sum(), top), "x", color=line[0].get_color(), ms=9)
+        ax.set_yscale("log")
+        ax.set_ylabel("end-effector max error (mm)")
+        ax.set_title(f"{kind}: each lab tuned on its own model, scored on the hidden plant (x: stopped)")
+        ax.set_xticks(x, labels, rotation=70, fontsize=7)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: int, out: Path,
+            jobs: int = 2, tune_seed: int = 0, hidden: dict[int, dict[str, float]] | None = None,
+            work: Path | None = None) -> dict:
+    """The whole comparison (see the module doc); ``hidden`` replaces :func:`hidden_plant`
+    for the seeds it names. Writes ``out`` (JSON) and the figure beside it; returns the summary.
+    ``work`` keeps the logs, models, tunings and scorecards (default: a temporary folder) and
+    lets an interrupted run resume: a step whose output is there is not run again (clear the
+    folder after changing the code, the budget or the cases)."""
+    hidden = {s: (hidden or {}).get(s) or hidden_plant(s) for s in seeds}
+    with tempfile.TemporaryDirectory() if work is None else contextlib.nullcontext(work) as tmp:
         work = Path(tmp)
-        model_toml = identify(work)
-        datasheet = description.load(None, _sets())
-        identified = description.load(model_toml, _sets())
-        if datasheet.plant.canonical != identified.plant.canonical:
-            differ = sorted(k for k, v in description.leaves(datasheet.plant.canonical).items()
-                            if description.leaves(identified.plant.canonical).get(k) != v)
-            print(f"identify_compare: the two plants differ in {', '.join(differ)}: pin them in HIDDEN",
-                  file=sys.stderr)
-            return 1
-        runs = {}
-        for name, desc in (("datasheet", datasheet), ("identified", identified)):
-            runs[name] = evaluate.run(desc, controllers, work / name, cases=cases, quick=cases is None,
-                                      workers=1, progress=True)
-        truth = _truth_table(model_toml)
-    summary = {"experiment": "issue 13: controllers from the identified vs the datasheet model, on one hidden plant",
-               "hidden_plant": HIDDEN, "cases": runs["datasheet"]["cases"], "controllers": controllers,
-               "identified_vs_truth": truth, "groups": {}, "identified_no_worse": {},
-               "in_sample": "the default/nominal case is the scorecard's in-sample case (the gains were tuned on "
-                            "the reference plant); the hidden plant is not the reference plant"}
-    for group in runs["datasheet"]["summary"]:
-        summary["groups"][group] = {}
-        for kind in controllers:
-            cell = {}
-            for name in ("datasheet", "identified"):
-                s = runs[name]["summary"][group][kind]
-                cell[name] = {"stable": s["stable"], "cases": s["cases"],
-                              **{m: s["metrics"].get(m) for m in METRICS}}
-            summary["groups"][group][kind] = cell
+        model = {}
+        for s in tqdm(seeds, desc="identifying", unit="plant"):
+            model[s] = work / f"plant_{s}" / "identified" / "model.toml"
+            if not _done(model[s], hidden[s]):
+                identify(work / f"plant_{s}", hidden[s])
+                write_json(work / f"plant_{s}" / "hidden.json", hidden[s])
+            a = description.load(None, _sets(hidden[s]))
+            b = description.load(model[s], _sets(hidden[s]))
+            if a.plant.canonical != b.plant.canonical:
+                differ = sorted(k for k, v in description.leaves(a.plant.canonical).items()
+                                if description.leaves(b.plant.canonical).get(k) != v)
+                raise RuntimeError(f"identify compare: hidden plant {s}: the two labs' plants differ in "
+                                   f"{', '.join(differ)}: pin them in the hidden plant")
+        tunes = {"datasheet": _tune_command([], controllers, trials, tune_seed, work / "tune_datasheet")}
+        tunes.update({f"identified_{s}": _tune_command([model[s]], controllers, trials, tune_seed,
+                                                       work / f"tune_identified_{s}") for s in seeds})
+        tune_all({k: v for k, v in tunes.items() if not (work / f"tune_{k}" / "gains.toml").is_file()}, jobs)
+        tuning = {label: {k: {key: json.loads((work / f"tune_{label}" / k / "tuning.json").read_text())[key]
+                              for key in ("chosen", "candidates")} for k in controllers} for label in tunes}
+        per_case = {}
+        for s in seeds:
+            per_case[str(s)] = {k: {} for k in controllers}
+            for lab, configs in (("datasheet", [work / "tune_datasheet" / "gains.toml"]),
+                                 ("identified", [model[s], work / f"tune_identified_{s}" / "gains.toml"])):
+                desc = description.load(configs, _sets(hidden[s]))
+                folder = work / f"evaluate_{lab}_{s}"
+                if not (folder / "evaluate.parquet").is_file():
+                    evaluate.run(desc, controllers, folder, cases=cases, workers=jobs, progress=True)
+                for r in _rows(folder):
+                    per_case[str(s)][r["controller"]].setdefault(lab, []).append(
+                        {"case": r["case"], "stable": bool(r["stable"]), "stopped": r.get("stopped"),
+                         "end_effector_max_mm": _finite(r["end_effector.max_error_mm"]),
+                         "joint_max_deg": _joint_max(r, list(desc.names))})
+        truth = {str(s): _truth_table(model[s], hidden[s]) for s in seeds}
+    summary = {"experiment": "issue 13: two labs on hidden plants, each building and tuning its controllers from its "
+                             "own model (A: the datasheet, B: identified on the plant's logs), scored on the plant",
+               "hidden_plants": {str(s): hidden[s] for s in seeds}, "cases": cases, "controllers": controllers,
+               "tuning_budget": {"trials_per_joint": trials, "sampler_seed": tune_seed,
+                                 "command": "pneumarm tune [--config model.toml] --controller KIND --trials N --seed S"},
+               "tuning": tuning, "identified_vs_truth": truth,
+               "identification_worst_error_percent": {s: _worst_error(t) for s, t in truth.items()}, "per_case": per_case, "per_plant": {},
+               "pooled": {}, "identified_no_worse": {},
+               "in_sample": "no: neither lab tuned on the hidden plant; each tuning's own scores (tuning) are on its "
+                            "own model"}
     for kind in controllers:
-        a, b = (summary["groups"]["all"][kind][n] for n in ("datasheet", "identified"))
-        checks = {m: _worst(b[m]) <= _worst(a[m]) for m in ("end_effector_max_mm", "joint_max_deg")}
-        checks["stable"] = b["stable"] >= a["stable"]
-        summary["identified_no_worse"][kind] = {**checks, "all": all(checks.values())}
-    summary["identified_no_worse"]["every_controller"] = all(v["all"] for v in summary["identified_no_worse"].values())
-    write_json(args.out, summary)
+        for s in map(str, seeds):
+            cell = {lab: statistics(per_case[s][kind][lab]) for lab in LABS}
+            summary["per_plant"].setdefault(s, {})[kind] = {**cell, "identified_no_worse": no_worse(*cell.values())}
+        pooled = {lab: statistics([r for s in per_case for r in per_case[s][kind][lab]]) for lab in LABS}
+        summary["pooled"][kind] = pooled
+        summary["identified_no_worse"][kind] = no_worse(pooled["datasheet"], pooled["identified"])
+    summary["identified_no_worse"]["every_controller"] = all(summary["identified_no_worse"][k]["all"]
+                                                             for k in controllers)
+    write_json(out, summary)
+    figure(per_case, controllers, out.with_suffix(".png"))
+    return summary
+
+
+def _worst_error(table: dict) -> float:
+    """The largest |error| (%) of one plant's identified values and input gains."""
+    errors = [r["identified_error_percent"] for k, r in table.items() if k != "input_gain"]
+    errors += [r["identified_error_percent"] for r in table["input_gain"].values()]
+    return max(abs(e) for e in errors if e is not None)
+
+
+def _done(model_toml: Path, hidden: dict[str, float]) -> bool:
+    """Whether ``model_toml`` was identified on this hidden plant by an earlier run."""
+    record = model_toml.parent.parent / "hidden.json"
+    return model_toml.is_file() and record.is_file() and json.loads(record.read_text()) == hidden
+
+
+def _finite(v) -> float | None:
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+def _terminate(signum, frame):
+    """SIGTERM stops the run as Ctrl-C does (the tunings' processes are stopped)."""
+    raise KeyboardInterrupt("terminated")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line: writes the JSON and the figure, prints the pooled verdicts."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="hidden plants (default: 0 1 2)")
+    ap.add_argument("--trials", type=int, default=3, help="tuning trials per joint, both labs (default: 3)")
+    ap.add_argument("--cases", nargs="+", default=["default/*"], help="scorecard cases (default: default/*)")
+    ap.add_argument("--controller", action="append", choices=models.CONTROLLERS, help="default: npsmc and pid")
+    ap.add_argument("--jobs", type=int, default=2, help="processes (default: 2)")
+    ap.add_argument("--smoke", action="store_true", help="one plant, NPSMC, 2 trials, default/nominal")
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "identify" / "compare.json")
+    ap.add_argument("--work", type=Path, help="keep the intermediate files here and resume from them "
+                                              "(default: a temporary folder)")
+    args = ap.parse_args(argv)
+    for name, value, lo in (("--trials", args.trials, 1), ("--jobs", args.jobs, 1)):
+        if value < lo:
+            ap.error(f"{name} {value}: expected at least {lo}")
+    if any(s < 0 for s in args.seeds):
+        ap.error(f"--seeds {args.seeds}: expected seeds >= 0")
+    controllers = args.controller or ["npsmc", "pid"]
+    seeds, cases, trials = args.seeds, args.cases, args.trials
+    if args.smoke:
+        seeds, controllers, cases, trials = seeds[:1], ["npsmc"], ["default/nominal"], 2
+    try:
+        evaluate.select(cases)
+    except ValueError as exc:
+        ap.error(f"--cases: {exc}")
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        summary = compare(seeds, controllers, cases, trials, args.out, jobs=args.jobs, work=args.work)
+    except KeyboardInterrupt:
+        print("identify compare: interrupted, nothing written", file=sys.stderr)
+        return 130
+    except RuntimeError as exc:
+        print(exc, file=sys.stderr)
+        return 1
     for kind in controllers:
-        a, b = (summary["groups"]["all"][kind][n] for n in ("datasheet", "identified"))
-        print(f"{kind}: stable {a['stable']}/{a['cases']} vs {b['stable']}/{b['cases']}, worst end-effector error "
-              f"{_worst(a['end_effector_max_mm']):.2f} mm (datasheet) vs {_worst(b['end_effector_max_mm']):.2f} mm "
-              f"(identified); no worse: {summary['identified_no_worse'][kind]['all']}")
-    print(f"wrote {args.out}")
+        a, b = (summary["pooled"][kind][lab] for lab in LABS)
+        print(f"{kind}: stable {a['stable']}/{a['cases']} (datasheet) vs {b['stable']}/{b['cases']} (identified); "
+              f"end-effector median / p95 (unstable = inf) {a['inf_aware_end_effector_mm']['median']:.2f} / "
+              f"{a['inf_aware_end_effector_mm']['p95']:.2f} vs {b['inf_aware_end_effector_mm']['median']:.2f} / "
+              f"{b['inf_aware_end_effector_mm']['p95']:.2f} mm; no worse: {summary['identified_no_worse'][kind]['all']}")
+    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
     return 0
 
 
