@@ -228,6 +228,7 @@ def figure(per_case: dict, controllers: list[str], path: Path) -> Path:
             line = ax.plot(x[ok] + dx, y[ok], marker, label=f"lab {'A' if lab == 'datasheet' else 'B'}: {lab} model")
             ax.plot(x[~ok] + dx, np.full((~ok).sum(), top), "x", color=line[0].get_color(), ms=9)
         ax.set_yscale("log")
+        ax.set_xlim(-0.5, len(labels) - 0.5)
         ax.set_ylabel("end-effector max error (mm)")
         ax.set_title(f"{kind}: each lab tuned on its own model, scored on the hidden plant (x: stopped)")
         ax.set_xticks(x, labels, rotation=70, fontsize=7)
