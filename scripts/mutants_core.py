@@ -65,6 +65,9 @@ EQUIVALENT: dict[str, str] = {
         "sides where they are; l > r is asked only where l != r",
 }
 
+EQUIVALENT[SRC + "control/observer.rs: replace > with >= in LesoParams::with_input_model"] = (
+    "a lag of exactly 0 gives 1 - exp(-T/0) = 1 - exp(-inf) = 1, the factor of no lag, either way")
+
 TIMEOUT_S = 60
 
 

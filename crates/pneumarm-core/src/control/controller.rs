@@ -155,6 +155,14 @@ pub(crate) fn inputs_ok(reference: &Reference, measurement: f64) -> bool {
 mod tests {
     use super::*;
 
+    #[test]
+    fn output_limits_report_their_range() {
+        let l = OutputLimits::new(-2.0, 3.0).unwrap();
+        assert_eq!((l.min(), l.max()), (-2.0, 3.0));
+        let s = OutputLimits::symmetric(4.0).unwrap();
+        assert_eq!((s.min(), s.max()), (-4.0, 4.0));
+    }
+
     /// Kills `<=` → `<` in `plausible` and any dropped term of `inputs_ok`: the bound itself
     /// is accepted, the next float past it, NaN and infinities in any slot are not.
     #[test]

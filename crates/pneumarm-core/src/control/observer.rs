@@ -313,6 +313,27 @@ mod tests {
         assert_eq!(LesoParams::new(10.0, 0.0, 1e-3).unwrap_err().name, "input_gain");
     }
 
+    /// The delay line holds `MAX_INPUT_DELAY` periods: a delay that rounds to the last slot
+    /// is kept, one of `MAX_INPUT_DELAY - 1/2` periods or more is refused with that bound.
+    #[test]
+    fn input_delay_is_bounded_by_the_delay_line() {
+        let p = LesoParams::new(50.0, 1.0, 1e-3).unwrap();
+        let top = (MAX_INPUT_DELAY as f64 - 0.5) * 1e-3;
+        assert_eq!(p.with_input_model(0.0, top * (1.0 - 1e-9)).unwrap().input_delay(), MAX_INPUT_DELAY - 1);
+        let e = p.with_input_model(0.0, top).unwrap_err();
+        assert_eq!((e.name, e.max), ("input_delay", top));
+    }
+
+    /// What the observer was built with, read back; Eq. 14's continuous gains by hand for
+    /// ω_o = 50 rad/s: (3·50, 3·50², 50³).
+    #[test]
+    fn the_observer_reports_its_bandwidth_gains_and_spring_compensation() {
+        let p = LesoParams::new(50.0, 2.0, 1e-3).unwrap().with_spring_compensation(2.5).unwrap();
+        assert_eq!((p.bandwidth(), p.input_gain(), p.period(), p.spring_compensation()), (50.0, 2.0, 1e-3, 2.5));
+        assert_eq!(p.continuous_gains(), [150.0, 7500.0, 125_000.0]);
+        assert_eq!(LesoParams::new(50.0, 2.0, 1e-3).unwrap().spring_compensation(), 0.0);
+    }
+
     #[test]
     fn input_model_delays_then_lags() {
         let p = LesoParams::new(50.0, 1.0, 1e-3).unwrap().with_input_model(0.02, 0.003).unwrap();
