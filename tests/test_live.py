@@ -47,8 +47,9 @@ def test_a_client_receives_what_the_runtime_writes_while_it_runs(tmp_path):
     port: list[int] = []
     listening = threading.Event()
     outcome: dict = {}
+    stop = threading.Event()
     view = threading.Thread(target=lambda: outcome.update(live.serve(
-        path, port=0, exit_at_end=True, on_listening=lambda p: (port.append(p), listening.set()))))
+        path, port=0, stop=stop, on_listening=lambda p: (port.append(p), listening.set()))))
     view.start()
     assert listening.wait(30)
 
@@ -96,6 +97,7 @@ def test_a_client_receives_what_the_runtime_writes_while_it_runs(tmp_path):
         finally:
             first.set()
             writing.join()
+    stop.set()   # the client has it all: a server stopping at the log's end may close first
     view.join(30)
     assert not view.is_alive()
     # No gap, no duplicate, nothing reordered: what arrived is the end of what was written,
@@ -103,6 +105,8 @@ def test_a_client_receives_what_the_runtime_writes_while_it_runs(tmp_path):
     assert len(received) >= 100
     assert received == written[-len(received):]
     assert outcome == {"messages": len(written), "topics": [TOPIC], "ended": True}
+    # The finished log replayed with --exit-at-end: every message, and it returns by itself.
+    assert live.serve(path, port=0, exit_at_end=True) == outcome
 
 
 def test_a_log_that_never_appears_ends_when_stopped(tmp_path):

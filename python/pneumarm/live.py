@@ -18,6 +18,9 @@ from typing import Callable, Iterator
 
 #: How often a follower looks again at a log that has not grown, s.
 POLL_S = 0.02
+#: How long the server stays up after the log's end with ``exit_at_end``, s: the SDK sends
+#: from its own queue, and closing at once could cut the last messages off a client.
+LINGER_S = 0.5
 
 
 class GrowingFile:
@@ -106,6 +109,8 @@ def serve(path: str | Path, host: str = "127.0.0.1", port: int = 8765, *,
                 out["messages"] += 1
             elif isinstance(r, Footer):
                 out["ended"] = True
+        if exit_at_end:
+            stop.wait(LINGER_S)
         while not exit_at_end and not stop.wait(0.2):
             pass
     finally:
