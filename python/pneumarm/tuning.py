@@ -178,26 +178,35 @@ def validation_set(desc: Description, battery: bool = False) -> tuple[list[Case]
     note for each path left out."""
     if battery:
         return battery_validation_set(desc)
-    t = desc.experiments.tracking
-    paths = [("lemniscate", ["experiments.tracking.path=lemniscate"]),
-             ("circle at 2x speed", ["experiments.tracking.path=circle", f"experiments.tracking.lap_time={t.lap_time / 2!r}"])]
-    cases, skipped = [], []
-    for name, overrides in paths:
-        try:
-            d = apply_overrides(desc, overrides)
-            ref = _reference(d)
-        except ValueError as exc:
-            skipped.append(f"{name}: {' '.join(str(exc).split())}")
-            continue
+    cases = []
+    paths, skipped = _validation_paths(desc)
+    for name, d, ref in paths:
         off = {"joints.*.coulomb_friction": 1.3, "valves.*.time_constant": 1.2, "valves.*.transport_delay": 1.2}
         for k in (2000, 2001):
             cases.append(Case(f"{name}, random ±20 % on MuJoCo (seed {k})", "mujoco",
                               perturbed(d, random_factors(d, k, 0.2)), ref, 1.0, k))
         cases.append(Case(f"{name}, friction ×1.3, valves ×1.2, decoupled", "decoupled", perturbed(d, off), ref,
                           1.0, 3000 + len(cases)))
-    if not cases:
-        raise ValueError("tuning: no validation path can be followed by this arm: " + "; ".join(skipped))
     return cases, skipped
+
+
+def _validation_paths(desc: Description) -> tuple[list[tuple[str, Description, object]], list[str]]:
+    """The held-out paths, the lemniscate and the circle at twice its speed, as (name, the
+    description on it, its reference), and a note for each this arm cannot follow; refused
+    when it can follow neither."""
+    t = desc.experiments.tracking
+    paths = [("lemniscate", ["experiments.tracking.path=lemniscate"]),
+             ("circle at 2x speed", ["experiments.tracking.path=circle", f"experiments.tracking.lap_time={t.lap_time / 2!r}"])]
+    kept, skipped = [], []
+    for name, overrides in paths:
+        try:
+            d = apply_overrides(desc, overrides)
+            kept.append((name, d, _reference(d)))
+        except ValueError as exc:
+            skipped.append(f"{name}: {' '.join(str(exc).split())}")
+    if not kept:
+        raise ValueError("tuning: no validation path can be followed by this arm: " + "; ".join(skipped))
+    return kept, skipped
 
 
 #: The battery spread's plant axes (see the module doc): factors on the plant's canonical keys;
@@ -272,24 +281,14 @@ def battery_training_set(desc: Description) -> list[Case]:
 
 def battery_validation_set(desc: Description) -> tuple[list[Case], list[str]]:
     """The battery spread's held-out cases (see the module doc) and a note for each path left out."""
-    t = desc.experiments.tracking
-    paths = [("lemniscate", ["experiments.tracking.path=lemniscate"]),
-             ("circle at 2x speed", ["experiments.tracking.path=circle", f"experiments.tracking.lap_time={t.lap_time / 2!r}"])]
-    cases, skipped = [], []
-    for name, overrides in paths:
-        try:
-            d = apply_overrides(desc, overrides)
-            ref = _reference(d)
-        except ValueError as exc:
-            skipped.append(f"{name}: {' '.join(str(exc).split())}")
-            continue
+    cases = []
+    paths, skipped = _validation_paths(desc)
+    for name, d, ref in paths:
         k = BATTERY_VALIDATION_SEEDS[len(cases) and 1]
         plants_ = [(label, scaled_plant(d, f)) for label, f in BATTERY_VALIDATION_AXES[name].items()]
         plants_.append((f"random ±20 % (seed {k})", perturbed(d, random_factors(d, k, 0.2))))
         for label, pd in plants_:
             cases.append(Case(f"{name}, {label} on MuJoCo", "mujoco", pd, ref, 1.0, 3000 + len(cases)))
-    if not cases:
-        raise ValueError("tuning: no validation path can be followed by this arm: " + "; ".join(skipped))
     return cases, skipped
 
 
