@@ -4,6 +4,7 @@ works from there."""
 
 import json
 import os
+import re
 import subprocess
 import sys
 import tarfile
@@ -53,8 +54,14 @@ def test_the_wheel_installs_without_rust_and_its_cli_runs(dist, tmp_path):
     env = {"PATH": f"{venv / 'bin'}:/usr/bin:/bin", "HOME": str(tmp_path), "CARGO_HOME": str(tmp_path / "no-cargo"),
            "RUSTUP_HOME": str(tmp_path / "no-rustup"), "PIP_DISABLE_PIP_VERSION_CHECK": "1",
            "PIP_CACHE_DIR": os.environ.get("PIP_CACHE_DIR", str(Path.home() / ".cache" / "pip"))}
+    # The wheel's dependencies at the locked versions. Not the lock itself: its hashes would
+    # put pip in hash-checking mode, which wants every requirement pinned and hashed, the
+    # wheel just built included.
+    pins = tmp_path / "pins.txt"
+    pins.write_text("".join(m.group(0) + "\n" for m in re.finditer(r"(?m)^[A-Za-z0-9_.\-]+==[^\s\\;]+",
+                                                                   (ROOT / "requirements.lock").read_text())))
     pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "--only-binary", ":all:",
-           "-c", str(ROOT / "requirements.lock"), str(wheel)]
+           "-c", str(pins), str(wheel)]
     p = subprocess.run(pip, env=env, capture_output=True, text=True)
     assert p.returncode == 0, p.stderr[-3000:]
     run = lambda *argv: subprocess.run([str(venv / "bin" / "pneumarm"), *argv], env={**env, "MUJOCO_GL": "disable"},
