@@ -36,10 +36,12 @@ def test_a_dask_worker_killed_mid_sweep_loses_no_result(desc, tmp_path):
     with dask_cluster(2) as cluster:
         victim = cluster.workers["worker-0"]
         killed = {}
+        watching = threading.Event()
 
         def kill_when_busy():
             with Client(cluster.address) as client:
                 names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
+                watching.set()   # the sweep starts only now: a slow connect cannot miss it
                 deadline = time.monotonic() + 120
                 while time.monotonic() < deadline:
                     busy = [names.get(a) for a, keys in client.processing().items() if keys]
@@ -51,6 +53,7 @@ def test_a_dask_worker_killed_mid_sweep_loses_no_result(desc, tmp_path):
 
         thread = threading.Thread(target=kill_when_busy)
         thread.start()
+        assert watching.wait(120)
         summary = robustness.run(desc, ["npsmc"], 4, 0.2, tmp_path, plant="mujoco", scheduler=cluster.address,
                                  progress=False)
         thread.join()
