@@ -539,6 +539,14 @@ impl Branches {
 mod tests {
     use super::*;
 
+    #[test]
+    fn a_pose_gives_its_translation_and_composes_translations() {
+        let a = Pose { p: [0.1, -0.2, 0.3], ..Pose::IDENTITY };
+        let b = Pose { p: [1.0, 2.0, -4.0], ..Pose::IDENTITY };
+        assert_eq!(a.position(), [0.1, -0.2, 0.3]);
+        assert_eq!(a.compose(&b).position(), [1.1, 1.8, -3.7]);
+    }
+
     fn eq6(q: &[f64; 6], d2: f64, a2: f64, d4: f64) -> [f64; 3] {
         let (c1, s1, c2, s2, c3, s3) = (q[0].cos(), q[0].sin(), q[1].cos(), q[1].sin(), q[2].cos(), q[2].sin());
         [
