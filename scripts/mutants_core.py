@@ -166,6 +166,7 @@ def record(folder: Path) -> dict:
              ("caught", "missed", "timeout", "unviable", "not_tested", "mutants", "viable")}
     total["score"] = total["caught"] / total["viable"] if total["viable"] else 1.0
     survivors = sorted([n for n, s in first.items() if s in ("MissedMutant", "Timeout")] + carried_survivors)
+    reruns = {n: v for n, v in reruns.items() if n in survivors}   # a wider rerun tested others too
     still = [n for n in survivors if reruns.get(n, first.get(n, "MissedMutant")) != "CaughtMutant"]
     unexplained = [n for n in still if key(n) not in EQUIVALENT]
     data = {
