@@ -1,6 +1,6 @@
 """The real-time runtime against the MuJoCo HIL server (`pneumarm hil-server --plant mujoco`)
-as two processes on loopback UDP, on the default path, against the in-process MuJoCo
-simulation's Table 2 (`plants.simulate(..., "mujoco")`, the native loop: same plant, same
+as two processes on loopback UDP, in lockstep, on the default path, against the in-process
+MuJoCo simulation (`plants.simulate(..., "mujoco")`, the native loop: same plant, same
 controllers designed for the coupled arm, same MuJoCo chain). Real time: about 25 s."""
 
 from __future__ import annotations
@@ -14,17 +14,13 @@ import sys
 import numpy as np
 import pytest
 
-from pneumarm import cli, description, kinematics, plants, runtime, trajectory
+from pneumarm import cli, description, plants, runtime
 from pneumarm.experiments import tracking
 
-#: The pty test's hold (test_runtime.py): on this shared machine the server's process can
-#: stall past the default 20 cycles; the tolerance below accounts for every stall it sees.
-HOLD = ["--set", "runtime.hold_cycles=100"]
-#: The first-order bound below holds while the arm's own acceleration under a held command
-#: does not build up: gaps of a few periods. Measured here, stalls of 16 ms (load 22 on two
-#: cores) moved the end effector's worst error by 4.7 mm against a 1.6 mm bound, so Table 2
-#: is asserted only when the longest gap stayed within this many periods.
-GAP_BOUND = 5
+#: Noise-free encoders: a reading is then a function of the arm's state alone, so two runs
+#: that drive the arm alike read alike, whatever order they would draw noise in (the server
+#: reads its encoders while it waits for the first command; the in-process loop does not).
+NOISELESS = ["--set", "encoder.noise_std=0"]
 
 
 def _free_port() -> int:
@@ -33,97 +29,56 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _point_metrics(m: dict) -> dict:
-    """(max error, RMS error) per Cartesian point, mm."""
-    return {p: (m[p]["max_error_mm"], m[p]["mse_mm2"] ** 0.5) for p, _ in tracking.POINTS}
-
-
-def test_runtime_on_the_mujoco_hil_server_gives_table_2_of_the_in_process_simulation(tmp_path):
-    """Table 2 from the runtime's log equals the in-process MuJoCo run's within a tolerance
-    made of what differs between them, per point (end effector, tool) and for both the max
-    and the RMS error:
-
-    - the link: a command acts up to one period T later than in-process, and every stall of
-      either process (a late wake-up, a server period skipped, a lost reply) freezes the arm
-      or the reference for its length while the other goes on. Either way the arm, under
-      its held command, parts from a reference moving at v by at most v d + a d² / 2 over a
-      gap d (a: the path's peak acceleration, its curvature). With g the longest interval
-      between two fresh measurements the runtime saw (its log's clock: it covers both
-      processes' stalls; at least T) and v, a the path's peaks at the point (from the
-      reference, forward kinematics), every sample's error moves by at most that for
-      d = T + g, and so do the max and, by Minkowski, the RMS;
-      asserted for a run that completed the path with its longest gap within GAP_BOUND
-      periods (see there): Table 2 is the path's, and a run cut by a safe stop (below) may
-      end before the path, where a held command meets the approach's fastest motion;
-    - the encoder noise: the server reads its encoders while it waits for the first command,
-      so its noise realisation is another one; the in-process run's spread over three seeds
-      stands for it.
-
-    Also: the server saw the runtime's stop, MuJoCo's state stayed finite, and the round
-    trip was measured. At this machine's load (15-25 on two cores) a stall of tens of ms
-    now and then makes the next measurement jump by tens of periods' motion, which the
-    supervisor, judging it on its nominal period, refuses as a velocity or jump beyond its
-    limit (docs/runtime.md): the run must then end in that safe stop with every joint
-    stopped, and up to the stop every joint's worst error is held within the decoupled UDP
-    test's allowance of the in-process run's."""
-    desc = description.load(None, None)
+def test_in_lockstep_the_mujoco_hil_run_is_the_in_process_simulation(tmp_path):
+    """In lockstep (`hil-server --lockstep`, `run --lockstep`) the server steps MuJoCo one
+    period per command and the runtime waits for the reading answering it, so the run over
+    the link is the in-process one whatever either process's scheduling: every one of the
+    20,000 cycles' encoder readings, references, commands and valve voltages equal the native loop's
+    bit for bit, and hence Table 2 (end effector and tool, max and RMS error). A wrong
+    count or voltage map, a joint order, a period stepped twice or a reply sent before its
+    period changes every reading after it. Also: the server saw the runtime's stop and no
+    watchdog trip, MuJoCo's state stayed finite. (Real time over a free-running link, where
+    stalls move the arm under a held command: `benchmarks/hil_mujoco.py`.)"""
+    desc = description.apply_overrides(description.load(None, None), ["encoder.noise_std=0"])
     ref = runtime.reference(desc)
     port = _free_port()
-    server = subprocess.Popen([sys.executable, "-m", "pneumarm.cli", "hil-server", "--plant", "mujoco",
-                               "--bind", f"127.0.0.1:{port}", "--exit-on-stop", "--duration", "120",
-                               "--out", str(tmp_path / "hil"), *HOLD], stdout=subprocess.PIPE, text=True)
+    server = subprocess.Popen([sys.executable, "-m", "pneumarm.cli", "hil-server", "--plant", "mujoco", "--lockstep",
+                               "--bind", f"127.0.0.1:{port}", "--exit-on-stop", "--duration", "300",
+                               "--out", str(tmp_path / "hil"), *NOISELESS], stdout=subprocess.PIPE, text=True)
     try:
         assert server.stdout.readline().startswith("listening on 127.0.0.1:")
-        assert cli.main(["run", "--coupled", "--io", f"udp://127.0.0.1:{port}", "--out", str(tmp_path / "run"),
-                         *HOLD]) == 0
+        assert cli.main(["run", "--coupled", "--lockstep", "--io", f"udp://127.0.0.1:{port}",
+                         "--out", str(tmp_path / "run"), *NOISELESS]) == 0
         assert server.wait(timeout=60) == 0
     finally:
         server.kill()
     timing = json.loads((tmp_path / "run" / "timing.json").read_text())
-    log = runtime.read_log(tmp_path / "run" / "log.mcap")
-    if timing["outcome"] == "completed":
-        end = len(ref.reference)
-    else:   # a stall's jump refused (see the docstring): said, every joint stopped, on the path
-        assert set(timing["outcome"]) == {"safe_stop"} and "supervisor" in timing["outcome"]["safe_stop"], timing["outcome"]
-        assert all(m == "safe_stop" for m in log["supervisor"][-1]), log["supervisor"][-1]
-        end = timing["safe_stop_cycle"]
-        assert end > 0, end   # a stall's jump can come at any cycle (one at 280 in a fresh-clone run)
+    assert timing["outcome"] == "completed", timing["outcome"]
     stats = json.loads((tmp_path / "hil" / "hil_stats.json").read_text())
-    assert stats["stops"] == 1 and stats["non_finite"] == 0 and stats["link"]["accepted"] > 0.8 * end
-    assert timing["link"]["round_trips"] > 0
-    # Table 2 is over the path; a run stopped before 1 s of it is compared over what it ran.
-    part = ref if end > ref.path_start + 1000 else trajectory.JointReference(None, None, None, 0)
+    assert (stats["stops"], stats["watchdog_trips"], stats["non_finite"]) == (1, 0, 0), stats
+    log = runtime.read_log(tmp_path / "run" / "log.mcap")
+    assert log["fresh"].all()
+
+    sim = plants.simulate(desc, "mujoco", "npsmc", ref.reference, seed=desc.experiments.tracking.seed,
+                          progress=False)
+    assert sim["stable"], sim["stopped"]
+    assert log["measured"].shape == sim["measured"].shape == (len(ref.reference), len(desc.names))
+    for column in ("reference", "measured", "command", "voltage_left", "voltage_right"):
+        np.testing.assert_array_equal(log[column], sim[column], err_msg=column)
     run = runtime.as_run(log, "npsmc")
-    cut = {k: run[k][:end] for k in ("angle", "reference")}
-    ours = _point_metrics(tracking.metrics(desc, part, {**run, **cut, "stable": True, "stopped": None}))
+    ours = tracking.metrics(desc, ref, {**run, "stable": True, "stopped": None})
+    theirs = tracking.metrics(desc, ref, {**sim, "angle": sim["measured"]})
+    for p, _ in tracking.POINTS:
+        assert ours[p]["max_error_mm"] == theirs[p]["max_error_mm"] and ours[p]["mse_mm2"] == theirs[p]["mse_mm2"], p
 
-    seed = desc.experiments.tracking.seed
-    theirs = []
-    for s in (seed, seed + 1, seed + 2):
-        sim = plants.simulate(desc, "mujoco", "npsmc", ref.reference, seed=s, progress=False)
-        sim0 = sim if s == seed else sim0
-        assert sim["stable"], sim["stopped"]
-        # The encoder readings, as the runtime's log holds them.
-        theirs.append(_point_metrics(tracking.metrics(
-            desc, part, {**sim, "angle": sim["measured"][:end], "reference": sim["reference"][:end]})))
 
-    period = desc.control.period
-    fresh = log["fresh"][:end + 1]
-    gap = max(period, float(np.diff(log["log_time_ns"][:end + 1][fresh]).max()) * 1e-9)
-    for p, tool in tracking.POINTS:
-        x = kinematics.chain(desc.model, tool).forward_batch(
-            np.ascontiguousarray(ref.reference[part.path_start:end, :, 0]))[:, :3, 3]
-        speed = float(np.linalg.norm(np.diff(x, axis=0), axis=1).max()) / period * 1000   # mm/s
-        accel = float(np.linalg.norm(np.diff(x, 2, axis=0), axis=1).max()) / period**2 * 1000   # mm/s²
-        d = period + gap
-        for j, what in enumerate(("max", "rms")):
-            spread = max(t[p][j] for t in theirs) - min(t[p][j] for t in theirs)
-            tolerance = spread + speed * d + accel * d**2 / 2
-            if gap <= GAP_BOUND * period and timing["outcome"] == "completed":
-                assert abs(ours[p][j] - theirs[0][p][j]) <= tolerance, (p, what, ours[p][j], theirs[0][p][j], tolerance, gap)
-    # Whatever the stalls, every joint's worst error within the decoupled UDP test's 2.5°.
-    worst = lambda m, r: np.degrees(np.abs(m[part.path_start:end] - r[part.path_start:end])).max(axis=0)  # noqa: E731
-    assert np.all(worst(log["measured"], log["reference"]) <= worst(sim0["measured"], sim0["reference"]) + 2.5)
+def test_lockstep_refuses_a_lossy_link_in_one_line_exit_2(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "hil-server", "--plant", "mujoco", "--lockstep",
+                        "--drop", "0.1", "--bind", f"127.0.0.1:{_free_port()}", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--lockstep serves a lossless link" in lines[0], p.stderr
 
 
 @pytest.mark.parametrize("args, where", [

@@ -320,6 +320,10 @@ def _parser() -> argparse.ArgumentParser:
     rn.add_argument("--coupled", action="store_true",
                     help="design the controllers' b0 for the coupled arm (apparent inertia, as the MuJoCo "
                          "simulation does): for hil-server --plant mujoco or a real arm")
+    rn.add_argument("--lockstep", action="store_true",
+                    help="in lockstep with an I/O server in lockstep (hil-server --lockstep): each reading "
+                         "waits for the one answering the last command, so the run is the in-process "
+                         "simulation's whatever the scheduling (udp:// or serial:// only)")
     rn.add_argument("--priority", type=_count(0, 99), default=0,
                     help="SCHED_FIFO priority to ask for (0: none; a warning where refused)")
     rn.add_argument("--out", default=Path("out/run"), type=Path, help="output folder")
@@ -342,6 +346,9 @@ def _parser() -> argparse.ArgumentParser:
     hs.add_argument("--cut-after", type=_seconds, default=0.0, help="cut the link this long after the first command, s")
     hs.add_argument("--duration", type=_seconds, default=0.0, help="stop after this long, s (0: until stopped)")
     hs.add_argument("--exit-on-stop", action="store_true", help="exit once the runtime has stopped the arm")
+    hs.add_argument("--lockstep", action="store_true",
+                    help="while the arm runs, one period per command (for run --lockstep): a deterministic "
+                         "run over a real link; no lossy mode with it")
     hs.add_argument("--out", default=Path("out/hil-server"), type=Path, help="output folder (spec.json, hil_stats.json)")
     _common(hs)
 
@@ -697,7 +704,7 @@ def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
         if not (io == "sim" or io.startswith(("udp://", "serial://"))):
             raise ValueError(f"--io {io}: unknown I/O; expected sim, udp://HOST:PORT or serial:///dev/ttyX[?baud=N]")
         code = runtime.call(["run", "--spec", str(spec), "--io", io, "--out", str(args.out),
-                             "--priority", str(args.priority)])
+                             "--priority", str(args.priority)] + (["--lockstep"] if args.lockstep else []))
         for name in ("log.mcap", "timing.json"):
             if (args.out / name).is_file():
                 results.record(args.out / name)
@@ -707,7 +714,7 @@ def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
         runtime.serve_mujoco(desc, spec, args.bind, args.out / "hil_stats.json", duration=args.duration,
                              exit_on_stop=args.exit_on_stop, seed=desc.experiments.tracking.seed, drop=args.drop,
                              delay=args.delay, duplicate=args.duplicate, corrupt=args.corrupt,
-                             delay_periods=args.delay_periods, cut_after=args.cut_after)
+                             delay_periods=args.delay_periods, cut_after=args.cut_after, lockstep=args.lockstep)
         code = 0
     else:
         stats = args.out / "hil_stats.json"
@@ -717,7 +724,8 @@ def _runtime(args: argparse.Namespace, desc: description.Description) -> None:
                "--corrupt", str(args.corrupt), "--delay-periods", str(args.delay_periods),
                "--cut-after", str(args.cut_after), "--duration", str(args.duration),
                "--seed", str(desc.experiments.tracking.seed)]
-        code = runtime.call(cmd + (["--exit-on-stop"] if args.exit_on_stop else []))
+        code = runtime.call(cmd + (["--exit-on-stop"] if args.exit_on_stop else [])
+                            + (["--lockstep"] if args.lockstep else []))
         if stats.is_file():
             results.record(stats)
     if code != 0:

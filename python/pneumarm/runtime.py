@@ -153,7 +153,7 @@ def serve_mujoco(desc: Description, spec_file: Path, bind: str, stats_file: Path
     ``bind``, its rigid bodies in MuJoCo (the description's chain, :func:`pneumarm.plants.mujoco_model`,
     at the spec's initial angles), everything else the decoupled server's: pneumarm-rt's
     protocol, pacing, watchdog and lossy mode (``options``: duration, exit_on_stop, seed, drop,
-    delay, delay_periods, duplicate, corrupt, cut_after), run in Rust with the GIL released
+    delay, delay_periods, duplicate, corrupt, cut_after, lockstep), run in Rust with the GIL released
     (``pneumarm._core.serve_mujoco``). Prints ``listening on ADDRESS`` when bound; SIGINT or
     SIGTERM ends it cleanly. Writes and returns the server's statistics."""
     import mujoco

@@ -62,13 +62,14 @@ fn rate(name: &str, v: f64) -> PyResult<f64> {
 }
 
 /// Serves the arm of the runtime spec at `spec` (its plant joints, initial angles, noise seed,
-/// period and `[runtime]` watchdog and ramp) on UDP at `bind`, the rigid bodies in MuJoCo's
+/// period and `[runtime]` watchdog and ramp) on UDP at `bind` (in lockstep with the runtime
+/// if `lockstep`: `pneumarm_rt::link::ServerOptions::lockstep`), the rigid bodies in MuJoCo's
 /// `model`/`data` (timestep = period / the spec's substeps; `data.qpos` at the spec's initial
 /// angles) stepped through `mj_step` (its address). `ready(address)` is called once bound.
 /// Returns the server's statistics as JSON (`pneumarm-rt hil-server --stats`'s fields, plus
 /// `non_finite`: periods MuJoCo's state was not finite). SIGINT/SIGTERM end it cleanly.
 #[pyfunction]
-#[pyo3(signature = (spec, model, data, mj_step, bind, ready, *, duration=0.0, exit_on_stop=false, seed=0, drop=0.0, delay=0.0, delay_periods=3, duplicate=0.0, corrupt=0.0, cut_after=0.0))]
+#[pyo3(signature = (spec, model, data, mj_step, bind, ready, *, duration=0.0, exit_on_stop=false, seed=0, drop=0.0, delay=0.0, delay_periods=3, duplicate=0.0, corrupt=0.0, cut_after=0.0, lockstep=false))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn serve_mujoco(
     py: Python<'_>,
@@ -87,6 +88,7 @@ pub(crate) fn serve_mujoco(
     duplicate: f64,
     corrupt: f64,
     cut_after: f64,
+    lockstep: bool,
 ) -> PyResult<String> {
     let text = std::fs::read_to_string(spec).map_err(|e| PyValueError::new_err(format!("spec {spec}: {e}")))?;
     let parsed = Spec::parse(&text).map_err(|e| PyValueError::new_err(format!("spec {spec}: {e}")))?;
@@ -128,6 +130,7 @@ pub(crate) fn serve_mujoco(
         seed,
         duration,
         exit_on_stop,
+        lockstep,
     };
     let mut io = ExternalIo::new(arm.plant, &arm.initial_angles, arm.seed, body, substeps);
     let mut called: PyResult<()> = Ok(());

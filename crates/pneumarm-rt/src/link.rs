@@ -95,6 +95,8 @@ pub struct LinkIo<T: Transport> {
     seq: Sequence,
     sent_seq: u32,
     last_measurement_seq: u32,
+    /// The command sequence the newest accepted measurement answers.
+    last_echo: u32,
     sent_at: [u64; SENT_RING],
     rtt: Vec<u64>,
     stats: LinkStats,
@@ -102,6 +104,9 @@ pub struct LinkIo<T: Transport> {
     pub connect_timeout: Duration,
     /// How long `read` waits for a measurement not yet there, ns (default 300 µs).
     pub read_wait_ns: u64,
+    /// Lockstep with a server in lockstep ([`ServerOptions::lockstep`]): `read` waits up to
+    /// `read_wait_ns` for the measurement that answers the last command.
+    pub lockstep: bool,
 }
 
 impl<T: Transport> LinkIo<T> {
@@ -115,12 +120,29 @@ impl<T: Transport> LinkIo<T> {
             seq: Sequence::default(),
             sent_seq: 0,
             last_measurement_seq: 0,
+            last_echo: 0,
             sent_at: [0; SENT_RING],
             rtt: Vec::new(),
             stats: LinkStats::default(),
             connect_timeout: Duration::from_secs(3),
             read_wait_ns: 300_000,
+            lockstep: false,
         }
+    }
+
+    /// In lockstep with the server ([`ServerOptions::lockstep`]): every `read` waits up to
+    /// `wait_ns` (the server's watchdog is the natural bound: past it the server is safe
+    /// anyway) for the measurement answering the last command, so the arm's time moves by
+    /// one period per command whatever either process's scheduling.
+    pub fn in_lockstep(mut self, wait_ns: u64) -> Self {
+        self.lockstep = true;
+        self.read_wait_ns = wait_ns;
+        self
+    }
+
+    /// Whether the newest measurement answers the last command sent.
+    fn answered(&self) -> bool {
+        self.last_echo == self.sent_seq
     }
 
     fn send(&mut self, now: u64, voltages: &[[f64; 2]; MAX_JOINTS], flags: u8) {
@@ -157,6 +179,7 @@ impl<T: Transport> LinkIo<T> {
                     self.last.io_safe = m.header.flags & FLAG_SAFE != 0;
                     fresh = true;
                     let echo = m.header.echo;
+                    self.last_echo = echo;
                     let sent = self.sent_at[echo as usize % SENT_RING];
                     if echo != 0 && echo <= self.sent_seq && self.sent_seq - echo < SENT_RING as u32 && sent > 0 && self.rtt.len() < self.rtt.capacity() {
                         self.rtt.push(now.saturating_sub(sent));
@@ -216,7 +239,20 @@ impl<T: Transport> Hardware for LinkIo<T> {
     /// little late.
     fn read(&mut self, now_ns: u64, inputs: &mut Inputs) -> Result<(), HwError> {
         let (mut fresh, _) = self.drain(now_ns);
-        if !fresh && self.read_wait_ns > 0 && self.link.wait(self.read_wait_ns) {
+        if self.lockstep {
+            let until = now_ns + self.read_wait_ns;
+            fresh = self.answered();
+            while !fresh {
+                let t = crate::clock::now_ns();
+                if t >= until {
+                    break;
+                }
+                if self.link.wait(until - t) {
+                    self.drain(crate::clock::now_ns());
+                    fresh = self.answered();
+                }
+            }
+        } else if !fresh && self.read_wait_ns > 0 && self.link.wait(self.read_wait_ns) {
             fresh = self.drain(crate::clock::now_ns()).0;
         }
         if !fresh {
@@ -324,6 +360,13 @@ pub struct ServerOptions {
     pub duration: f64,
     /// Stop once a runtime has sent its stop and the arm is safe.
     pub exit_on_stop: bool,
+    /// Lockstep (as simulators' synchronous modes): while the arm runs, a period begins when
+    /// the runtime's next command comes (or the watchdog ends), not on the server's clock,
+    /// and ends with the measurement that answers it. The arm's time then moves exactly one
+    /// period per command, as in the in-process simulation, however either process is
+    /// scheduled; before the first command and in the safe state the server runs on its
+    /// clock. For a deterministic run over a real link; no lossy mode with it.
+    pub lockstep: bool,
 }
 
 /// Voltages of each joint's safe state: both valves at the pressure P0 (ΔP = 0), motors 0 V.
@@ -354,6 +397,10 @@ struct Held {
 /// command for `watchdog` it ramps to [`safe_voltages`]. Measurements go out only once a
 /// command (or a message of another version, to be refused by its sender) has come in.
 pub fn serve_link(mut io: impl ServedArm, link: &mut impl Transport, opts: &ServerOptions) -> Result<ServerStats, HwError> {
+    let l = &opts.lossy;
+    if opts.lockstep && (l.drop > 0.0 || l.delay > 0.0 || l.duplicate > 0.0 || l.corrupt > 0.0 || l.cut_after > 0.0) {
+        return Err(HwError("--lockstep serves a lossless link: no --drop, --delay, --duplicate, --corrupt or --cut-after with it".into()));
+    }
     link.open()?;
     let n = io.plant().joints();
     let period_ns = (opts.period * 1e9) as u64;
@@ -381,10 +428,21 @@ pub fn serve_link(mut io: impl ServedArm, link: &mut impl Transport, opts: &Serv
     let mut next = t0 + period_ns;
     let cut_ns = (opts.lossy.cut_after * 1e9) as u64;
     loop {
-        sleep_until(next);
+        let waiting = opts.lockstep && started && !safe_state;
+        if waiting {
+            let (t, until) = (now_ns(), last_valid + watchdog_ns);
+            if t < until {
+                link.wait(until - t);
+            }
+        } else {
+            sleep_until(next);
+        }
         let now = now_ns();
         let cut = cut_ns > 0 && started && now - t0 > cut_ns;
-        while let Some(len) = link.recv(&mut buf) {
+        // In lockstep one command per period: the next one waits in the link for its own.
+        let mut took = false;
+        while !(waiting && took) {
+            let Some(len) = link.recv(&mut buf) else { break };
             if cut || rng.uniform() < opts.lossy.drop {
                 stats.injected_drop += u64::from(!cut);
                 continue;
@@ -396,6 +454,7 @@ pub fn serve_link(mut io: impl ServedArm, link: &mut impl Transport, opts: &Serv
                         continue;
                     }
                     stats.link.accepted += 1;
+                    took = true;
                     peer = true;
                     link.answer_last_sender();
                     last_cmd_seq = c.header.sequence;
@@ -424,6 +483,13 @@ pub fn serve_link(mut io: impl ServedArm, link: &mut impl Transport, opts: &Serv
                 }
                 Err(e) => count_error(&mut stats.link, e),
             }
+        }
+        let ended = |now: u64| stop_requested() || (opts.duration > 0.0 && now - t0 >= (opts.duration * 1e9) as u64);
+        if waiting && !took && now.saturating_sub(last_valid) <= watchdog_ns {
+            if ended(now) {
+                return Ok(stats);
+            }
+            continue;
         }
         if started && !safe_state && now.saturating_sub(last_valid) > watchdog_ns {
             safe_state = true;
@@ -492,11 +558,15 @@ pub fn serve_link(mut io: impl ServedArm, link: &mut impl Transport, opts: &Serv
             }
         }
         let done_stop = opts.exit_on_stop && stopped_by_peer && progress >= 1.0;
-        if stop_requested() || done_stop || (opts.duration > 0.0 && now - t0 >= (opts.duration * 1e9) as u64) {
+        if done_stop || ended(now) {
             return Ok(stats);
         }
-        next += period_ns;
         let after = now_ns();
+        if opts.lockstep && started && !safe_state {
+            next = after + period_ns;
+            continue;
+        }
+        next += period_ns;
         if after >= next {
             stats.overruns += 1;
             while next <= after {

@@ -13,8 +13,8 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-const USAGE: &str = "usage: pneumarm-rt run --spec FILE [--io sim|udp://HOST:PORT|serial:///dev/ttyX[?baud=N]] [--out DIR] [--priority N]\n       \
-pneumarm-rt hil-server --spec FILE [--bind HOST:PORT | --serial DEVICE|pty [--baud N]] [--duration S] [--exit-on-stop] [--stats FILE] [--seed N]\n         \
+const USAGE: &str = "usage: pneumarm-rt run --spec FILE [--io sim|udp://HOST:PORT|serial:///dev/ttyX[?baud=N]] [--out DIR] [--priority N] [--lockstep]\n       \
+pneumarm-rt hil-server --spec FILE [--bind HOST:PORT | --serial DEVICE|pty [--baud N]] [--duration S] [--exit-on-stop] [--stats FILE] [--seed N] [--lockstep]\n         \
 [--drop P] [--delay P] [--delay-periods N] [--duplicate P] [--corrupt P] [--cut-after S]";
 
 /// Bad input: the line to print, exit 2.
@@ -111,7 +111,7 @@ fn parse_io(s: &str) -> Result<Io, Usage> {
 }
 
 fn run(args: &[String]) -> Result<ExitCode, Usage> {
-    let m = pairs(args, &[], &["spec", "io", "out", "priority"])?;
+    let m = pairs(args, &["lockstep"], &["spec", "io", "out", "priority"])?;
     let arm = load_spec(&m)?;
     let io = parse_io(m.get("io").map_or("sim", String::as_str))?;
     let priority = number(&m, "priority", 0.0, 0.0, 99.0)? as i32;
@@ -120,19 +120,30 @@ fn run(args: &[String]) -> Result<ExitCode, Usage> {
         return Err(Usage(format!("--out {}: is a file, expected a folder", out.display())));
     }
     std::fs::create_dir_all(&out).map_err(|e| Usage(format!("--out {}: {e}", out.display())))?;
+    let lockstep = m.contains_key("lockstep");
+    if lockstep && matches!(io, Io::Sim) {
+        return Err(Usage("--lockstep: for an I/O server in lockstep (--io udp:// or serial://); --io sim is in step already".into()));
+    }
+    // In lockstep a reading may wait as long as the server's watchdog: past it the server is safe.
+    let wait_ns = (arm.runtime.watchdog * 1e9) as u64;
     install_stop_handlers();
     let (mut hw, name): (Box<dyn Hardware>, String) = match &io {
         Io::Sim => (Box::new(SimIo::new(arm.plant, &arm.initial_angles, arm.seed)), "sim".into()),
-        Io::Udp(a) => (Box::new(UdpIo::new(a, arm.n).map_err(|e| Usage(e.0))?), format!("udp://{a}")),
+        Io::Udp(a) => {
+            let udp = UdpIo::new(a, arm.n).map_err(|e| Usage(e.0))?;
+            (Box::new(if lockstep { udp.in_lockstep(wait_ns) } else { udp }), format!("udp://{a}"))
+        }
         Io::Serial(path, baud) => {
             check_line_budget(&format!("--io serial://{path}"), *baud, arm.n, arm.period)?;
-            (Box::new(SerialIo::open(path, *baud, arm.n).map_err(|e| Usage(e.0))?), format!("serial://{path}?baud={baud}"))
+            let line = SerialIo::open(path, *baud, arm.n).map_err(|e| Usage(e.0))?;
+            (Box::new(if lockstep { line.in_lockstep(wait_ns) } else { line }), format!("serial://{path}?baud={baud}"))
         }
     };
     let mut meta = BTreeMap::new();
     meta.insert("names".to_string(), arm.names.join(","));
     meta.insert("period".to_string(), arm.period.to_string());
     meta.insert("io".to_string(), name.clone());
+    meta.insert("lockstep".to_string(), lockstep.to_string());
     meta.insert("controllers".to_string(), arm.controllers[..arm.n].iter().map(|c| c.name()).collect::<Vec<_>>().join(","));
     let logger = match log::Logger::start(&out.join("log.mcap"), arm.n, meta) {
         Ok(l) => l,
@@ -173,7 +184,7 @@ fn run(args: &[String]) -> Result<ExitCode, Usage> {
 fn hil_server(args: &[String]) -> Result<ExitCode, Usage> {
     let m = pairs(
         args,
-        &["exit-on-stop"],
+        &["exit-on-stop", "lockstep"],
         &["spec", "bind", "serial", "baud", "duration", "stats", "seed", "drop", "delay", "delay-periods", "duplicate", "corrupt", "cut-after"],
     )?;
     let arm = load_spec(&m)?;
@@ -195,6 +206,7 @@ fn hil_server(args: &[String]) -> Result<ExitCode, Usage> {
         seed: number(&m, "seed", 0.0, 0.0, 9.0e15)? as u64,
         duration: number(&m, "duration", 0.0, 0.0, 1e7)?,
         exit_on_stop: m.contains_key("exit-on-stop"),
+        lockstep: m.contains_key("lockstep"),
     };
     if opts.bind.parse::<std::net::SocketAddr>().is_err() {
         return Err(Usage(format!("--bind {}: expected IP:PORT, e.g. 127.0.0.1:47800", opts.bind)));

@@ -9,6 +9,7 @@ use pneumarm_rt::hal::{Hardware, SimIo};
 use pneumarm_rt::protocol::{self, Header, Measurement, MAX_MESSAGE};
 use pneumarm_core::safety::supervisor::Mode as SupervisorMode;
 use pneumarm_rt::rt::{self, Mode, Options, Outcome};
+use pneumarm_rt::spec::PlantSpec;
 use pneumarm_rt::udp::{serve, Lossy, ServerOptions, ServerStats, UdpIo};
 use std::net::UdpSocket;
 use std::sync::{mpsc, Mutex};
@@ -19,6 +20,10 @@ static SERIAL: Mutex<()> = Mutex::new(());
 
 /// Starts the server for `arm` in a thread; its address and the handle for its stats.
 fn server(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64) -> (String, std::thread::JoinHandle<ServerStats>) {
+    server_in(arm, lossy, duration, false)
+}
+
+fn server_in(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64, lockstep: bool) -> (String, std::thread::JoinHandle<ServerStats>) {
     let io = SimIo::new(arm.plant, &arm.initial_angles, arm.seed);
     let opts = ServerOptions {
         bind: "127.0.0.1:0".into(),
@@ -29,6 +34,7 @@ fn server(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64) -> (String,
         seed: 3,
         duration,
         exit_on_stop: true,
+        lockstep,
     };
     let (tx, rx) = mpsc::channel();
     let h = std::thread::spawn(move || serve(io, &opts, |a| tx.send(a).unwrap()).unwrap());
@@ -43,6 +49,18 @@ fn run_udp(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64) -> (rt::Su
     let s = rt::run(arm, &mut io, &Options { io: "udp".into(), ..Options::default() }, Some(tx)).unwrap();
     let (records, events) = logger.join().unwrap();
     (s, records, events, h.join().unwrap())
+}
+
+/// A noise-free arm: its readings are a function of its state alone, so two runs that drive
+/// it alike read alike, whatever order they draw noise in.
+fn noiseless(periods: usize) -> pneumarm_rt::spec::Arm {
+    common::arm_with(periods, |s| {
+        for p in &mut s.plant {
+            match p {
+                PlantSpec::Pma { noise_std, .. } | PlantSpec::Motor { noise_std, .. } => *noise_std = 0.0,
+            }
+        }
+    })
 }
 
 fn run_sim(arm: &pneumarm_rt::spec::Arm) -> Vec<rt::Record> {
@@ -167,4 +185,63 @@ fn another_protocol_version_is_refused() {
     let e = io.activate().unwrap_err();
     assert!(e.0.contains("protocol version 2") && e.0.contains("version 1"), "{e}");
     h.join().unwrap();
+}
+
+/// In lockstep the arm's time moves one period per command, so the run over UDP is the
+/// in-process run: every cycle's reading, command and voltages equal, bit for bit, even
+/// with the runtime's cycle stalled 30 ms every 300 cycles (a stall a free-running server
+/// would have run 30 periods of the arm through, under a held command). An off-by-one in either side's stepping
+/// (a period run twice, or a reply before the period) changes every reading after it.
+#[test]
+fn in_lockstep_udp_is_the_in_process_simulation() {
+    let arm = noiseless(1500);
+    let sim = run_sim(&arm);
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (addr, h) = server_in(&arm, Lossy::default(), 30.0, true);
+    let mut io = UdpIo::new(&addr, arm.n).unwrap().in_lockstep((arm.runtime.watchdog * 1e9) as u64);
+    let (tx, logger) = common::collector();
+    let s = rt::run(&arm, &mut StallingIo { io: &mut io, cycle: 0 }, &Options { io: "udp".into(), ..Options::default() }, Some(tx)).unwrap();
+    let (records, _) = logger.join().unwrap();
+    let stats = h.join().unwrap();
+    assert_eq!(s.outcome, Outcome::Completed);
+    assert_eq!(records.len(), sim.len());
+    assert!(s.timing.overruns >= 5, "the stalls happened: {} overruns", s.timing.overruns);
+    for (k, (a, b)) in records.iter().zip(&sim).enumerate() {
+        assert!(a.fresh, "cycle {k}: a fresh reading");
+        assert_eq!(a.measured, b.measured, "cycle {k}: reading");
+        assert_eq!(a.voltages, b.voltages, "cycle {k}: voltages");
+    }
+    assert_eq!((stats.watchdog_trips, stats.stops, stats.overruns), (0, 1, 0));
+}
+
+/// A backend that stalls its own cycle: 30 ms every 300 cycles, in `write` (after the
+/// command is computed, before it goes out).
+struct StallingIo<'a> {
+    io: &'a mut UdpIo,
+    cycle: u64,
+}
+
+impl Hardware for StallingIo<'_> {
+    fn configure(&mut self) -> Result<(), pneumarm_rt::hal::HwError> {
+        self.io.configure()
+    }
+    fn activate(&mut self) -> Result<(), pneumarm_rt::hal::HwError> {
+        self.io.activate()
+    }
+    fn read(&mut self, now_ns: u64, inputs: &mut pneumarm_rt::hal::Inputs) -> Result<(), pneumarm_rt::hal::HwError> {
+        self.io.read(now_ns, inputs)
+    }
+    fn write(&mut self, now_ns: u64, outputs: &pneumarm_rt::hal::Outputs) -> Result<(), pneumarm_rt::hal::HwError> {
+        self.cycle += 1;
+        if self.cycle.is_multiple_of(300) {
+            std::thread::sleep(std::time::Duration::from_millis(30));
+        }
+        self.io.write(now_ns, outputs)
+    }
+    fn deactivate(&mut self) -> Result<(), pneumarm_rt::hal::HwError> {
+        self.io.deactivate()
+    }
+    fn link(&self) -> pneumarm_rt::hal::LinkStats {
+        self.io.link()
+    }
 }

@@ -267,6 +267,7 @@ fn serve_pty(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64) -> (Stri
         seed: 5,
         duration,
         exit_on_stop: true,
+        lockstep: false,
     };
     let (tx, rx) = mpsc::channel();
     let h = std::thread::spawn(move || serial::serve(io, &opts, "pty", serial::DEFAULT_BAUD, |p| tx.send(p.to_string()).unwrap()).unwrap());
