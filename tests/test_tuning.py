@@ -47,7 +47,7 @@ def test_score_adds_saturation_and_chattering_to_the_error_as_documented():
     k, t = 1000, 1e-3
     ref = trajectory.JointReference(path=None, reference=np.zeros((k, 2, 3)), orientation=np.eye(3), path_start=500)
     angle = np.zeros((k, 2))
-    angle[100, 0] = np.radians(5.0)     # before the path: only stability counts
+    angle[100, 0] = np.radians(5.0)     # before the path: the approach, at its weight
     angle[700, 0] = np.radians(0.3)     # on the path: the error
     angle[800, 1] = np.radians(-0.2)
     command = np.zeros((k, 2))
@@ -58,7 +58,8 @@ def test_score_adds_saturation_and_chattering_to_the_error_as_documented():
     got = tuning.joint_scores(run, ref, limits, t, abort_error=np.radians(30))
     chatter0 = (2.0 / 4.0) / (k * t)    # one step of 2 at the end of the saturated quarter
     chatter1 = (999 / 4.0) / (k * t)
-    assert got[0] == pytest.approx(0.3 + 0.25 * tuning.SATURATION_WEIGHT + chatter0 * tuning.CHATTER_WEIGHT)
+    assert got[0] == pytest.approx(0.3 + 5.0 * tuning.APPROACH_WEIGHT + 0.25 * tuning.SATURATION_WEIGHT
+                                   + chatter0 * tuning.CHATTER_WEIGHT)
     assert got[1] == pytest.approx(0.2 + chatter1 * tuning.CHATTER_WEIGHT)
     assert list(tuning.joint_scores(run, ref, limits, t, abort_error=np.radians(4))) == [tuning.UNSTABLE_SCORE, got[1]]
     # A run that did not finish: the joint that ended it takes the whole score, the other a tenth.

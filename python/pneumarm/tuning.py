@@ -9,7 +9,8 @@ running every joint's proposal at once (on the decoupled arm the joints do not i
 study sees only its own joint; on MuJoCo the others' proposals are a small disturbance).
 
 **Score** (:func:`joint_scores`), per joint and case: the maximum absolute tracking error (deg)
-along the path (Table 2's measure; the approach from rest only has to stay stable), plus
+along the path (Table 2's measure), plus :data:`APPROACH_WEIGHT` times the largest error of the
+approach from rest (the joint-space move every run begins with, which Table 2 leaves out), plus
 :data:`SATURATION_WEIGHT` deg per unit of the fraction of time the command sits at a limit,
 plus :data:`CHATTER_WEIGHT` deg per unit of the command's total variation per second over its
 range (valve chattering wears valves and excites the arm); a run that passes
@@ -111,6 +112,15 @@ UNSTABLE_SCORE = 1e3
 #: its own gains failed (with the whole score for every joint, every study saw 1000 whenever
 #: any joint of the trial failed, and none learned anything).
 BYSTANDER_FRACTION = 0.1
+
+#: Weight of the approach's largest error (deg per deg). Unscored, the shipped NPSMC's motor
+#: base rang at about 70 Hz through the approach on MuJoCo (5° at the base, 10° at the elbow,
+#: every other controller within 3.5°) while its path errors were the best; the same ringing
+#: grows unstable with faster valves, a longer delay or a random plant, which is most of
+#: NPSMC's unstable scorecard cases (docs/tuning.md). A tenth: a ringing approach costs about
+#: what a path error does, while the sag every controller shows at the start (the arm starts at
+#: the bias pressures, with nothing yet against gravity) stays small beside the path's error.
+APPROACH_WEIGHT = 0.1
 
 #: deg added per unit of the fraction of time a joint's command is saturated: 10 % of the
 #: path at a limit costs 0.1 deg, about the size of a good joint's error.
@@ -323,8 +333,9 @@ def joint_scores(run: dict, reference: trajectory.JointReference, limits: np.nda
     span = limits[:, 1] - limits[:, 0]
     at_limit = (command <= limits[:, 0] + 1e-9 * span) | (command >= limits[:, 1] - 1e-9 * span)
     variation = np.abs(np.diff(command, axis=0)).sum(axis=0) / (len(command) * period) / span
-    score = (np.degrees(error[reference.path_start:].max(axis=0)) + SATURATION_WEIGHT * at_limit.mean(axis=0)
-             + CHATTER_WEIGHT * variation)
+    approach = error[:reference.path_start].max(axis=0) if reference.path_start > 0 else np.zeros(len(limits))
+    score = (np.degrees(error[reference.path_start:].max(axis=0)) + APPROACH_WEIGHT * np.degrees(approach)
+             + SATURATION_WEIGHT * at_limit.mean(axis=0) + CHATTER_WEIGHT * variation)
     return np.where(error.max(axis=0) > abort_error, UNSTABLE_SCORE, score)
 
 
