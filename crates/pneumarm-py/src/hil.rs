@@ -132,6 +132,9 @@ pub(crate) fn serve_mujoco(
         exit_on_stop,
         lockstep,
     };
+    if lockstep && !opts.lossy.is_lossless() {
+        return Err(PyValueError::new_err(pneumarm_rt::link::LOCKSTEP_LOSSY));
+    }
     let mut io = ExternalIo::new(arm.plant, &arm.initial_angles, arm.seed, body, substeps);
     let mut called: PyResult<()> = Ok(());
     let served = py.detach(|| {

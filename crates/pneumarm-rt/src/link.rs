@@ -365,7 +365,10 @@ pub struct ServerOptions {
     /// and ends with the measurement that answers it. The arm's time then moves exactly one
     /// period per command, as in the in-process simulation, however either process is
     /// scheduled; before the first command and in the safe state the server runs on its
-    /// clock. For a deterministic run over a real link; no lossy mode with it.
+    /// clock. For a deterministic run over a real link. With the lossy mode a lost reply
+    /// holds the runtime for its wait ([`LinkIo::in_lockstep`]), so the command-line tools
+    /// refuse the two together ([`Lossy::is_lossless`]); a test may give the runtime a short
+    /// wait and have losses that are the seed's alone, not the machine's scheduling.
     pub lockstep: bool,
 }
 
@@ -382,6 +385,16 @@ pub fn safe_voltages(plant: &ArmPlant) -> [[f64; 2]; MAX_JOINTS] {
     })
 }
 
+impl Lossy {
+    /// No fault injected.
+    pub fn is_lossless(&self) -> bool {
+        self.drop == 0.0 && self.delay == 0.0 && self.duplicate == 0.0 && self.corrupt == 0.0 && self.cut_after == 0.0
+    }
+}
+
+/// The line the command-line tools give for `--lockstep` with a lossy mode.
+pub const LOCKSTEP_LOSSY: &str = "--lockstep serves a lossless link: no --drop, --delay, --duplicate, --corrupt or --cut-after with it";
+
 /// A datagram held back by the lossy mode.
 #[derive(Clone, Copy)]
 struct Held {
@@ -397,10 +410,6 @@ struct Held {
 /// command for `watchdog` it ramps to [`safe_voltages`]. Measurements go out only once a
 /// command (or a message of another version, to be refused by its sender) has come in.
 pub fn serve_link(mut io: impl ServedArm, link: &mut impl Transport, opts: &ServerOptions) -> Result<ServerStats, HwError> {
-    let l = &opts.lossy;
-    if opts.lockstep && (l.drop > 0.0 || l.delay > 0.0 || l.duplicate > 0.0 || l.corrupt > 0.0 || l.cut_after > 0.0) {
-        return Err(HwError("--lockstep serves a lossless link: no --drop, --delay, --duplicate, --corrupt or --cut-after with it".into()));
-    }
     link.open()?;
     let n = io.plant().joints();
     let period_ns = (opts.period * 1e9) as u64;

@@ -211,6 +211,9 @@ fn hil_server(args: &[String]) -> Result<ExitCode, Usage> {
     if opts.bind.parse::<std::net::SocketAddr>().is_err() {
         return Err(Usage(format!("--bind {}: expected IP:PORT, e.g. 127.0.0.1:47800", opts.bind)));
     }
+    if opts.lockstep && !opts.lossy.is_lossless() {
+        return Err(Usage(pneumarm_rt::link::LOCKSTEP_LOSSY.into()));
+    }
     if m.contains_key("serial") && m.contains_key("bind") {
         return Err(Usage("--serial and --bind: give one (a serial line or a UDP address)".into()));
     }

@@ -100,13 +100,22 @@ fn udp_tracks_like_the_in_process_simulation() {
 
 /// 5 % of datagrams dropped, 5 % corrupted, 5 % duplicated, 5 % delayed 3 periods: every
 /// kind is counted on the runtime's side, the run completes, and every joint's worst error
-/// stays within 3° of the in-process run's.
+/// stays within 3° of the in-process run's. In lockstep, the runtime waiting 5 ms for each
+/// reply: a lost one then costs a held command for one period while the arm waits too, so
+/// the losses are the seed's alone; free-running, this machine's stalls added their own
+/// (a fresh-clone run at a load average of 11 had the shoulder 3.4° off).
 #[test]
 fn a_lossy_link_is_counted_and_completes() {
     let arm = common::arm(1500);
     let sim = common::max_errors(&run_sim(&arm), arm.n);
     let lossy = Lossy { drop: 0.05, delay: 0.05, duplicate: 0.05, corrupt: 0.05, delay_periods: 3, cut_after: 0.0 };
-    let (s, records, _, stats) = run_udp(&arm, lossy, 10.0);
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (addr, h) = server_in(&arm, lossy, 30.0, true);
+    let mut io = UdpIo::new(&addr, arm.n).unwrap().in_lockstep(5_000_000);
+    let (tx, logger) = common::collector();
+    let s = rt::run(&arm, &mut io, &Options { io: "udp".into(), ..Options::default() }, Some(tx)).unwrap();
+    let (records, _) = logger.join().unwrap();
+    let stats = h.join().unwrap();
     assert_eq!(s.outcome, Outcome::Completed, "{:?}", s.link);
     assert!(stats.injected_drop > 0 && stats.injected_corrupt > 0 && stats.injected_duplicate > 0 && stats.injected_delay > 0);
     let l = s.link;
