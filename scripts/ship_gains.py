@@ -51,6 +51,14 @@ ARM = ROOT / "python" / "pneumarm" / "data" / "reference_arm.toml"
 PROVENANCE = ROOT / "python" / "pneumarm" / "data" / "shipped_gains.json"
 #: The summary the docs quote (numbers markers read results/ only).
 SUMMARY = ROOT / "results" / "reference" / "ship_gains.json"
+#: Presets whose summary goes into :data:`SUMMARY` with the reference arm's (docs/tuning.md
+#: quotes both in one table); any other preset NAME writes ``ship_gains_NAME.json`` beside it.
+SHARED_SUMMARY = {None, "battery"}
+
+
+def summary_file(preset: str | None) -> Path:
+    """Where the summary of the reference arm or of ``preset`` goes."""
+    return SUMMARY if preset in SHARED_SUMMARY else SUMMARY.with_name(f"ship_gains_{preset}.json")
 
 
 #: Issue 10's targets for NPSMC (mm, mm, deg): the paper's p95 over the plants, the nominal path.
@@ -231,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
 
         from pneumarm import results
         source = PROVENANCE if args.preset is None else PROVENANCE.with_name(f"gains_{args.preset}.json")
-        results.write_json(SUMMARY, summary(json.loads(source.read_text())))
+        results.write_json(summary_file(args.preset), summary(json.loads(source.read_text())))
         return 0
 
     import json
@@ -286,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     old.update({kind: {**r, "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
                 for kind, r in shipped.items()})
     results.write_json(provenance, old)
-    results.write_json(SUMMARY, summary(old))
+    results.write_json(summary_file(args.preset), summary(old))
     print(f"gains written into {target.relative_to(ROOT)}, provenance into {provenance.relative_to(ROOT)}")
     return 0
 

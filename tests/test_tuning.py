@@ -272,3 +272,25 @@ def test_the_battery_preset_is_its_provenance_and_one_budget_served_every_contro
     assert len({r["budget"] for r in prov.values()}) == 1 and len({r["provenance"]["around"] for r in prov.values()}) == 1
     assert preset.model.canonical == desc.model.canonical and preset.plant.canonical == desc.plant.canonical
     assert preset.experiments == desc.experiments and preset.control == desc.control
+
+
+def test_the_robust_preset_is_its_provenance_and_its_summary_its_own(desc):
+    """`--config robust` gives NPSMC the gains its provenance chose (the lowest validation
+    total), tuned with the approach scored and searched within a hundredfold; the other
+    controllers keep the reference arm's; its summary does not overwrite the one the docs quote."""
+    import json
+    from importlib import resources
+    preset = description.load("robust")
+    prov = json.loads(resources.files("pneumarm").joinpath("data/gains_robust.json").read_text())
+    assert set(prov) == {"npsmc"}
+    r = prov["npsmc"]
+    for n in desc.names:
+        assert asdict(preset.controllers.gains["npsmc"][n]) == pytest.approx(r["joints"][n]["gains"], rel=1e-5)
+        for kind in ("pid", "psmc", "adrc"):
+            assert preset.controllers.gains[kind][n] == desc.controllers.gains[kind][n]
+    totals = {c["label"]: (c["validation_total_deg"], c["training_total_deg"]) for c in r["candidates"]}
+    assert r["chosen"] == min(totals, key=totals.get)
+    assert r["provenance"]["battery"] and r["provenance"]["around"] == 100 and min(r["finished_trials"].values()) >= r["budget"]
+    ship = _ship_gains()
+    assert ship.summary_file(None) == ship.summary_file("battery") == ship.SUMMARY
+    assert ship.summary_file("robust") == ship.SUMMARY.with_name("ship_gains_robust.json")

@@ -50,7 +50,7 @@ from pneumarm._core import MAX_JOINTS
 
 #: Shipped configs that ``--config NAME`` finds by name.
 PRESETS = {"accurate": "data/gains_accurate.toml", "hardware": "data/safety_hardware.toml",
-           "battery": "data/gains_battery.toml"}
+           "battery": "data/gains_battery.toml", "robust": "data/gains_robust.toml"}
 
 CONTROLLERS = ("npsmc", "pid", "psmc", "adrc")
 ACTUATORS = ("pma", "motor")
