@@ -111,22 +111,24 @@ def test_two_processes_over_loopback_udp(short, tmp_path):
 
 def test_two_processes_over_a_pseudo_terminal(short, tmp_path):
     """`pneumarm hil-server --serial pty` (a board emulator on a pseudo-terminal pair's
-    master side) and `pneumarm run --io serial://PTY` as two processes: COBS frames over a
-    real tty. The server saw the runtime's stop and nothing arrived corrupt; a completed run
-    tracks within 5° of the in-process simulation's worst error per joint (the measured
-    spread: tests/serial.rs). At a load average near 20 the pty's kernel worker delays bytes
-    enough that the supervisor refuses a jump and stops the arm (tests/serial.rs says why):
-    then the run must end in that safe stop with every joint stopped."""
+    master side) and `pneumarm run --io serial://PTY` as two processes, in lockstep: COBS
+    frames over a real tty. The server saw the runtime's stop and nothing arrived corrupt; a
+    completed run tracks within 5° of the in-process simulation's worst error per joint (the
+    measured spread: tests/serial.rs). In lockstep because the pty's kernel worker delays
+    bytes by up to tens of ms on a loaded machine, which free-running moved the arm under a
+    held command or made the supervisor refuse a jump (tests/serial.rs says why); should a
+    stall still pass the watchdog, the run must end in a safe stop with every joint stopped."""
     desc, ref = short
     hold = ["--set", "runtime.hold_cycles=100"]
-    server = subprocess.Popen([sys.executable, "-m", "pneumarm.cli", "hil-server", "--serial", "pty",
-                               "--exit-on-stop", "--duration", "30", "--out", str(tmp_path / "hil"), *SETS, *hold],
+    server = subprocess.Popen([sys.executable, "-m", "pneumarm.cli", "hil-server", "--serial", "pty", "--lockstep",
+                               "--exit-on-stop", "--duration", "60", "--out", str(tmp_path / "hil"), *SETS, *hold],
                               stdout=subprocess.PIPE, text=True)
     try:
         line = server.stdout.readline()
         assert line.startswith("listening on serial:///dev/"), line
         tty = line.split("serial://", 1)[1].strip()
-        assert cli.main(["run", "--io", f"serial://{tty}", "--out", str(tmp_path / "run"), *SETS, *hold]) == 0
+        assert cli.main(["run", "--lockstep", "--io", f"serial://{tty}", "--out", str(tmp_path / "run"),
+                         *SETS, *hold]) == 0
         assert server.wait(timeout=30) == 0
     finally:
         server.kill()

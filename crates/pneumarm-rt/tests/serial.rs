@@ -256,7 +256,7 @@ fn an_unopenable_or_unknown_device_is_one_clear_error() {
     assert!(e.0.contains("baud 12345") && e.0.contains("115200"), "{e}");
 }
 
-fn serve_pty(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64) -> (String, std::thread::JoinHandle<ServerStats>) {
+fn serve_pty(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64, lockstep: bool) -> (String, std::thread::JoinHandle<ServerStats>) {
     let io = SimIo::new(arm.plant, &arm.initial_angles, arm.seed);
     let opts = ServerOptions {
         bind: String::new(),
@@ -267,7 +267,7 @@ fn serve_pty(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64) -> (Stri
         seed: 5,
         duration,
         exit_on_stop: true,
-        lockstep: false,
+        lockstep,
     };
     let (tx, rx) = mpsc::channel();
     let h = std::thread::spawn(move || serial::serve(io, &opts, "pty", serial::DEFAULT_BAUD, |p| tx.send(p.to_string()).unwrap()).unwrap());
@@ -275,9 +275,16 @@ fn serve_pty(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64) -> (Stri
 }
 
 fn run_serial(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64) -> (rt::Summary, Vec<rt::Record>, ServerStats) {
+    run_serial_in(arm, lossy, duration, false)
+}
+
+/// [`run_serial`], the server and the runtime in lockstep if `lockstep` (the runtime waiting
+/// up to the watchdog for each reply).
+fn run_serial_in(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64, lockstep: bool) -> (rt::Summary, Vec<rt::Record>, ServerStats) {
     let _one = SERIAL_RUNS.lock().unwrap_or_else(|e| e.into_inner());
-    let (path, h) = serve_pty(arm, lossy, duration);
-    let mut io = SerialIo::open(&path, serial::DEFAULT_BAUD, arm.n).unwrap();
+    let (path, h) = serve_pty(arm, lossy, duration, lockstep);
+    let io = SerialIo::open(&path, serial::DEFAULT_BAUD, arm.n).unwrap();
+    let mut io = if lockstep { io.in_lockstep((arm.runtime.watchdog * 1e9) as u64) } else { io };
     let (tx, logger) = common::collector();
     let s = rt::run(arm, &mut io, &Options { io: "serial".into(), ..Options::default() }, Some(tx)).unwrap();
     let (records, _) = logger.join().unwrap();
@@ -291,16 +298,17 @@ fn run_serial(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64) -> (rt:
 /// would turn the machine's scheduling into link losses; the cut-line test keeps 20.
 const PTY_HOLD: u32 = 100;
 
-/// Over the pseudo-terminal pair each joint's worst error stays within 5° and its RMS error
-/// within 2° of the in-process run's, nothing is corrupt on a clean line, and the runtime's
-/// stop reaches the server. Wider than over UDP (2.5° and 1°, tests/hil.rs) because the pty's
-/// kernel worker delays bytes on this loaded machine: measured at a load average of 11-16,
-/// the shoulder's worst error 1.4-3.6° against 0.17° in-process (UDP then: 0.3-0.9°), its
-/// RMS 0.6-1.5° against 0.09°, the other joints within 1°. A wrong count or voltage map,
-/// or a lost reference, costs tens of degrees. One run in several here ended early in a
-/// safe stop (a measurement jump after a long gap, refused by the supervisor): then the
-/// errors are checked up to the stop, which must come after 1 s of tracking, with every
-/// supervisor in its safe stop at the end.
+/// Over the pseudo-terminal pair, in lockstep, each joint's worst error stays within 5° and
+/// its RMS error within 2° of the in-process run's, nothing is corrupt on a clean line, and
+/// the runtime's stop reaches the server. In lockstep because a pty delivers bytes through a
+/// kernel worker (the tty flip buffer, as a USB serial adapter does), which on this loaded
+/// machine ran up to 20 ms late: free-running, the arm then moved under a held command (at a
+/// load average of 11-16 the shoulder's worst error 1.4-3.6° against 0.17° in-process) and
+/// one run in several ended in a safe stop (a measurement jump after a long gap, refused by
+/// the supervisor; a fresh-clone run at cycle 945). In lockstep the arm waits for the line,
+/// so what is left is the encoder noise's realisation (the server reads its encoders while
+/// it waits for the first command). A wrong count or voltage map, or a lost reference,
+/// costs tens of degrees. The free-running line is the lossy and cut-line tests'.
 #[test]
 fn serial_tracks_like_the_in_process_simulation() {
     let arm = common::arm_with(2000, |s| s.runtime.hold_cycles = PTY_HOLD);
@@ -311,7 +319,7 @@ fn serial_tracks_like_the_in_process_simulation() {
         rt::run(&arm, &mut io, &Options::default(), Some(tx)).unwrap();
         logger.join().unwrap().0
     };
-    let (s, records, stats) = run_serial(&arm, Lossy::default(), 10.0);
+    let (s, records, stats) = run_serial_in(&arm, Lossy::default(), 30.0, true);
     let tracked = match &s.outcome {
         Outcome::Completed => {
             assert_eq!(records.len(), 2000);
