@@ -1,18 +1,23 @@
-"""The comparison (``python -m pneumarm.identify.compare``): on its hidden plant every
+"""The comparison (``pneumarm identify compare``): on its hidden plant every
 identified value is the plant's within 2 % (the truth is the plant the description builds
 with the hidden overrides, never a fit), and the identified and the datasheet descriptions
 share one plant, so the scorecard compares only what the controllers believe; the other
 hidden plants are drawn within their ranges; the verdict counts a stopped run as an infinite
-error (hand-made rows); and the whole comparison at its smoke size, on a hidden plant that is
-the datasheet's own, ends with the two labs alike. The full run is the script's
+error (hand-made rows); the ablation swaps only the values it names, keeps the plant, and
+NPSMC's design follows the swapped values as the hand-written layer says; the whole
+comparison at its smoke size through the command line, on a hidden plant that is the
+datasheet's own, ends with the two labs alike and writes its JSON, figure and manifest; bad
+input to the subcommand is one line and exit code 2. The full run is the subcommand's
 (results/identify/compare.json)."""
 
 import json
 import math
+import subprocess
+import sys
 
 import pytest
 
-from pneumarm import description
+from pneumarm import cli, description
 from pneumarm.identify import compare
 
 
@@ -68,10 +73,11 @@ def test_no_worse_counts_a_stopped_run_as_an_infinite_error():
     assert not verdict["all"] and not verdict["stable_fraction"] and not verdict["end_effector_median"]
 
 
-def test_on_the_nominal_plant_both_labs_end_alike(tmp_path):
-    """The comparison at its smoke size, the hidden plant being the datasheet's own values:
-    the identified model is the datasheet (within 2 %), both labs' tunings (same budget and
-    seed) end with the same scorecard on it, and the JSON and figure are written."""
+def test_on_the_nominal_plant_both_labs_end_alike(tmp_path, monkeypatch, capsys):
+    """``pneumarm identify compare --smoke``, the hidden plant being the datasheet's own
+    values: the identified model is the datasheet (within 2 %), both labs' tunings (same
+    budget and seed) end with the same scorecard on it, and the JSON, the figure and the
+    run's manifest are written into --out."""
     model = description.load().model   # the reference arm's datasheet values
     elbow, base = model.joint("elbow"), model.joint("base")
     nominal = {"valve.time_constant": elbow.left.valve.time_constant,
@@ -81,10 +87,15 @@ def test_on_the_nominal_plant_both_labs_end_alike(tmp_path):
                "joints.base.coulomb_friction": base.coulomb_friction, "joints.base.viscous_friction": base.viscous_friction,
                "muscles.mas20_300.hysteresis_half_width": elbow.left.muscle.hysteresis_half_width}
     assert set(nominal) == set(compare.HIDDEN) and elbow.left.muscle.name == "mas20_300"
+    monkeypatch.setattr(compare, "HIDDEN", nominal)   # hidden plant 0, as the subcommand draws it
+    assert cli.main(["identify", "compare", "--smoke", "--jobs", "1", "--out", str(tmp_path), "--quiet"]) == 0
+    assert "npsmc: stable 1/1 (datasheet) vs 1/1 (identified)" in capsys.readouterr().out
     out = tmp_path / "compare.json"
-    compare.compare([0], ["npsmc"], ["default/nominal"], 2, out, jobs=1, hidden={0: nominal})
     summary = json.loads(out.read_text())
-    assert out.with_suffix(".png").is_file() and summary["hidden_plants"] == {"0": nominal}
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and sorted(manifest["files"]) == ["compare.json", "compare.png"]
+    assert out.with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert summary["hidden_plants"] == {"0": nominal} and summary["cases"] == ["default/nominal"]
     for key, row in summary["identified_vs_truth"]["0"].items():
         if key != "input_gain" and row["hidden"]:
             # the base motor's Coulomb friction comes out 3.3 % low at the datasheet's 0.3 N m (a
@@ -99,3 +110,84 @@ def test_on_the_nominal_plant_both_labs_end_alike(tmp_path):
     assert a["cases"] == b["cases"] == 1 and a["stable"] == b["stable"] == 1
     assert b["end_effector_max_mm"]["worst"] == pytest.approx(a["end_effector_max_mm"]["worst"], rel=0.05)
     assert set(summary["tuning"]) == {"datasheet", "identified_0"}
+
+
+@pytest.mark.parametrize("argv, names", [
+    (["--cases", "nowhere/*"], "--cases 'nowhere/*'"),
+    (["--seeds", "-1"], "--seeds"),
+    (["--seeds", "1", "1"], "--seeds 1 1"),
+    (["--trials", "0"], "--trials"),
+    (["--jobs", "0"], "--jobs"),
+    (["--controller", "lqr"], "--controller"),
+    (["--config", "arm.toml"], "--config"),
+    (["--work", "FILE"], "--work"),
+    (["--out", "FILE"], "--out"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, names):
+    """Each bad argument is refused before any run, in one line naming it (no traceback)."""
+    (tmp_path / "FILE").write_text("not a folder")
+    argv = [str(tmp_path / "FILE") if a == "FILE" else a for a in argv]
+    out = [] if "--out" in argv else ["--out", str(tmp_path / "o")]
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "identify", "compare", *argv, *out, "--quiet"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and names in lines[0] and "Traceback" not in p.stderr, p.stderr
+    assert not (tmp_path / "o" / "compare.json").exists()
+
+
+#: A hand-written identified layer: every key of compare.GROUPS away from the datasheet.
+LAYER = """[valve]
+time_constant = 0.042
+transport_delay = 0.007
+[muscles.mas20_300]
+hysteresis_half_width = 12.0
+[joints.elbow]
+coulomb_friction = 0.45
+viscous_friction = 0.06
+[joints.base]
+coulomb_friction = 0.2
+viscous_friction = 0.07
+[payload]
+mass = 0.35
+"""
+
+
+def test_ablation_swaps_only_its_group_and_keeps_the_plant(tmp_path, monkeypatch):
+    """``_ablation`` on a hand-written identified layer, the scorecards replaced by a record of
+    what each variant's controllers and plant were: every variant runs on the hidden plant;
+    NPSMC's LESO models the valve of the layer (42 ms, 7 ms) or of the datasheet (30 ms, 5 ms)
+    as the variant says; a heavier payload lowers every pair's b0 and only the payload moves
+    it; the frictions and the loop move nothing in NPSMC's design."""
+    layer = tmp_path / "model.toml"
+    layer.write_text(LAYER)
+    gains = tmp_path / "gains.toml"
+    gains.write_text("")
+    seen = {}
+
+    def score(configs, sets, controllers, cases, folder, jobs, progress):
+        seen[folder.name] = description.load(configs, sets)
+        return {k: [{"case": "default/nominal", "stable": True, "stopped": "", "end_effector_max_mm": 1.0,
+                     "joint_max_deg": 0.1}] for k in controllers}
+
+    monkeypatch.setattr(compare, "_score", score)
+    configs = {0: {"datasheet": [gains], "identified": [layer, gains]}}
+    r = compare._ablation([0], configs, {0: compare.HIDDEN}, ["npsmc"], ["default/nominal"], tmp_path, 1, False)
+    names = {"datasheet", "identified"} | {f"{w}_{g}" for g in compare.GROUPS for w in ("identified_less", "datasheet_with")}
+    assert set(r["design"]["0"]) == names and set(r["pooled"]) == names
+    plant = description.load(None, compare._sets()).plant.canonical
+    assert all(d.plant.canonical == plant for d in seen.values())
+    d = r["design"]["0"]
+    pairs = ["elbow", "forearm", "wrist", "hand"]   # the [valve] table's joints
+    for name in ("identified", "identified_less_payload", "datasheet_with_valve"):
+        assert all(d[name][j]["input_lag_s"] == 0.042 and d[name][j]["input_delay_s"] == 0.007 for j in pairs), name
+    for name in ("datasheet", "identified_less_valve", "datasheet_with_payload"):
+        assert all(d[name][j]["input_lag_s"] == 0.03 and d[name][j]["input_delay_s"] == 0.005 for j in pairs), name
+    for j in [*pairs, "shoulder", "base"]:
+        assert d["identified"][j]["input_gain"] < d["datasheet"][j]["input_gain"], j   # 0.35 kg, not 0.2
+        assert d["identified_less_payload"][j]["input_gain"] == pytest.approx(d["datasheet"][j]["input_gain"])
+        assert d["datasheet_with_payload"][j]["input_gain"] == pytest.approx(d["identified"][j]["input_gain"])
+    for g in ("friction", "hysteresis"):
+        assert d[f"identified_less_{g}"] == d["identified"] and d[f"datasheet_with_{g}"] == d["datasheet"], g
+    assert seen["ablate_identified_less_hysteresis_0"].model.joint("wrist").left.muscle.hysteresis_half_width == 0
+    assert seen["ablate_datasheet_with_friction_0"].model.joint("elbow").coulomb_friction == 0.45

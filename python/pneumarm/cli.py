@@ -306,6 +306,29 @@ def _parser() -> argparse.ArgumentParser:
     ia.add_argument("--joint", action="append", default=[], metavar="NAME=CSV", help="a pair's log")
     ia.add_argument("--out", default=Path("out/identify"), type=Path, help="output folder")
     _common(ia)
+    ic = ids.add_parser("compare", help="controllers built and tuned on the identified model against the "
+                                         "datasheet's, scored on hidden plants",
+                        description="Issue 13's fair comparison (docs/identification.md): per hidden plant, excite and "
+                                    "identify it, tune both labs (datasheet model, identified model) with the same "
+                                    "budget, score both on the plant; writes compare.json and compare.png. The arm is "
+                                    "the reference arm (no --config or --set).")
+    ic.add_argument("--seeds", type=_count(0, 2**32 - 1), nargs="+", default=[0, 1, 2],
+                    help="hidden plants: 0 is the hand-written one, others drawn from their ranges (default: 0 1 2)")
+    ic.add_argument("--trials", type=_count(1, 10000), default=3, help="tuning trials per joint, both labs (default: 3)")
+    ic.add_argument("--cases", nargs="+", default=["default/*"], metavar="PATTERN",
+                    help="scorecard cases, PATH/PLANT with * wildcards (default: default/*)")
+    ic.add_argument("--controller", action="append", choices=models.CONTROLLERS,
+                    help="controller (repeatable; default: npsmc and pid)")
+    ic.add_argument("--ablate", action="store_true",
+                    help="also score the identified model with each identified group (valve, payload, friction, "
+                         "hysteresis) set back to the datasheet's, with lab B's gains")
+    ic.add_argument("--jobs", type=_count(1, 64), default=2, help="processes (default: 2)")
+    ic.add_argument("--smoke", action="store_true", help="one plant, NPSMC, 2 trials, default/nominal")
+    ic.add_argument("--work", type=Path, help="keep the logs, models, tunings and scorecards here; a rerun resumes "
+                                              "from them (default: a temporary folder)")
+    ic.add_argument("--out", default=Path("out/identify/compare"), type=Path, help="output folder")
+    ic.add_argument("--quiet", action="store_true", help="no progress bars")
+    ic.set_defaults(config=[], overrides=[])
 
     rn = sub.add_parser("run", help="the controllers in real time on an arm: simulated in-process or over UDP",
                         description="Runs one controller per joint at the control period on absolute deadlines "
@@ -503,12 +526,45 @@ def _identify(args: argparse.Namespace, desc: description.Description) -> None:
                 raise ValueError(f"--io {args.io}: only for --joint (a muscle's sweep is a bench's, not the runtime's)")
             print(f"log: {loop.excite_muscle(desc, args.muscle, args.out, args.seed)}")
         return
+    elif args.part == "compare":
+        _identify_compare(args)
+        return
     else:
         from pneumarm.identify import loop
         loop.identify_all(args.config, args.muscle, args.valve, args.joint, args.out)
         print(f"model layer: {args.out / 'model.toml'} (use after the arm: --config ARM --config model.toml)")
         return
     print(f"table and report in {args.out}")
+
+
+def _identify_compare(args: argparse.Namespace) -> None:
+    """``identify compare``: the two labs on the hidden plants; prints each controller's verdict."""
+    from pneumarm.experiments import evaluate
+    from pneumarm.identify import compare
+    seeds, controllers, cases, trials = args.seeds, args.controller or ["npsmc", "pid"], args.cases, args.trials
+    if args.smoke:
+        seeds, controllers, cases, trials = seeds[:1], ["npsmc"], ["default/nominal"], 2
+    evaluate.select(cases)
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds {' '.join(map(str, seeds))}: a hidden plant is named twice")
+    if args.work is not None and args.work.exists() and not args.work.is_dir():
+        raise ValueError(f"--work {str(args.work)!r} is a file, not a folder")
+    out = args.out / "compare.json"
+    try:
+        summary = compare.compare(seeds, controllers, cases, trials, out, jobs=args.jobs, work=args.work,
+                                  progress=not args.quiet, ablate=args.ablate)
+    except RuntimeError as exc:
+        raise RuntimeFailure(str(exc)) from None
+    for kind in controllers:
+        a, b = (summary["pooled"][kind][lab] for lab in compare.LABS)
+        am, bm = a["inf_aware_end_effector_mm"], b["inf_aware_end_effector_mm"]
+        print(f"{kind}: stable {a['stable']}/{a['cases']} (datasheet) vs {b['stable']}/{b['cases']} (identified); "
+              f"end-effector median / p95 (stopped = inf) {am['median']:.2f} / {am['p95']:.2f} vs "
+              f"{bm['median']:.2f} / {bm['p95']:.2f} mm; no worse: {summary['identified_no_worse'][kind]['all']}")
+    for name, row in summary.get("ablation", {}).get("pooled", {}).items():
+        print(f"  identified, {name} set back to the datasheet's: " +
+              ", ".join(f"{k} stable {row[k]['stable']}/{row[k]['cases']}" for k in controllers))
+    print(f"results in {args.out}: compare.json, compare.png")
 
 
 def _out(path: Path) -> Path:

@@ -3,8 +3,9 @@ tunes its controllers from the datasheet model against a lab that builds and tun
 from the model it identified on the plant's own logs, both scored by the scorecard on the
 hidden plant.
 
-Run: ``python -m pneumarm.identify.compare [--seeds 0 1 2] [--trials N] [--cases PATTERN ...]
-[--controller KIND ...] [--jobs 2] [--smoke] [--out FILE]``.
+Run: ``pneumarm identify compare [--seeds 0 1 2] [--trials N] [--cases PATTERN ...]
+[--controller KIND ...] [--ablate] [--jobs 2] [--smoke] [--work DIR] [--out DIR]`` (the command
+line is in :mod:`pneumarm.cli`).
 
 For every hidden plant P (:func:`hidden_plant`; seed 0 is the hand-written :data:`HIDDEN`,
 the others are drawn from :data:`RANGES`):
@@ -22,7 +23,14 @@ the others are drawn from :data:`RANGES`):
    stay). P is written in absolute values and pins every key the identified model changes,
    so both labs run on one plant (checked before any run).
 
-Writes ``results/identify/compare.json`` (``--out`` elsewhere) and ``compare.png`` beside it:
+4. **ablate** (``ablate``): both labs' scorecards again with one group of the identified
+   values (:data:`GROUPS`) swapped: lab B's model with the group set back to the datasheet's,
+   lab A's with it set to the identified values, each lab with its own tuned gains; and
+   NPSMC's design per joint and lab (b0, the LESO's valve lag and delay, the spring
+   compensation), so that which value moves NPSMC, and how much it costs, is measured.
+
+Writes ``compare.json`` and ``compare.png`` beside it (the committed run is
+``results/identify/``):
 the hidden plants, each identified value against its hidden truth, each tuning's choice, and
 per controller, per plant and pooled over the plants: the stable fraction and the median,
 p95 and worst of the end-effector and joint errors over the stable runs (the scorecard's
@@ -30,16 +38,14 @@ statistics), and ``identified_no_worse``: lab B's stable fraction at least lab A
 median and p95 end-effector error at least as low, an unstable run counting as an infinite
 error (so the two are compared over the same runs; the JSON writes an infinite value as
 ``null``). docs/identification.md shows its numbers
-through scripts/numbers.py. ``--smoke``: one plant, NPSMC, 2 trials, one case.
+through scripts/numbers.py.
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import math
-import signal
 import subprocess
 import sys
 import tempfile
@@ -51,9 +57,8 @@ from tqdm import tqdm
 from pneumarm import description, models
 from pneumarm.experiments import evaluate
 from pneumarm.identify import loop
-from pneumarm.results import write_json
+from pneumarm.results import save_figure, write_json
 
-ROOT = Path(__file__).resolve().parents[3]
 #: Hidden plant 0: slower valves, a stickier elbow, a less sticky base, a heavier payload, a
 #: 12 N loop in the 0.3 m muscles; the viscous frictions pinned at the datasheet's 0.05 N m s/rad.
 HIDDEN = {"valve.time_constant": 0.042, "valve.transport_delay": 0.007, "payload.mass": 0.35,
@@ -69,6 +74,20 @@ RANGES = {"valve.time_constant": (0.02, 0.05), "valve.transport_delay": (0.003, 
 #: and the largest joint error (deg) of a run.
 METRICS = ("end_effector_max_mm", "joint_max_deg")
 LABS = ("datasheet", "identified")
+#: The identified model's values by what they are (keys of the model, as ``--set`` takes them).
+GROUPS = {"valve": ("valve.time_constant", "valve.transport_delay"), "payload": ("payload.mass",),
+          "friction": ("joints.elbow.coulomb_friction", "joints.elbow.viscous_friction",
+                       "joints.base.coulomb_friction", "joints.base.viscous_friction"),
+          "hysteresis": ("muscles.mas20_300.hysteresis_half_width",)}
+#: Where each key of :data:`GROUPS` is read from an arm (the elbow's valve is the [valve] table).
+_READ = {"valve.time_constant": lambda a: a.joint("elbow").left.valve.time_constant,
+         "valve.transport_delay": lambda a: a.joint("elbow").left.valve.transport_delay,
+         "payload.mass": lambda a: a.payload.mass,
+         "joints.elbow.coulomb_friction": lambda a: a.joint("elbow").coulomb_friction,
+         "joints.elbow.viscous_friction": lambda a: a.joint("elbow").viscous_friction,
+         "joints.base.coulomb_friction": lambda a: a.joint("base").coulomb_friction,
+         "joints.base.viscous_friction": lambda a: a.joint("base").viscous_friction,
+         "muscles.mas20_300.hysteresis_half_width": lambda a: a.joint("elbow").left.muscle.hysteresis_half_width}
 
 
 def hidden_plant(seed: int) -> dict[str, float]:
@@ -135,12 +154,12 @@ def _tune_command(configs: list[Path], controllers: list[str], trials: int, seed
             "--out", str(out), "--quiet"]
 
 
-def tune_all(jobs: dict[str, list[str]], parallel: int) -> None:
+def tune_all(jobs: dict[str, list[str]], parallel: int, progress: bool = True) -> None:
     """Runs the ``pneumarm tune`` command lines of ``jobs`` (label -> argv), ``parallel`` at
     a time, with a progress bar; a failed one raises naming its label. Interrupted, the
     running ones are stopped."""
     pending, running = list(jobs.items()), {}
-    bar = tqdm(total=len(jobs), desc="tuning", unit="lab")
+    bar = tqdm(total=len(jobs), desc="tuning", unit="lab", disable=not progress)
     try:
         while pending or running:
             while pending and len(running) < parallel:
@@ -234,57 +253,46 @@ def figure(per_case: dict, controllers: list[str], path: Path) -> Path:
         ax.set_xticks(x, labels, rotation=70, fontsize=7)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: int, out: Path,
             jobs: int = 2, tune_seed: int = 0, hidden: dict[int, dict[str, float]] | None = None,
-            work: Path | None = None) -> dict:
+            work: Path | None = None, progress: bool = True, ablate: bool = False) -> dict:
     """The whole comparison (see the module doc); ``hidden`` replaces :func:`hidden_plant`
     for the seeds it names. Writes ``out`` (JSON) and the figure beside it; returns the summary.
     ``work`` keeps the logs, models, tunings and scorecards (default: a temporary folder) and
     lets an interrupted run resume: a step whose output is there is not run again (clear the
-    folder after changing the code, the budget or the cases)."""
+    folder after changing the code, the budget or the cases). ``ablate`` adds step 4."""
     hidden = {s: (hidden or {}).get(s) or hidden_plant(s) for s in seeds}
     with tempfile.TemporaryDirectory() if work is None else contextlib.nullcontext(work) as tmp:
         work = Path(tmp)
         model = {}
-        for s in tqdm(seeds, desc="identifying", unit="plant"):
+        for s in tqdm(seeds, desc="identifying", unit="plant", disable=not progress):
             model[s] = work / f"plant_{s}" / "identified" / "model.toml"
             if not _done(model[s], hidden[s]):
                 identify(work / f"plant_{s}", hidden[s])
                 write_json(work / f"plant_{s}" / "hidden.json", hidden[s])
-            a = description.load(None, _sets(hidden[s]))
-            b = description.load(model[s], _sets(hidden[s]))
-            if a.plant.canonical != b.plant.canonical:
-                differ = sorted(k for k, v in description.leaves(a.plant.canonical).items()
-                                if description.leaves(b.plant.canonical).get(k) != v)
-                raise RuntimeError(f"identify compare: hidden plant {s}: the two labs' plants differ in "
-                                   f"{', '.join(differ)}: pin them in the hidden plant")
+            _same_plant(s, description.load(None, _sets(hidden[s])), description.load(model[s], _sets(hidden[s])))
         tunes = {"datasheet": _tune_command([], controllers, trials, tune_seed, work / "tune_datasheet")}
         tunes.update({f"identified_{s}": _tune_command([model[s]], controllers, trials, tune_seed,
                                                        work / f"tune_identified_{s}") for s in seeds})
-        tune_all({k: v for k, v in tunes.items() if not (work / f"tune_{k}" / "gains.toml").is_file()}, jobs)
+        tune_all({k: v for k, v in tunes.items() if not (work / f"tune_{k}" / "gains.toml").is_file()}, jobs,
+                 progress)
         tuning = {label: {k: {key: json.loads((work / f"tune_{label}" / k / "tuning.json").read_text())[key]
                               for key in ("chosen", "candidates")} for k in controllers} for label in tunes}
+        configs = {s: {"datasheet": [work / "tune_datasheet" / "gains.toml"],
+                       "identified": [model[s], work / f"tune_identified_{s}" / "gains.toml"]} for s in seeds}
         per_case = {}
         for s in seeds:
             per_case[str(s)] = {k: {} for k in controllers}
-            for lab, configs in (("datasheet", [work / "tune_datasheet" / "gains.toml"]),
-                                 ("identified", [model[s], work / f"tune_identified_{s}" / "gains.toml"])):
-                desc = description.load(configs, _sets(hidden[s]))
-                folder = work / f"evaluate_{lab}_{s}"
-                if not (folder / "evaluate.parquet").is_file():
-                    evaluate.run(desc, controllers, folder, cases=cases, workers=jobs, progress=True)
-                for r in _rows(folder):
-                    per_case[str(s)][r["controller"]].setdefault(lab, []).append(
-                        {"case": r["case"], "stable": bool(r["stable"]), "stopped": r.get("stopped"),
-                         "end_effector_max_mm": _finite(r["end_effector.max_error_mm"]),
-                         "joint_max_deg": _joint_max(r, list(desc.names))})
+            for lab in LABS:
+                for kind, rows in _score(configs[s][lab], _sets(hidden[s]), controllers, cases,
+                                         work / f"evaluate_{lab}_{s}", jobs, progress).items():
+                    per_case[str(s)][kind][lab] = rows
         truth = {str(s): _truth_table(model[s], hidden[s]) for s in seeds}
+        ablation = (_ablation(seeds, configs, hidden, controllers, cases, work, jobs, progress)
+                    if ablate else None)
     summary = {"experiment": "issue 13: two labs on hidden plants, each building and tuning its controllers from its "
                              "own model (A: the datasheet, B: identified on the plant's logs), scored on the plant",
                "hidden_plants": {str(s): hidden[s] for s in seeds}, "cases": cases, "controllers": controllers,
@@ -304,9 +312,83 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
         summary["identified_no_worse"][kind] = no_worse(pooled["datasheet"], pooled["identified"])
     summary["identified_no_worse"]["every_controller"] = all(summary["identified_no_worse"][k]["all"]
                                                              for k in controllers)
+    if ablation is not None:
+        summary["ablation"] = ablation
     write_json(out, summary)
     figure(per_case, controllers, out.with_suffix(".png"))
     return summary
+
+
+def _same_plant(seed: int, a: description.Description, b: description.Description) -> None:
+    """Raises naming the keys where two descriptions' plants differ (the hidden plant must
+    pin every key a lab's model changes)."""
+    if a.plant.canonical != b.plant.canonical:
+        differ = sorted(k for k, v in description.leaves(a.plant.canonical).items()
+                        if description.leaves(b.plant.canonical).get(k) != v)
+        raise RuntimeError(f"identify compare: hidden plant {seed}: the two labs' plants differ in "
+                           f"{', '.join(differ)}: pin them in the hidden plant")
+
+
+def _score(configs: list[Path], sets: list[str], controllers: list[str], cases: list[str], folder: Path,
+           jobs: int, progress: bool) -> dict[str, list[dict]]:
+    """The scorecard of the description ``configs`` + ``sets`` in ``folder`` (run unless it is
+    there): per controller, one row per case."""
+    desc = description.load(configs, sets)
+    if not (folder / "evaluate.parquet").is_file():
+        evaluate.run(desc, controllers, folder, cases=cases, workers=jobs, progress=progress)
+    out = {k: [] for k in controllers}
+    for r in _rows(folder):
+        out[r["controller"]].append({"case": r["case"], "stable": bool(r["stable"]), "stopped": r.get("stopped"),
+                                     "end_effector_max_mm": _finite(r["end_effector.max_error_mm"]),
+                                     "joint_max_deg": _joint_max(r, list(desc.names))})
+    return out
+
+
+def design(desc: description.Description) -> dict[str, dict[str, float]]:
+    """NPSMC's model-dependent design per joint on the coupled arm (what the scorecard's MuJoCo
+    runs build): b0, the LESO's valve lag and delay, the spring compensation g_s."""
+    out = {}
+    for name in desc.names:
+        a = models.controller_args(desc, "npsmc", name, coupled=True)
+        out[name] = {"input_gain": a["input_gain"], "input_lag_s": a["input_lag"], "input_delay_s": a["input_delay"],
+                     "spring_compensation": a["spring_compensation"]}
+    return out
+
+
+def _ablation(seeds: list[int], configs: dict, hidden: dict, controllers: list[str], cases: list[str],
+              work: Path, jobs: int, progress: bool) -> dict:
+    """Step 4 of the module doc: per hidden plant and group of :data:`GROUPS`, lab B's model
+    with the group set back to the datasheet's (``identified_less_GROUP``) and lab A's with
+    it set to lab B's values (``datasheet_with_GROUP``), each scored with its lab's gains on
+    the plant; and NPSMC's design per joint for every variant."""
+    sheet = description.load().model
+    result = {"groups": {g: list(keys) for g, keys in GROUPS.items()}, "per_plant": {}, "pooled": {},
+              "design": {}, "per_case": {}}
+    pooled: dict[str, dict[str, list]] = {}
+    for s in seeds:
+        sets = _sets(hidden[s])
+        ident = description.load(configs[s]["identified"], sets).model
+        variants = {"datasheet": ("datasheet", []), "identified": ("identified", [])}
+        for g, keys in GROUPS.items():
+            variants[f"identified_less_{g}"] = ("identified", [f"{k}={_READ[k](sheet)!r}" for k in keys])
+            variants[f"datasheet_with_{g}"] = ("datasheet", [f"{k}={_READ[k](ident)!r}" for k in keys])
+        cell, designs, cases_of = {}, {}, {}
+        for name, (lab, swap) in variants.items():
+            desc = description.load(configs[s][lab], sets + swap)
+            _same_plant(s, description.load(configs[s]["datasheet"], sets), desc)
+            designs[name] = design(desc)
+            folder = work / (f"evaluate_{lab}_{s}" if not swap else f"ablate_{name}_{s}")
+            rows = _score(configs[s][lab], sets + swap, controllers, cases, folder, jobs, progress)
+            cell[name] = {k: statistics(rows[k]) for k in controllers}
+            cases_of[name] = {k: [{"case": r["case"], "stable": r["stable"], "stopped": r["stopped"],
+                                   "end_effector_max_mm": r["end_effector_max_mm"]} for r in rows[k]]
+                              for k in controllers}
+            for k in controllers:
+                pooled.setdefault(name, {}).setdefault(k, []).extend(rows[k])
+        result["per_plant"][str(s)], result["design"][str(s)] = cell, designs
+        result["per_case"][str(s)] = cases_of
+    result["pooled"] = {name: {k: statistics(rows) for k, rows in by_kind.items()} for name, by_kind in pooled.items()}
+    return result
 
 
 def _worst_error(table: dict) -> float:
@@ -324,57 +406,3 @@ def _done(model_toml: Path, hidden: dict[str, float]) -> bool:
 
 def _finite(v) -> float | None:
     return None if v is None or not math.isfinite(v) else float(v)
-
-
-def _terminate(signum, frame):
-    """SIGTERM stops the run as Ctrl-C does (the tunings' processes are stopped)."""
-    raise KeyboardInterrupt("terminated")
-
-
-def main(argv: list[str] | None = None) -> int:
-    """The command line: writes the JSON and the figure, prints the pooled verdicts."""
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="hidden plants (default: 0 1 2)")
-    ap.add_argument("--trials", type=int, default=3, help="tuning trials per joint, both labs (default: 3)")
-    ap.add_argument("--cases", nargs="+", default=["default/*"], help="scorecard cases (default: default/*)")
-    ap.add_argument("--controller", action="append", choices=models.CONTROLLERS, help="default: npsmc and pid")
-    ap.add_argument("--jobs", type=int, default=2, help="processes (default: 2)")
-    ap.add_argument("--smoke", action="store_true", help="one plant, NPSMC, 2 trials, default/nominal")
-    ap.add_argument("--out", type=Path, default=ROOT / "results" / "identify" / "compare.json")
-    ap.add_argument("--work", type=Path, help="keep the intermediate files here and resume from them "
-                                              "(default: a temporary folder)")
-    args = ap.parse_args(argv)
-    for name, value, lo in (("--trials", args.trials, 1), ("--jobs", args.jobs, 1)):
-        if value < lo:
-            ap.error(f"{name} {value}: expected at least {lo}")
-    if any(s < 0 for s in args.seeds):
-        ap.error(f"--seeds {args.seeds}: expected seeds >= 0")
-    controllers = args.controller or ["npsmc", "pid"]
-    seeds, cases, trials = args.seeds, args.cases, args.trials
-    if args.smoke:
-        seeds, controllers, cases, trials = seeds[:1], ["npsmc"], ["default/nominal"], 2
-    try:
-        evaluate.select(cases)
-    except ValueError as exc:
-        ap.error(f"--cases: {exc}")
-    signal.signal(signal.SIGTERM, _terminate)
-    try:
-        summary = compare(seeds, controllers, cases, trials, args.out, jobs=args.jobs, work=args.work)
-    except KeyboardInterrupt:
-        print("identify compare: interrupted, nothing written", file=sys.stderr)
-        return 130
-    except RuntimeError as exc:
-        print(exc, file=sys.stderr)
-        return 1
-    for kind in controllers:
-        a, b = (summary["pooled"][kind][lab] for lab in LABS)
-        print(f"{kind}: stable {a['stable']}/{a['cases']} (datasheet) vs {b['stable']}/{b['cases']} (identified); "
-              f"end-effector median / p95 (unstable = inf) {a['inf_aware_end_effector_mm']['median']:.2f} / "
-              f"{a['inf_aware_end_effector_mm']['p95']:.2f} vs {b['inf_aware_end_effector_mm']['median']:.2f} / "
-              f"{b['inf_aware_end_effector_mm']['p95']:.2f} mm; no worse: {summary['identified_no_worse'][kind]['all']}")
-    print(f"wrote {args.out} and {args.out.with_suffix('.png')}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
