@@ -110,6 +110,8 @@ def test_on_the_nominal_plant_both_labs_end_alike(tmp_path, monkeypatch, capsys)
     assert a["cases"] == b["cases"] == 1 and a["stable"] == b["stable"] == 1
     assert b["end_effector_max_mm"]["worst"] == pytest.approx(a["end_effector_max_mm"]["worst"], rel=0.05)
     assert set(summary["tuning"]) == {"datasheet", "identified_0"}
+    names = set(description.load().names)
+    assert all(set(summary["tuning"][lab]["npsmc"]["gains"]) == names for lab in summary["tuning"])
 
 
 @pytest.mark.parametrize("argv, names", [
@@ -158,7 +160,8 @@ def test_ablation_swaps_only_its_group_and_keeps_the_plant(tmp_path, monkeypatch
     what each variant's controllers and plant were: every variant runs on the hidden plant;
     NPSMC's LESO models the valve of the layer (42 ms, 7 ms) or of the datasheet (30 ms, 5 ms)
     as the variant says; a heavier payload lowers every pair's b0 and only the payload moves
-    it; the frictions and the loop move nothing in NPSMC's design."""
+    it; the frictions and the loop move nothing in NPSMC's design; the gains swap takes the
+    other lab's tuned gains and keeps its own model."""
     layer = tmp_path / "model.toml"
     layer.write_text(LAYER)
     gains = tmp_path / "gains.toml"
@@ -171,9 +174,13 @@ def test_ablation_swaps_only_its_group_and_keeps_the_plant(tmp_path, monkeypatch
                      "joint_max_deg": 0.1}] for k in controllers}
 
     monkeypatch.setattr(compare, "_score", score)
-    configs = {0: {"datasheet": [gains], "identified": [layer, gains]}}
+    other = tmp_path / "gains_b.toml"   # lab B's tuning: another wrist
+    other.write_text("[controllers.npsmc.gains]\nwrist = { kp = 100.0, kd = 20.0, lambda_h = 10.0, "
+                     "coupling_limit = 50.0, observer_bandwidth = 300.0 }\n")
+    configs = {0: {"datasheet": [gains], "identified": [layer, other]}}
     r = compare._ablation([0], configs, {0: compare.HIDDEN}, ["npsmc"], ["default/nominal"], tmp_path, 1, False)
-    names = {"datasheet", "identified"} | {f"{w}_{g}" for g in compare.GROUPS for w in ("identified_less", "datasheet_with")}
+    names = {"datasheet", "identified", "identified_with_datasheet_gains", "datasheet_with_identified_gains"} | {
+        f"{w}_{g}" for g in compare.GROUPS for w in ("identified_less", "datasheet_with")}
     assert set(r["design"]["0"]) == names and set(r["pooled"]) == names
     plant = description.load(None, compare._sets()).plant.canonical
     assert all(d.plant.canonical == plant for d in seen.values())
@@ -187,7 +194,17 @@ def test_ablation_swaps_only_its_group_and_keeps_the_plant(tmp_path, monkeypatch
         assert d["identified"][j]["input_gain"] < d["datasheet"][j]["input_gain"], j   # 0.35 kg, not 0.2
         assert d["identified_less_payload"][j]["input_gain"] == pytest.approx(d["datasheet"][j]["input_gain"])
         assert d["datasheet_with_payload"][j]["input_gain"] == pytest.approx(d["identified"][j]["input_gain"])
+    assert d["identified_with_datasheet_gains"] == d["identified"] and d["datasheet_with_identified_gains"] == d["datasheet"]
+    shipped = description.load().controllers.gains["npsmc"]["wrist"].observer_bandwidth
+    for folder, bandwidth in (("evaluate_identified_0", 300.0), ("evaluate_datasheet_0", shipped),
+                              ("ablate_identified_with_datasheet_gains_0", shipped),
+                              ("ablate_datasheet_with_identified_gains_0", 300.0)):
+        assert seen[folder].controllers.gains["npsmc"]["wrist"].observer_bandwidth == bandwidth, folder
+    assert seen["ablate_identified_with_datasheet_gains_0"].model.payload.mass == 0.35
+    assert seen["ablate_datasheet_with_identified_gains_0"].model.payload.mass == 0.2
     for g in ("friction", "hysteresis"):
         assert d[f"identified_less_{g}"] == d["identified"] and d[f"datasheet_with_{g}"] == d["datasheet"], g
     assert seen["ablate_identified_less_hysteresis_0"].model.joint("wrist").left.muscle.hysteresis_half_width == 0
     assert seen["ablate_datasheet_with_friction_0"].model.joint("elbow").coulomb_friction == 0.45
+    png = compare.ablation_figure(r, ["npsmc"], tmp_path / "compare_ablation.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

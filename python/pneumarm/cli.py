@@ -320,8 +320,8 @@ def _parser() -> argparse.ArgumentParser:
     ic.add_argument("--controller", action="append", choices=models.CONTROLLERS,
                     help="controller (repeatable; default: npsmc and pid)")
     ic.add_argument("--ablate", action="store_true",
-                    help="also score the identified model with each identified group (valve, payload, friction, "
-                         "hysteresis) set back to the datasheet's, with lab B's gains")
+                    help="also score each lab's model with one identified group (valve, payload, friction, "
+                         "hysteresis) swapped, and with the other lab's tuned gains")
     ic.add_argument("--jobs", type=_count(1, 64), default=2, help="processes (default: 2)")
     ic.add_argument("--smoke", action="store_true", help="one plant, NPSMC, 2 trials, default/nominal")
     ic.add_argument("--work", type=Path, help="keep the logs, models, tunings and scorecards here; a rerun resumes "
@@ -562,9 +562,8 @@ def _identify_compare(args: argparse.Namespace) -> None:
               f"end-effector median / p95 (stopped = inf) {am['median']:.2f} / {am['p95']:.2f} vs "
               f"{bm['median']:.2f} / {bm['p95']:.2f} mm; no worse: {summary['identified_no_worse'][kind]['all']}")
     for name, row in summary.get("ablation", {}).get("pooled", {}).items():
-        print(f"  identified, {name} set back to the datasheet's: " +
-              ", ".join(f"{k} stable {row[k]['stable']}/{row[k]['cases']}" for k in controllers))
-    print(f"results in {args.out}: compare.json, compare.png")
+        print(f"  ablation {name}: " + ", ".join(f"{k} stable {row[k]['stable']}/{row[k]['cases']}" for k in controllers))
+    print(f"results in {args.out}: compare.json, compare.png" + (", compare_ablation.png" if args.ablate else ""))
 
 
 def _out(path: Path) -> Path:

@@ -25,8 +25,8 @@ the others are drawn from :data:`RANGES`):
 
 4. **ablate** (``ablate``): both labs' scorecards again with one group of the identified
    values (:data:`GROUPS`) swapped: lab B's model with the group set back to the datasheet's,
-   lab A's with it set to the identified values, each lab with its own tuned gains; and
-   NPSMC's design per joint and lab (b0, the LESO's valve lag and delay, the spring
+   lab A's with it set to the identified values, each lab with its own tuned gains; each
+   lab's model with the other lab's tuned gains; and NPSMC's design per joint and lab (b0, the LESO's valve lag and delay, the spring
    compensation), so that which value moves NPSMC, and how much it costs, is measured.
 
 Writes ``compare.json`` and ``compare.png`` beside it (the committed run is
@@ -49,6 +49,7 @@ import math
 import subprocess
 import sys
 import tempfile
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -279,8 +280,10 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
                                                        work / f"tune_identified_{s}") for s in seeds})
         tune_all({k: v for k, v in tunes.items() if not (work / f"tune_{k}" / "gains.toml").is_file()}, jobs,
                  progress)
-        tuning = {label: {k: {key: json.loads((work / f"tune_{label}" / k / "tuning.json").read_text())[key]
-                              for key in ("chosen", "candidates")} for k in controllers} for label in tunes}
+        tuning = {label: {k: {**{key: json.loads((work / f"tune_{label}" / k / "tuning.json").read_text())[key]
+                                 for key in ("chosen", "candidates")},
+                              "gains": _gains(work / f"tune_{label}" / "gains.toml", k)}
+                          for k in controllers} for label in tunes}
         configs = {s: {"datasheet": [work / "tune_datasheet" / "gains.toml"],
                        "identified": [model[s], work / f"tune_identified_{s}" / "gains.toml"]} for s in seeds}
         per_case = {}
@@ -316,7 +319,39 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
         summary["ablation"] = ablation
     write_json(out, summary)
     figure(per_case, controllers, out.with_suffix(".png"))
+    if ablation is not None:
+        ablation_figure(ablation, controllers, out.with_name(out.stem + "_ablation.png"))
     return summary
+
+
+def ablation_figure(ablation: dict, controllers: list[str], path: Path) -> Path:
+    """Stable runs per variant of the ablation (pooled over the hidden plants), per controller:
+    each lab's own model, lab B's with one group set back to the datasheet's, lab A's with it
+    set to the identified values."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(ablation["pooled"])
+    fig, axes = plt.subplots(1, len(controllers), figsize=(5.5 * len(controllers), 4.2), squeeze=False)
+    for ax, kind in zip(axes[0], controllers):
+        stable = [ablation["pooled"][n][kind]["stable"] for n in names]
+        total = ablation["pooled"][names[0]][kind]["cases"]
+        colours = ["tab:blue" if n.startswith("datasheet") else "tab:orange" for n in names]
+        ax.barh(range(len(names)), stable, color=colours)
+        ax.set_yticks(range(len(names)), [n.replace("_", " ") for n in names], fontsize=8)
+        ax.invert_yaxis()
+        ax.set_xlim(0, total)
+        ax.set_xlabel(f"stable runs of {total}")
+        ax.set_title(f"{kind}: each lab's model with one thing swapped\n(blue: datasheet model, orange: identified)",
+                     fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def _gains(path: Path, kind: str) -> dict:
+    """The per-joint gains of ``kind`` a tuning chose (its ``gains.toml``)."""
+    return tomllib.loads(path.read_text())["controllers"][kind]["gains"]
 
 
 def _same_plant(seed: int, a: description.Description, b: description.Description) -> None:
@@ -360,7 +395,9 @@ def _ablation(seeds: list[int], configs: dict, hidden: dict, controllers: list[s
     """Step 4 of the module doc: per hidden plant and group of :data:`GROUPS`, lab B's model
     with the group set back to the datasheet's (``identified_less_GROUP``) and lab A's with
     it set to lab B's values (``datasheet_with_GROUP``), each scored with its lab's gains on
-    the plant; and NPSMC's design per joint for every variant."""
+    the plant; each lab's model with the other lab's tuned gains (``identified_with_datasheet_gains``,
+    ``datasheet_with_identified_gains``: the tuning's share against the model's); and NPSMC's
+    design per joint for every variant."""
     sheet = description.load().model
     result = {"groups": {g: list(keys) for g, keys in GROUPS.items()}, "per_plant": {}, "pooled": {},
               "design": {}, "per_case": {}}
@@ -368,17 +405,20 @@ def _ablation(seeds: list[int], configs: dict, hidden: dict, controllers: list[s
     for s in seeds:
         sets = _sets(hidden[s])
         ident = description.load(configs[s]["identified"], sets).model
-        variants = {"datasheet": ("datasheet", []), "identified": ("identified", [])}
+        a, b = configs[s]["datasheet"], configs[s]["identified"]   # [gains A] and [model B, gains B]
+        variants = {"datasheet": (a, []), "identified": (b, [])}
         for g, keys in GROUPS.items():
-            variants[f"identified_less_{g}"] = ("identified", [f"{k}={_READ[k](sheet)!r}" for k in keys])
-            variants[f"datasheet_with_{g}"] = ("datasheet", [f"{k}={_READ[k](ident)!r}" for k in keys])
+            variants[f"identified_less_{g}"] = (b, [f"{k}={_READ[k](sheet)!r}" for k in keys])
+            variants[f"datasheet_with_{g}"] = (a, [f"{k}={_READ[k](ident)!r}" for k in keys])
+        variants["identified_with_datasheet_gains"] = ([*b[:-1], a[-1]], [])   # lab B's model, lab A's tuning
+        variants["datasheet_with_identified_gains"] = ([b[-1]], [])            # lab A's model, lab B's tuning
         cell, designs, cases_of = {}, {}, {}
-        for name, (lab, swap) in variants.items():
-            desc = description.load(configs[s][lab], sets + swap)
-            _same_plant(s, description.load(configs[s]["datasheet"], sets), desc)
+        for name, (files, swap) in variants.items():
+            desc = description.load(files, sets + swap)
+            _same_plant(s, description.load(a, sets), desc)
             designs[name] = design(desc)
-            folder = work / (f"evaluate_{lab}_{s}" if not swap else f"ablate_{name}_{s}")
-            rows = _score(configs[s][lab], sets + swap, controllers, cases, folder, jobs, progress)
+            folder = work / (f"evaluate_{name}_{s}" if name in LABS else f"ablate_{name}_{s}")
+            rows = _score(files, sets + swap, controllers, cases, folder, jobs, progress)
             cell[name] = {k: statistics(rows[k]) for k in controllers}
             cases_of[name] = {k: [{"case": r["case"], "stable": r["stable"], "stopped": r["stopped"],
                                    "end_effector_max_mm": r["end_effector_max_mm"]} for r in rows[k]]
