@@ -21,24 +21,23 @@ the others are drawn from :data:`RANGES`):
    the plant, over ``--cases`` (default: the default path on every plant axis of the
    scorecard, ``default/*``, 14 cases; the scorecard's plant cases change P, the controllers
    stay). P is written in absolute values and pins every key the identified model changes,
-   so both labs run on one plant (checked before any run).
+   so both labs run on one plant (checked before any run);
+4. **ablate** (``ablate``, optional): both labs' scorecards again with one group of the
+   identified values (:data:`GROUPS`) swapped: lab B's model with the group set back to the
+   datasheet's, lab A's with it set to the identified values, each lab with its own tuned
+   gains; each lab's model with the other lab's tuned gains; and NPSMC's design per joint and
+   variant (b0, the LESO's valve lag and delay, the spring compensation), so that which value
+   moves NPSMC, and how much, is measured (``ablation`` in the JSON, ``compare_ablation.png``).
 
-4. **ablate** (``ablate``): both labs' scorecards again with one group of the identified
-   values (:data:`GROUPS`) swapped: lab B's model with the group set back to the datasheet's,
-   lab A's with it set to the identified values, each lab with its own tuned gains; each
-   lab's model with the other lab's tuned gains; and NPSMC's design per joint and lab (b0, the LESO's valve lag and delay, the spring
-   compensation), so that which value moves NPSMC, and how much it costs, is measured.
-
-Writes ``compare.json`` and ``compare.png`` beside it (the committed run is
-``results/identify/``):
-the hidden plants, each identified value against its hidden truth, each tuning's choice, and
-per controller, per plant and pooled over the plants: the stable fraction and the median,
-p95 and worst of the end-effector and joint errors over the stable runs (the scorecard's
-statistics), and ``identified_no_worse``: lab B's stable fraction at least lab A's and its
-median and p95 end-effector error at least as low, an unstable run counting as an infinite
-error (so the two are compared over the same runs; the JSON writes an infinite value as
-``null``). docs/identification.md shows its numbers
-through scripts/numbers.py.
+Writes ``compare.json`` and ``compare.png`` into the output folder (the committed runs:
+``results/identify/``, and the ablation's ``results/identify/ablation/``): the hidden plants,
+each identified value against its hidden truth, each tuning's choice and gains, and per
+controller, per plant and pooled over the plants: the stable fraction and the median, p95 and
+worst of the end-effector and joint errors over the stable runs (the scorecard's statistics),
+and ``identified_no_worse``: lab B's stable fraction at least lab A's and its median and p95
+end-effector error at least as low, an unstable run counting as an infinite error (so the two
+are compared over the same runs; the JSON writes an infinite value as ``null``).
+docs/identification.md shows its numbers through scripts/numbers.py.
 """
 
 from __future__ import annotations
