@@ -467,7 +467,9 @@ class Safety:
     the command slew rates, the watchdog (a period longer than ``watchdog_factor`` T is
     late), the safe-stop ``action`` (hold | vent) with the vent's rate and safe pressure,
     the soft-start time (0 to P0), the plausibility thresholds, and whether a stop starts from
-    the valve model's pressures instead of the last command (``stop_from_valve_model``)."""
+    the valve model's pressures instead of the last command (``stop_from_valve_model``), and the
+    contact reaction (``contact_*``: a joint held back yields and rejoins its reference at a
+    bounded rate)."""
 
     velocity_limit: float
     angle_margin: float
@@ -486,6 +488,13 @@ class Safety:
     pressure_tolerance: float = 3.0e4     # Pa: a gauge this far from the valve model's prediction...
     pressure_persistence: float = 0.01    # s: ...for this long stops the joint (only with [pressure_sensor])
     stop_from_valve_model: bool = False   # a stop starts from the valve model's pressures, not the last command
+    contact_reaction: bool = False        # a held-back joint yields and rejoins (safety/contact.rs)
+    contact_error_threshold: float = 0.1  # rad: an error beyond this...
+    contact_persistence: float = 0.1      # s: ...for this long...
+    contact_still_band: float = 0.02      # rad: ...while the joint stays within this: a contact
+    contact_lead: float = 0.02            # rad: ...and its lead over the measured angle is at most this
+    contact_rejoin_rate: float = 0.5      # rad/s: the reference the controller sees rejoins at this
+    contact_release_time: float = 0.2     # s: the wound-up command is released over this
 
 
 @dataclass(frozen=True)
@@ -1200,7 +1209,14 @@ def _safety(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -
         (rng[0], rng[1]),
         pressure_tolerance=t.number("pressure_tolerance", lo=0.0, hi=1e8, lo_open=True),
         pressure_persistence=t.number("pressure_persistence", lo=control.period, hi=3600.0),
-        stop_from_valve_model=t.boolean("stop_from_valve_model"))
+        stop_from_valve_model=t.boolean("stop_from_valve_model"),
+        contact_reaction=t.boolean("contact_reaction"),
+        contact_error_threshold=t.number("contact_error_threshold", lo=0.0, hi=math.pi, lo_open=True),
+        contact_persistence=t.number("contact_persistence", lo=control.period, hi=60.0),
+        contact_still_band=t.number("contact_still_band", lo=0.0, hi=math.pi, lo_open=True),
+        contact_lead=t.number("contact_lead", lo=0.0, hi=math.pi, lo_open=True),
+        contact_rejoin_rate=t.number("contact_rejoin_rate", lo=0.0, hi=100.0, lo_open=True),
+        contact_release_time=t.number("contact_release_time", lo=0.0, hi=60.0, lo_open=True))
 
 
 def _plant_data(layers: _Layers) -> dict:

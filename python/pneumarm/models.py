@@ -428,7 +428,18 @@ def supervisor(desc: Description, joint_name: str) -> Supervisor:
                           vent_rate=s.vent_rate, safe_pressure=s.safe_pressure, soft_start_time=s.soft_start_time,
                           jump_limit=s.jump_limit, frozen_periods=s.frozen_periods,
                           frozen_velocity=s.frozen_velocity, hold_periods=s.hold_periods,
-                          encoder_range=s.encoder_range)
+                          encoder_range=s.encoder_range, contact=contact_reaction(desc))
+
+
+def contact_reaction(desc: Description) -> tuple[float, float, float, float, float, float] | None:
+    """``[safety] contact_*`` as the core's contact reaction (error threshold rad,
+    persistence s, still band rad, lead rad, rejoin rate rad/s, release time s), or None when
+    off."""
+    s = desc.safety
+    if not s.contact_reaction:
+        return None
+    return (s.contact_error_threshold, s.contact_persistence, s.contact_still_band,
+            s.contact_lead, s.contact_rejoin_rate, s.contact_release_time)
 
 
 def supervisors(desc: Description) -> list[Supervisor]:

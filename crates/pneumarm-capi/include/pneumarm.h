@@ -52,7 +52,7 @@
 #define PA_MAX_TIME_STEP 1.0
 
 // Size of [`PaSupervisor`] in 64-bit words. Part of the ABI.
-#define PA_SUPERVISOR_WORDS 48
+#define PA_SUPERVISOR_WORDS 64
 
 // [`PaSafetyConfig::action`]: block both muscles at their pressures.
 #define PA_SAFE_ACTION_HOLD 0

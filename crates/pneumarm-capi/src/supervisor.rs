@@ -27,7 +27,7 @@ use pneumarm_core::safety::supervisor::{
 };
 
 /// Size of [`PaSupervisor`] in 64-bit words. Part of the ABI.
-pub const PA_SUPERVISOR_WORDS: usize = 48;
+pub const PA_SUPERVISOR_WORDS: usize = 64;
 
 /// [`PaSafetyConfig::action`]: block both muscles at their pressures.
 pub const PA_SAFE_ACTION_HOLD: u32 = 0;
@@ -170,7 +170,7 @@ struct SupervisorSlot {
 }
 
 impl Slot for SupervisorSlot {
-    const MAGIC: u64 = 0x5041_5355_5056_0001; // "PASUPV" and layout 1
+    const MAGIC: u64 = 0x5041_5355_5056_0002; // "PASUPV" and layout 2 (the contact reaction)
     const WHAT: &'static str = "supervisor";
     const INIT: &'static str = "pa_supervisor_init_pma or pa_supervisor_init_motor";
 }

@@ -5,6 +5,7 @@ use crate::sim::{MotorJointPlant, PmaJointPlant};
 use crate::err;
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pneumarm_core::control::controller::{Controller, Reference};
+use pneumarm_core::safety::contact::ContactConfig;
 use pneumarm_core::safety::supervisor::{ActuatorCommand, SafeAction, SafetyConfig, SupervisorParams, Transition};
 use pneumarm_core::sim::arm::JointPlant;
 use pyo3::exceptions::PyValueError;
@@ -35,7 +36,9 @@ pub(crate) fn joint_plant(joint: &Bound<'_, PyAny>) -> PyResult<JointPlant> {
 /// The safety supervisor of `joint` (a `PmaJointPlant` or `MotorJointPlant`) with its
 /// `angle_limits` (rad) and the arm's settings (SI units; `action` "hold" or "vent"); see
 /// `docs/safety.md`. `valve_lag` (s, the valves' time constant): a stop starts from the
-/// pressures the valves have reached by that lag, not from the last command. Give it to
+/// pressures the valves have reached by that lag, not from the last command. `contact`: the
+/// contact reaction's (error_threshold rad, persistence s, still_band rad, lead rad,
+/// rejoin_rate rad/s, release_time s), see `safety/contact.rs`; None: no reaction. Give it to
 /// `ArmLoop`, or `run` it against a controller.
 #[pyclass(frozen, module = "pneumarm._core")]
 pub(crate) struct Supervisor(pub(crate) SupervisorParams);
@@ -43,7 +46,7 @@ pub(crate) struct Supervisor(pub(crate) SupervisorParams);
 #[pymethods]
 impl Supervisor {
     #[new]
-    #[pyo3(signature = (joint, angle_limits, *, velocity_limit, angle_margin, pressure_slew_rate, voltage_slew_rate, watchdog_timeout, action, vent_rate, safe_pressure, soft_start_time, jump_limit, frozen_periods, frozen_velocity, hold_periods, encoder_range, valve_lag=None))]
+    #[pyo3(signature = (joint, angle_limits, *, velocity_limit, angle_margin, pressure_slew_rate, voltage_slew_rate, watchdog_timeout, action, vent_rate, safe_pressure, soft_start_time, jump_limit, frozen_periods, frozen_velocity, hold_periods, encoder_range, valve_lag=None, contact=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         joint: &Bound<'_, PyAny>,
@@ -63,6 +66,7 @@ impl Supervisor {
         hold_periods: u32,
         encoder_range: (f64, f64),
         valve_lag: Option<f64>,
+        contact: Option<(f64, f64, f64, f64, f64, f64)>,
     ) -> PyResult<Self> {
         let action = match action {
             "hold" => SafeAction::Hold,
@@ -86,8 +90,15 @@ impl Supervisor {
             encoder_range,
         };
         let sup = joint_plant(joint)?.supervisor(&config, angle_limits).map_err(err)?;
-        match valve_lag {
-            Some(tau) => sup.with_valve_lag(tau).map(Supervisor).map_err(err),
+        let sup = match valve_lag {
+            Some(tau) => sup.with_valve_lag(tau).map_err(err)?,
+            None => sup,
+        };
+        match contact {
+            Some((error_threshold, persistence, still_band, lead, rejoin_rate, release_time)) => {
+                let c = ContactConfig { error_threshold, persistence, still_band, lead, rejoin_rate, release_time };
+                sup.with_contact_reaction(&c).map(Supervisor).map_err(err)
+            }
             None => Ok(Supervisor(sup)),
         }
     }
@@ -108,7 +119,8 @@ impl Supervisor {
     /// values, NaN and infinities included: they are what it checks), from the actuator at
     /// `initial_pressures` (Pa). `stop_at` / `reset_at`: periods at which a stop is asked
     /// for / a reset made. Returns `output` (N, 2) (pressures, or [V, 0]), `command` (N,),
-    /// `mode` (N,) codes (0 starting, 1 running, 2 holding, 3 safe_stop) and `transitions`
+    /// `mode` (N,) codes (0 starting, 1 running, 2 holding, 3 safe_stop), `seen_reference` (N,)
+    /// (the reference position the controller saw, rad) and `transitions`
     /// (dicts with `period`). Releases the GIL.
     #[pyo3(signature = (controller, reference, measurements, times, initial_measurement=0.0, initial_pressures=(0.0, 0.0), stop_at=None, reset_at=None))]
     #[allow(clippy::too_many_arguments)]
@@ -133,10 +145,11 @@ impl Supervisor {
         let refs: Vec<Reference> = (0..n).map(|k| Reference { position: r[[k, 0]], velocity: r[[k, 1]], acceleration: r[[k, 2]] }).collect();
         let c = controller.params;
         let p = self.0;
-        let (output, command, mode, log) = py.detach(|| {
+        let (output, command, mode, log, seen) = py.detach(|| {
             let mut cs = c.initial_state(initial_measurement);
             let mut s = p.initial_state([initial_pressures.0, initial_pressures.1]);
             let (mut output, mut command, mut mode, mut log) = (Vec::with_capacity(2 * n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::new());
+            let mut seen = Vec::with_capacity(n);
             for k in 0..n {
                 if reset_at == Some(k) {
                     p.reset(&mut s, t[k]);
@@ -156,13 +169,15 @@ impl Supervisor {
                 output.extend_from_slice(&v);
                 command.push(s.command);
                 mode.push(s.mode.code() as i64);
+                seen.push(if s.contact.yielding { s.contact.seen } else { refs[k].position });
             }
-            (output, command, mode, log)
+            (output, command, mode, log, seen)
         });
         let d = PyDict::new(py);
         d.set_item("output", numpy::ndarray::Array2::from_shape_vec((n, 2), output).map_err(|e| PyValueError::new_err(e.to_string()))?.into_pyarray(py))?;
         d.set_item("command", command.into_pyarray(py))?;
         d.set_item("mode", mode.into_pyarray(py))?;
+        d.set_item("seen_reference", seen.into_pyarray(py))?;
         let list = PyList::empty(py);
         for (k, t) in log.iter().filter_map(|(k, t)| t.map(|t| (*k, t))) {
             let e = transition_dict(py, &t)?;

@@ -225,11 +225,11 @@ impl ArmLoop {
     }
 }
 
-const ARM_COLUMNS: [&str; 20] = [
+const ARM_COLUMNS: [&str; 21] = [
     "reference", "reference_velocity", "reference_acceleration", "measured", "angle", "velocity",
     "command", "voltage_left", "voltage_right", "pressure_left", "pressure_right", "torque",
     "disturbance", "proxy", "sliding", "velocity_estimate", "coupling", "safety_mode",
-    "gauge_left", "gauge_right",
+    "gauge_left", "gauge_right", "seen_reference",
 ];
 
 fn column(s: &ArmSample, c: usize, i: usize) -> f64 {
@@ -255,7 +255,8 @@ fn column(s: &ArmSample, c: usize, i: usize) -> f64 {
         16 => o(t.coupling),
         17 => s.mode[i].code() as f64,
         18 => s.gauges[i][0],
-        _ => s.gauges[i][1],
+        19 => s.gauges[i][1],
+        _ => s.seen[i],
     }
 }
 
@@ -501,7 +502,9 @@ impl ArmLoop {
     /// torque (actuator torque, or the disturbance on the decoupled plant), the
     /// controller terms (NaN where a controller has none) and `safety_mode`, each supervisor's
     /// mode code (0 starting, 1 running, 2 holding, 3 safe_stop), and `gauge_left`,
-    /// `gauge_right`: the pressure gauges' readings (Pa; NaN without gauges).
+    /// `gauge_right`: the pressure gauges' readings (Pa; NaN without gauges), and
+    /// `seen_reference`: the reference position each controller saw (rad; the reference's
+    /// unless a contact reaction yields).
     fn results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         let (periods, n) = (self.log.len(), self.plant.joints());

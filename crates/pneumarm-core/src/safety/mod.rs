@@ -2,3 +2,4 @@
 
 pub mod supervisor;
 pub mod pressure_check;
+pub mod contact;

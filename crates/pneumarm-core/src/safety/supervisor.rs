@@ -10,7 +10,9 @@
 //!   took any period, the controller starts afresh at the measured angle.
 //! - **Running**: the controller's command (ΔP around P0, or the armature voltage),
 //!   saturated to the actuator's range and slew-rate limited, reaches the actuator, and the
-//!   controller is told what did ([`Controller::applied`]: anti-windup).
+//!   controller is told what did ([`Controller::applied`]: anti-windup). With the contact
+//!   reaction ([`crate::safety::contact`]) a joint held back yields: its controller starts
+//!   afresh and sees a reference that rejoins the true one at a bounded rate.
 //! - **Holding**: an implausible measurement (not finite, outside the encoder's range, or
 //!   a jump no joint makes in one period) is not given to the controller; the actuator keeps
 //!   its last command. A plausible measurement within `hold_periods` returns to Running
@@ -60,6 +62,7 @@ use crate::actuation::joint::AntagonisticJointParams;
 use crate::actuation::motor::MotorJointParams;
 use crate::control::controller::{Controller, OutputLimits, Reference};
 use crate::error::{check, finite, ParamError};
+use crate::safety::contact::{ContactConfig, ContactParams, ContactState};
 
 /// What a stopped joint does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -268,6 +271,8 @@ pub struct SupervisorParams {
     /// The valves' lag per period, `1 - e^{-T/τ}` ([`with_valve_lag`](Self::with_valve_lag));
     /// 0: no model, the safe action starts from the last command.
     lag: f64,
+    /// The contact reaction ([`with_contact_reaction`](Self::with_contact_reaction)), if any.
+    contact: Option<ContactParams>,
 }
 
 /// One joint's supervisor data (the caller owns it).
@@ -288,6 +293,8 @@ pub struct SupervisorState {
     /// outputs sent through the valves' first-order lag with a lag model
     /// ([`SupervisorParams::with_valve_lag`]), the pressures at the start without one.
     pub estimate: [f64; 2],
+    /// The contact reaction's state (untouched without one).
+    pub contact: ContactState,
     last_good: f64,
     has_good: bool,
     periods_since_good: u32,
@@ -370,6 +377,7 @@ impl SupervisorParams {
             ramp_step: bias / c.soft_start_time * period,
             period,
             lag: 0.0,
+            contact: None,
         })
     }
 
@@ -388,6 +396,20 @@ impl SupervisorParams {
         }
         let tau = check("valve time_constant", time_constant, 0.0, 10.0, true, false)?;
         Ok(SupervisorParams { lag: 1.0 - libm::exp(-self.period / tau), ..self })
+    }
+
+    /// This supervisor with the contact reaction of `config` ([`crate::safety::contact`]):
+    /// while running, a joint held back (a large error that persists while the joint stays
+    /// still) has its controller restarted at the measured angle and rejoins its reference at
+    /// a bounded rate, the command released from its wound-up value without a jump. Beyond the
+    /// paper, and an option (`[safety] contact_reaction`).
+    pub fn with_contact_reaction(self, config: &ContactConfig) -> Result<Self, ParamError> {
+        Ok(SupervisorParams { contact: Some(ContactParams::new(config, self.period)?), ..self })
+    }
+
+    /// The contact reaction, if any.
+    pub fn contact_reaction(&self) -> Option<&ContactParams> {
+        self.contact.as_ref()
     }
 
     /// The supervisor of an antagonistic pair: pressures within `[0, cap]` of each muscle
@@ -456,6 +478,7 @@ impl SupervisorParams {
             last_transition: None,
             transitions: 0,
             estimate: output,
+            contact: ContactState::default(),
             last_good: 0.0,
             has_good: false,
             periods_since_good: 0,
@@ -519,6 +542,7 @@ impl SupervisorParams {
         s.restart_controller = true;
         s.stop_requested = false;
         s.reported = None;
+        s.contact.clear();
     }
 
     /// The fault of this step that stops the joint, if any (plausibility of `y` aside).
@@ -630,12 +654,27 @@ impl SupervisorParams {
         }
         match s.mode {
             Mode::Running => {
-                let u = controller.step(controller_state, reference, y);
+                // The contact reaction: the reference the controller sees, a restart on a trip,
+                // and the offset that releases the wound-up command without a jump.
+                let (u, offset) = match &self.contact {
+                    None => (controller.step(controller_state, reference, y), 0.0),
+                    Some(c) => {
+                        let seen = c.step(&mut s.contact, reference, y, s.command);
+                        if seen.trip {
+                            *controller_state = controller.initial_state(y);
+                        }
+                        let u = controller.step(controller_state, &seen.reference, y);
+                        if seen.trip {
+                            c.tripped(&mut s.contact, s.command, u);
+                        }
+                        (u, s.contact.offset)
+                    }
+                };
                 let (range, bias, caps) = match self.output {
                     Output::Pma { bias, caps, range } => (range, bias, caps),
                     Output::Motor { range } => (range, 0.0, [0.0; 2]),
                 };
-                let u = approach(s.command, range.saturate(u), self.slew_step);
+                let u = approach(s.command, range.saturate(if offset != 0.0 { u + offset } else { u }), self.slew_step);
                 s.command = u;
                 s.output = match self.output {
                     Output::Pma { .. } => [(bias + u).clamp(0.0, caps[0]), (bias - u).clamp(0.0, caps[1])],
@@ -644,7 +683,8 @@ impl SupervisorParams {
                 // Anti-windup: the controller learns what its actuator got (a muscle's cap
                 // may have cut one side of the pair).
                 let capped = matches!(self.output, Output::Pma { .. }) && s.output != [bias + u, bias - u];
-                controller.applied(controller_state, if capped { self.command_of(&s.output) } else { u });
+                let applied = if capped { self.command_of(&s.output) } else { u };
+                controller.applied(controller_state, if offset != 0.0 { applied - offset } else { applied });
             }
             Mode::Holding => {}
             Mode::Starting => {
@@ -1138,7 +1178,8 @@ mod tests {
 
     proptest! {
         /// Any measurement sequence (NaN, infinities, huge jumps, stuck values) and any
-        /// controller gain, pair or motor, hold or vent, a pair with a valve model or without:
+        /// controller gain, pair or motor, hold or vent, a pair with a valve model or without,
+        /// with the contact reaction or without:
         /// every command is finite, within the actuator's range, never more than the slew
         /// step from the last one, and the mode is one of the four (SafeStop once entered
         /// stays).
@@ -1150,6 +1191,7 @@ mod tests {
             start in prop::array::uniform2(-1e6f64..1e7),
             is_motor in any::<bool>(),
             lag in prop_oneof![Just(None), (1e-4f64..1.0).prop_map(Some)],
+            contact in any::<bool>(),
         ) {
             let cfg = SafetyConfig { pressure_slew_rate: 1e8, action: if vent { SafeAction::Vent } else { SafeAction::Hold }, ..config() };
             let (p, limit, caps) = if is_motor {
@@ -1159,6 +1201,8 @@ mod tests {
                 let p = sup(&cfg);
                 (lag.map_or(p, |tau| p.with_valve_lag(tau).unwrap()), 3e5, [6e5, 6e5])
             };
+            // With the contact reaction (a short persistence, so that it trips and rejoins).
+            let p = if contact { p.with_contact_reaction(&ContactConfig { persistence: 5.0 * T, ..ContactConfig::default() }).unwrap() } else { p };
             let c = Probe { gain, limits: OutputLimits::symmetric(limit).unwrap() };
             let mut s = p.initial_state(start);
             let mut cs = c.initial_state(0.0);
@@ -1362,6 +1406,41 @@ mod tests {
         let mut s = p.initial_state([3e5, 3e5]);
         p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.0, false);
         assert_eq!((s.mode, cs), (Mode::Running, ProbeState { steps: 1, start: 0.25 }));
+    }
+
+    /// The contact reaction through the supervisor, by hand: a probe (gain 1e6 Pa/rad) held
+    /// at 0 against a reference of 0.3 rad wants ΔP = 3e5 from the first period. The
+    /// reaction (persistence 0.1 s: 100 periods) trips in the 100th running period: the probe
+    /// is restarted (its step count starts again at 1) and sees a hold at the reading, so it
+    /// wants 0, and the command stays 3e5 (the offset), falling by 3e5 / 200 = 1500 Pa a
+    /// period over the release time of 0.2 s while the seen reference moves on (the probe
+    /// wants 1e6 · 5e-4 k). Without the reaction the command stays at 3e5.
+    #[test]
+    fn a_held_joint_yields_through_the_supervisor_without_a_jump() {
+        let base = sup(&config());
+        let p = base.with_contact_reaction(&ContactConfig::default()).unwrap();
+        assert_eq!(p.contact_reaction().unwrap().periods(), 100);
+        assert!(base.contact_reaction().is_none());
+        let c = probe(1e6, 3e5);
+        let (mut s, mut cs) = running(&p);
+        let r = Reference::hold(0.3);
+        run(&p, &mut s, &c, &mut cs, &r, 99, T, |_| 0.0);
+        assert_eq!((s.command, s.contact.count, cs.steps), (3e5, 99, 100));
+        p.step(&mut s, &c, &mut cs, &r, 0.0, 100.0 * T, false);
+        assert_eq!((s.command, s.contact.trips, s.contact.yielding, cs.steps), (3e5, 1, true, 1));
+        assert_eq!(s.contact.offset, 3e5);
+        let mut last = s.command;
+        for k in 1..=10 {
+            p.step(&mut s, &c, &mut cs, &r, 0.0, (100 + k) as f64 * T, false);
+            let expected = 3e5 - 1500.0 * k as f64 + 1e6 * 5e-4 * k as f64;
+            assert!((s.command - expected).abs() < 1e-6, "period {k}: {}", s.command);
+            assert!((s.command - last).abs() <= 1500.0);
+            last = s.command;
+        }
+        assert_eq!(s.mode, Mode::Running);
+        let (mut s, mut cs) = running(&base);
+        run(&base, &mut s, &c, &mut cs, &r, 300, T, |_| 0.0);
+        assert_eq!((s.command, s.contact), (3e5, ContactState::default()));
     }
 
     /// Nor does a period held back by a bad reading at P0 count as a ramp: after a NaN the

@@ -106,6 +106,9 @@ pub struct ArmSample {
     pub command: [f64; MAX_JOINTS],
     /// Each supervisor's mode after the period's step.
     pub mode: [Mode; MAX_JOINTS],
+    /// The reference position each controller saw, rad: the reference's, unless the joint's
+    /// contact reaction yields (`safety::contact`), then the rejoining one.
+    pub seen: [f64; MAX_JOINTS],
     /// The transition each supervisor made in this period, if any.
     pub transition: [Option<Transition>; MAX_JOINTS],
     /// What reached each actuator.
@@ -433,6 +436,7 @@ impl ArmPlant {
             out.torque[i] = torque;
             out.terms[i] = c.terms(cs);
             out.mode[i] = ss.mode;
+            out.seen[i] = if ss.contact.yielding { ss.contact.seen } else { reference[i].position };
             out.transition[i] = if ss.transitions != before { ss.last_transition } else { None };
         }
         out
