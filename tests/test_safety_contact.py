@@ -185,3 +185,14 @@ def test_the_reaction_lowers_the_force_pressed_on_the_hand():
         _, _, m = run("contact-soft", kind)
         was = committed["scenarios"]["contact-soft"]["controllers"][kind]["sustained_contact_force"]
         assert m["sustained_contact_force"] < was / 2, kind
+
+
+def test_the_runtime_spec_carries_the_reaction_only_when_on(desc):
+    """``runtime.spec``'s safety table: no ``contact`` by default (so the Rust fixture, the
+    default description's spec, is unchanged), the six settings when on (the runtime builds
+    them into every supervisor: ``crates/pneumarm-rt/tests/contact_spec.rs``)."""
+    from pneumarm import runtime
+    assert "contact" not in runtime.safety_spec(desc)
+    on = description.load(overrides=["safety.contact_reaction=true", "safety.contact_persistence=0.05"])
+    assert runtime.safety_spec(on)["contact"] == {"error_threshold": 0.1, "persistence": 0.05, "still_band": 0.02,
+                                                  "lead": 0.02, "rejoin_rate": 0.5, "release_time": 0.2}

@@ -87,9 +87,14 @@ def plant_spec(desc: Description, arm=None) -> list[dict]:
 
 
 def safety_spec(desc: Description) -> dict:
-    """``[safety]`` as the core's ``SafetyConfig`` (the watchdog as a time)."""
+    """``[safety]`` as the core's ``SafetyConfig`` (the watchdog as a time), with ``contact``
+    (the contact reaction's settings) only when ``contact_reaction`` is on."""
     s = desc.safety
-    return {"velocity_limit": s.velocity_limit, "angle_margin": s.angle_margin,
+    contact = {} if not s.contact_reaction else {"contact": {
+        "error_threshold": s.contact_error_threshold, "persistence": s.contact_persistence,
+        "still_band": s.contact_still_band, "lead": s.contact_lead, "rejoin_rate": s.contact_rejoin_rate,
+        "release_time": s.contact_release_time}}
+    return {**contact, "velocity_limit": s.velocity_limit, "angle_margin": s.angle_margin,
             "pressure_slew_rate": s.pressure_slew_rate, "voltage_slew_rate": s.voltage_slew_rate,
             "watchdog_timeout": s.watchdog_factor * desc.control.period, "action": s.action,
             "vent_rate": s.vent_rate, "safe_pressure": s.safe_pressure, "soft_start_time": s.soft_start_time,

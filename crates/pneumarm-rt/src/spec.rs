@@ -22,6 +22,7 @@ use pneumarm_core::control::pid::PidParams;
 use pneumarm_core::control::psmc::PsmcParams;
 use pneumarm_core::sim::arm::{ArmPlant, JointPlant};
 use pneumarm_core::sim::plant::{MotorJointPlant, PmaJointPlant};
+use pneumarm_core::safety::contact::ContactConfig;
 use pneumarm_core::safety::supervisor::{SafeAction, SafetyConfig, SupervisorParams};
 use pneumarm_core::{ParamError, MAX_JOINTS};
 use serde::Deserialize;
@@ -112,6 +113,22 @@ pub struct SafetySpec {
     pub frozen_velocity: f64,
     pub hold_periods: u32,
     pub encoder_range: [f64; 2],
+    /// The contact reaction (`[safety] contact_*`), absent when off.
+    #[serde(default)]
+    pub contact: Option<ContactSpec>,
+}
+
+/// The supervisor's contact reaction (`pneumarm_core::safety::contact::ContactConfig`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ContactSpec {
+    pub error_threshold: f64,
+    pub persistence: f64,
+    pub still_band: f64,
+    pub lead: f64,
+    pub rejoin_rate: f64,
+    pub release_time: f64,
 }
 
 impl SafetySpec {
@@ -385,6 +402,19 @@ impl Spec {
             let sup = match &m {
                 JointPlant::Pma(p) => SupervisorParams::pma(&safety, p.joint_params(), (lo, hi), period),
                 JointPlant::Motor(p) => SupervisorParams::motor(&safety, p.motor_params(), (lo, hi), period),
+            };
+            let sup = match &self.safety.contact {
+                Some(c) => sup.and_then(|p| {
+                    p.with_contact_reaction(&ContactConfig {
+                        error_threshold: c.error_threshold,
+                        persistence: c.persistence,
+                        still_band: c.still_band,
+                        lead: c.lead,
+                        rejoin_rate: c.rejoin_rate,
+                        release_time: c.release_time,
+                    })
+                }),
+                None => sup,
             };
             sups.push(sup.map_err(at(format!("safety (joint {i})")))?);
             model.push(m);
