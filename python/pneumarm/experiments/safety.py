@@ -17,9 +17,7 @@ and what the numbers mean: ``docs/safety.md``.
 from __future__ import annotations
 
 import os
-import threading
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -29,6 +27,7 @@ from tqdm import tqdm
 from pneumarm import models, plants
 from pneumarm._core import ArmLoop, Fault
 from pneumarm.description import Description, DescriptionError, _error
+from pneumarm.experiments.threads import run_cancellable
 from pneumarm.results import write_json, write_table
 
 #: Periods between two looks at whether a run in a thread has been cancelled (a second of
@@ -505,20 +504,9 @@ def _simulate_all(desc: Description, jobs: list[tuple[str, str]], tracking: np.n
     """:func:`simulate` of every (scenario, controller) of ``jobs``, one thread per core: the
     native loop releases the GIL, so the runs share the cores. Ctrl-C and SIGTERM, which
     reach the main thread, stop the others within :data:`CHECK_PERIODS` periods."""
-    stop = threading.Event()
-    bar = tqdm(total=len(jobs), desc="safety", unit="run", disable=not progress)
-    done: dict[tuple[str, str], dict] = {}
-    pool = ThreadPoolExecutor(min(os.cpu_count() or 1, len(jobs)), thread_name_prefix="pneumarm-safety")
-    try:
-        futures = {pool.submit(simulate, desc, sc, kind, tracking, stop.is_set): (sc, kind) for sc, kind in jobs}
-        for future in as_completed(futures):
-            done[futures[future]] = future.result()
-            bar.update()
-    finally:
-        stop.set()   # a no-op once every run is in; else (an interrupt, an error) the rest stop
-        pool.shutdown(wait=True, cancel_futures=True)
-        bar.close()
-    return done
+    with tqdm(total=len(jobs), desc="safety", unit="run", disable=not progress) as bar:
+        return run_cancellable(lambda job, cancelled: simulate(desc, *job, tracking, cancelled), jobs,
+                               min(os.cpu_count() or 1, len(jobs)), "pneumarm-safety", bar.update)
 
 
 def table_markdown(summary: dict) -> str:

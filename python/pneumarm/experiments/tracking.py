@@ -11,8 +11,6 @@ with the same point of the reference angles (the model's).
 from __future__ import annotations
 
 import os
-import threading
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +18,7 @@ from tqdm import tqdm
 
 from pneumarm import kinematics, plants, plots, trajectory
 from pneumarm.description import Description
+from pneumarm.experiments.threads import run_cancellable
 from pneumarm.results import write_json, write_table, write_text
 
 #: The paper's Table 2 (NPSMC on the real arm): max |error| and MSE, deg and deg², mm and mm².
@@ -87,10 +86,9 @@ def simulate_all(desc: Description, plant: str, controllers: list[str], referenc
                  workers: int | None = None, progress: bool = True) -> dict[str, dict]:
     """:func:`plants.simulate` of every controller along ``reference``, in order; with more
     than one worker (default: one per core, at most one per controller) the MuJoCo runs go to
-    threads: the native loop releases the GIL (:func:`plants.run_mujoco`), so they share the
-    cores without the second or so a spawned process spends importing, nor the copies of the
-    reference. Ctrl-C and SIGTERM, which reach the main thread, stop the threads at their next
-    chunk of periods. The decoupled plant runs here: it is faster than a thread pool pays off."""
+    threads that Ctrl-C and SIGTERM stop at their next chunk of periods
+    (:func:`pneumarm.experiments.threads.run_cancellable`). The decoupled plant runs here: it
+    is faster than a thread pool pays off."""
     workers = min(workers or os.cpu_count() or 1, len(controllers))
     bar = tqdm(total=len(controllers), desc=f"tracking ({plant})", unit="controller", disable=not progress)
     runs: dict[str, dict] = {}
@@ -99,17 +97,9 @@ def simulate_all(desc: Description, plant: str, controllers: list[str], referenc
             runs[kind] = plants.simulate(desc, plant, kind, reference, seed=seed, progress=progress)
             bar.update()
     else:
-        stop = threading.Event()
-        pool = ThreadPoolExecutor(workers, thread_name_prefix="pneumarm-track")
-        try:
-            jobs = {pool.submit(plants.simulate, desc, plant, kind, reference, seed=seed, progress=False,
-                                cancelled=stop.is_set): kind for kind in controllers}
-            for done in as_completed(jobs):
-                runs[jobs[done]] = done.result()
-                bar.update()
-        finally:
-            stop.set()   # a no-op once every run is in; else (an interrupt, an error) the rest stop
-            pool.shutdown(wait=True, cancel_futures=True)
+        runs = run_cancellable(lambda kind, cancelled: plants.simulate(
+            desc, plant, kind, reference, seed=seed, progress=False, cancelled=cancelled),
+            controllers, workers, "pneumarm-track", bar.update)
     bar.close()
     return {kind: runs[kind] for kind in controllers}
 
