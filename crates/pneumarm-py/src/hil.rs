@@ -5,9 +5,6 @@
 //! The whole server runs in Rust with the GIL released; `pneumarm hil-server --plant mujoco`
 //! calls it (docs/runtime.md).
 
-use core::ffi::c_void;
-
-use numpy::PyReadwriteArray1;
 use pneumarm_core::actuation::joint::JointState;
 use pneumarm_core::MAX_JOINTS;
 use pneumarm_rt::clock::with_stop_handlers;
@@ -18,38 +15,24 @@ use pneumarm_rt::udp;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
-use crate::mujoco::{address, array, MjStep};
+use crate::mujoco::MjHandles;
 
-/// MuJoCo's model and data as a [`Multibody`]: joint `i` is `qpos[i]`, `qvel[i]`, its torque
-/// goes into `qfrc_applied[i]` (the chain the MJCF export writes: one hinge per joint, in order).
-struct MjBody {
-    step: MjStep,
-    model: *const c_void,
-    data: *mut c_void,
-    qpos: *const f64,
-    qvel: *const f64,
-    torque: *mut f64,
-}
-
-// SAFETY: used only on the one thread that runs the server, while `serve_mujoco` holds the
-// Python objects that own the memory and borrows their arrays.
-unsafe impl Send for MjBody {}
-
-impl Multibody for MjBody {
+/// MuJoCo's model and data as a [`Multibody`] (the joints of [`MjHandles`]).
+impl Multibody for MjHandles {
     fn joints(&self, n: usize, out: &mut [JointState; MAX_JOINTS]) -> bool {
-        // SAFETY: the arrays have at least `n` entries (checked by `array`) and stay alive.
-        let (q, v) = unsafe { (core::slice::from_raw_parts(self.qpos, n), core::slice::from_raw_parts(self.qvel, n)) };
+        // SAFETY: `serve_mujoco` holds the Python objects and their arrays while it serves.
+        let (q, v) = unsafe { self.states() };
         for i in 0..n {
             out[i] = JointState { angle: q[i], velocity: v[i] };
         }
-        q.iter().chain(v).all(|x| x.is_finite())
+        q[..n].iter().chain(&v[..n]).all(|x| x.is_finite())
     }
 
     fn step(&mut self, n: usize, torques: &[f64; MAX_JOINTS]) {
-        // SAFETY: as in `joints`; the slice is dropped before `mj_step` writes the same memory.
-        unsafe { core::slice::from_raw_parts_mut(self.torque, n) }.copy_from_slice(&torques[..n]);
-        // SAFETY: `model`/`data` are a live pair and `step` is their library's `mj_step`.
-        unsafe { (self.step)(self.model, self.data) };
+        // SAFETY: as in `joints`; the views are dropped before `mj_step` writes the same memory.
+        unsafe { self.views() }.2[..n].copy_from_slice(&torques[..n]);
+        // SAFETY: as in `joints`.
+        unsafe { self.mj_step() };
     }
 }
 
@@ -93,9 +76,7 @@ pub(crate) fn serve_mujoco(
     let text = std::fs::read_to_string(spec).map_err(|e| PyValueError::new_err(format!("spec {spec}: {e}")))?;
     let parsed = Spec::parse(&text).map_err(|e| PyValueError::new_err(format!("spec {spec}: {e}")))?;
     let arm = parsed.build().map_err(|e| PyValueError::new_err(format!("spec {spec}: {e}")))?;
-    if mj_step == 0 {
-        return Err(PyValueError::new_err("mj_step = 0: expected the address of MuJoCo's mj_step"));
-    }
+    let (body, arrays) = MjHandles::new(model, data, mj_step, arm.n)?;
     let dt: f64 = model.getattr("opt")?.getattr("timestep")?.extract()?;
     let substeps = parsed.substeps;
     if ((dt * f64::from(substeps)) - arm.period).abs() > 1e-12 * arm.period {
@@ -109,18 +90,6 @@ pub(crate) fn serve_mujoco(
         return Err(PyValueError::new_err(format!(
             "duration {duration}, cut_after {cut_after}: expected finite s >= 0; delay_periods {delay_periods}: >= 1")));
     }
-    let (model_at, data_at) = (address(model, "model")?, address(data, "data")?);
-    let n = arm.n;
-    let (mut qpos, mut qvel, mut torque) = (array(data, "qpos", n)?, array(data, "qvel", n)?, array(data, "qfrc_applied", n)?);
-    let body = MjBody {
-        // SAFETY: the caller vouches that `mj_step` is the address of MuJoCo's `mj_step`.
-        step: unsafe { core::mem::transmute::<usize, MjStep>(mj_step) },
-        model: model_at as *const c_void,
-        data: data_at as *mut c_void,
-        qpos: qpos.as_slice_mut()?.as_ptr(),
-        qvel: qvel.as_slice_mut()?.as_ptr(),
-        torque: torque.as_slice_mut()?.as_mut_ptr(),
-    };
     let opts = ServerOptions {
         bind: bind.to_string(),
         period: arm.period,
@@ -141,13 +110,10 @@ pub(crate) fn serve_mujoco(
             })
         })
     });
-    drop_arrays(qpos, qvel, torque);
+    core::mem::drop(arrays);   // borrowed until the server is done with their memory
     called?;
     let stats = served.map_err(|e| PyRuntimeError::new_err(e.0))?;
     let mut json = serde_json::to_value(stats).expect("stats serialise");
     json["non_finite"] = io.non_finite.into();
     Ok(json.to_string())
 }
-
-/// The data's arrays stay borrowed until the server is done with their memory.
-fn drop_arrays(_: PyReadwriteArray1<'_, f64>, _: PyReadwriteArray1<'_, f64>, _: PyReadwriteArray1<'_, f64>) {}
