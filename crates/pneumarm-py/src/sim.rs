@@ -223,6 +223,23 @@ impl ArmLoop {
         let last = self.reference.len() - 1;
         core::array::from_fn(|i| self.reference[(k + self.preview[i]).min(last)][i])
     }
+
+    /// Period `k` of the loop under `dynamics`, through the fault injector if there is one
+    /// (set to the period's time first); the sample with the reference of period `k`.
+    #[inline]
+    fn period_at(&mut self, k: usize, dynamics: &Dynamics) -> ArmSample {
+        let t = k as f64 * self.plant.period();
+        let r = self.controller_reference(k);
+        let mut s = match &mut self.fault {
+            Some(f) => {
+                f.at(t);
+                self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, dynamics, t, f)
+            }
+            None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, dynamics, t),
+        };
+        s.reference = self.reference[k];
+        s
+    }
 }
 
 const ARM_COLUMNS: [&str; 20] = [
@@ -299,17 +316,7 @@ impl ArmLoop {
             out.fill(0.0);
             return false;
         };
-        let t = k as f64 * self.plant.period();
-        let d = Dynamics::External(states);
-        let r = self.controller_reference(k);
-        let mut s = match &mut self.fault {
-            Some(f) => {
-                f.at(t);
-                self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &d, t, f)
-            }
-            None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &d, t),
-        };
-        s.reference = self.reference[k];
+        let s = self.period_at(k, &Dynamics::External(states));
         out.copy_from_slice(&s.torque[..out.len()]);
         if !self.record(s) {
             out.fill(0.0);
@@ -475,21 +482,12 @@ impl ArmLoop {
         }
         let d: Vec<[f64; MAX_JOINTS]> = d.rows().into_iter().map(|r| core::array::from_fn(|i| if i < n { r[i] } else { 0.0 })).collect();
         py.detach(|| {
-            for k in self.log.len()..self.reference.len() {
+            // `d` has one row per period of the reference (checked above).
+            for (k, disturbance) in d.iter().enumerate().skip(self.log.len()) {
                 if self.stopped.is_some() {
                     break;
                 }
-                let t = k as f64 * self.plant.period();
-                let dynamics = Dynamics::Decoupled(d[k]);
-                let r = self.controller_reference(k);
-                let mut s = match &mut self.fault {
-                    Some(f) => {
-                        f.at(t);
-                        self.plant.period_step_with(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &dynamics, t, f)
-                    }
-                    None => self.plant.period_step(&mut self.state, &self.controllers, &mut self.controller_states, &self.supervisors, &mut self.supervisor_states, &r, &dynamics, t),
-                };
-                s.reference = self.reference[k];
+                let s = self.period_at(k, &Dynamics::Decoupled(*disturbance));
                 self.record(s);
             }
         });
