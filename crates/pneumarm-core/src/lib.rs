@@ -40,6 +40,8 @@ mod error;
 pub mod kinematics;
 pub mod safety;
 pub mod sim;
+#[cfg(test)]
+mod test_inputs;
 
 pub use error::ParamError;
 

@@ -132,6 +132,7 @@ impl PressureLoopParams {
 mod tests {
     use super::*;
     use crate::actuation::valve::{DiscreteValve, ValveState};
+    use crate::test_inputs::hostile_reading;
     use proptest::prelude::*;
 
     const T: f64 = 1e-3;
@@ -241,14 +242,7 @@ mod tests {
     }
 
     fn reading() -> impl Strategy<Value = f64> {
-        prop_oneof![
-            4 => 0.0f64..6e5,
-            1 => Just(f64::NAN),
-            1 => Just(f64::INFINITY),
-            1 => Just(f64::NEG_INFINITY),
-            1 => prop::num::f64::ANY,
-            1 => Just(3e5),
-        ]
+        hostile_reading(0.0f64..6e5, 3e5)
     }
 
     proptest! {

@@ -101,6 +101,7 @@ impl PressureCheckParams {
 mod tests {
     use super::*;
     use crate::actuation::valve::ValveParams;
+    use crate::test_inputs::hostile_reading;
     use proptest::prelude::*;
 
     fn params(tolerance: f64, persistence: u32) -> PressureCheckParams {
@@ -159,14 +160,7 @@ mod tests {
     }
 
     fn gauge() -> impl Strategy<Value = f64> {
-        prop_oneof![
-            4 => 2.5e5f64..3.5e5,
-            1 => Just(f64::NAN),
-            1 => Just(f64::INFINITY),
-            1 => Just(f64::NEG_INFINITY),
-            1 => prop::num::f64::ANY,
-            1 => Just(3e5),
-        ]
+        hostile_reading(2.5e5f64..3.5e5, 3e5)
     }
 
     proptest! {

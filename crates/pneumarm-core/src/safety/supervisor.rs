@@ -678,6 +678,7 @@ mod tests {
     use crate::actuation::joint::JointLoad;
     use crate::actuation::muscle::MuscleParams;
     use crate::control::controller::Terms;
+    use crate::test_inputs::hostile_reading;
     use proptest::prelude::*;
 
     /// A controller that returns `gain · (reference - measurement)` and counts its steps, so
@@ -1126,14 +1127,7 @@ mod tests {
     }
 
     fn measurement() -> impl Strategy<Value = f64> {
-        prop_oneof![
-            4 => -1.2f64..1.2,
-            1 => Just(f64::NAN),
-            1 => Just(f64::INFINITY),
-            1 => Just(f64::NEG_INFINITY),
-            1 => prop::num::f64::ANY,
-            1 => Just(0.5),
-        ]
+        hostile_reading(-1.2f64..1.2, 0.5)
     }
 
     proptest! {
