@@ -369,45 +369,88 @@ mod tests {
         }
     }
 
-    /// The step against the paper's law written out here by hand (Eqs. 13-16 as the ZOH
-    /// current observer, gains from `z = exp(-ω_o T)`; Eqs. 21-29 with the backward-Euler
-    /// proxy, dividing by `K_p T + K_d` and by b0 as printed) over 3000 steps of a double
-    /// integrator with a disturbance, through saturated and unsaturated episodes, with an
-    /// input model (lag + 2-period delay) and spring compensation: every command within
-    /// 1e-12 relative (the step may order its operations differently: round-off only).
+    /// The paper's law written out by hand, as the two tests below check the step against
+    /// it: Eqs. 13-16 as the ZOH current observer with gains from `z = exp(-ω_o T)`, its
+    /// input the command sent two periods before (the 2 ms delay at T = 1 ms) through the
+    /// first-order `lag`, less the spring part `g x̂1`; Eqs. 21-29 with the backward-Euler
+    /// proxy, dividing by `K_p T + K_d` and by b0 as printed, the command within ±40.
+    struct WrittenOutLaw {
+        spring: f64,
+        /// Observer gains `l1, l2, l3`.
+        l: [f64; 3],
+        /// The lag's factor `1 - exp(-T / lag)`.
+        a: f64,
+        /// Estimates `x̂1, x̂2, x̂3`.
+        x: [f64; 3],
+        /// The two periods of delay, a ring indexed by the step count.
+        line: [f64; 2],
+        /// The lagged input.
+        m: f64,
+        proxy: f64,
+        /// The command the plant got last.
+        last: f64,
+        k: usize,
+    }
+
+    impl WrittenOutLaw {
+        fn new(w: f64, lag: f64, spring: f64) -> Self {
+            let z = (-w * T).exp();
+            let l = [1.0 - z * z * z, 1.5 / T * (1.0 - z) * (1.0 - z) * (1.0 + z), (1.0 - z).powi(3) / (T * T)];
+            Self { spring, l, a: 1.0 - (-T / lag).exp(), x: [0.0; 3], line: [0.0; 2], m: 0.0, proxy: 0.0, last: 0.0, k: 0 }
+        }
+
+        /// One step on the reading `y`: the command and the coupling force f (after its
+        /// ±γ_N limit). The command the plant got is the command unless [`Self::sent`] says.
+        fn step(&mut self, r: &Reference, y: f64) -> (f64, f64) {
+            let (l, x) = (self.l, self.x);
+            // Observer: the delayed, lagged input without the spring part, then predict-correct.
+            let delayed = self.line[self.k % 2];
+            self.line[self.k % 2] = self.last - self.spring * x[0];
+            self.m += (delayed - self.m) * self.a;
+            let m = self.m;
+            let p = [x[0] + T * x[1] + 0.5 * T * T * (x[2] + B0 * m), x[1] + T * (x[2] + B0 * m), x[2]];
+            let e = y - p[0];
+            let x = [p[0] + l[0] * e, p[1] + l[1] * e, p[2] + l[2] * e];
+            self.x = x;
+            // Proxy and coupling.
+            let free_coupling = KP * (self.proxy - x[0]) - KD * x[1];
+            let stiffness = KP * T + KD;
+            let free = r.velocity + LAMBDA * (r.position - self.proxy);
+            let f = (stiffness / (1.0 + LAMBDA * T) * free + free_coupling).clamp(-GAMMA, GAMMA);
+            self.proxy += T * (f - free_coupling) / stiffness;
+            let u = ((r.acceleration + LAMBDA * (r.velocity - x[1]) - x[2] + f) / B0 + self.spring * x[0]).clamp(-40.0, 40.0);
+            self.last = u;
+            self.k += 1;
+            (u, f)
+        }
+
+        /// The plant got `command` instead (a supervisor's).
+        fn sent(&mut self, command: f64) {
+            self.last = command;
+        }
+    }
+
+    /// The step against [`WrittenOutLaw`] over 3000 steps of a double integrator with a
+    /// disturbance, through saturated and unsaturated episodes, with an input model (lag +
+    /// 2-period delay) and spring compensation: every command within 1e-12 relative (the
+    /// step may order its operations differently: round-off only).
     #[test]
     fn matches_the_written_out_law_over_a_long_run() {
         let (w, lag, delay, g) = (60.0, 0.004, 0.002, 0.5);
         let leso = LesoParams::new(w, B0, T).unwrap().with_input_model(lag, delay).unwrap().with_spring_compensation(g).unwrap();
         let c = NpsmcParams::new(KP, KD, LAMBDA, GAMMA, leso, OutputLimits::symmetric(40.0).unwrap()).unwrap();
         let mut s = c.initial_state(0.0);
-        let z = (-w * T).exp();
-        let l = [1.0 - z * z * z, 1.5 / T * (1.0 - z) * (1.0 - z) * (1.0 + z), (1.0 - z).powi(3) / (T * T)];
-        let a = 1.0 - (-T / lag).exp();
-        let (mut x, mut line, mut m, mut proxy, mut last) = ([0.0f64; 3], [0.0f64; 2], 0.0, 0.0, 0.0);
+        let mut law = WrittenOutLaw::new(w, lag, g);
         let (mut angle, mut speed) = (0.0f64, 0.0f64);
         let mut saturated = 0;
         for k in 0..3000 {
             let target = if (k / 500) % 2 == 0 { 0.4 } else { -0.1 } + 0.05 * (k as f64 * 0.01).sin();
             let r = Reference::hold(target);
             let got = c.step(&mut s, &r, angle);
-            // Observer: the delayed, lagged input without the spring part, then predict-correct.
-            let delayed = line[k % 2];
-            line[k % 2] = last - g * x[0];
-            m += (delayed - m) * a;
-            let p = [x[0] + T * x[1] + 0.5 * T * T * (x[2] + B0 * m), x[1] + T * (x[2] + B0 * m), x[2]];
-            let e = angle - p[0];
-            x = [p[0] + l[0] * e, p[1] + l[1] * e, p[2] + l[2] * e];
-            // Proxy and coupling.
-            let free_coupling = KP * (proxy - x[0]) - KD * x[1];
-            let stiffness = KP * T + KD;
-            let free = r.velocity + LAMBDA * (r.position - proxy);
-            let f = (stiffness / (1.0 + LAMBDA * T) * free + free_coupling).clamp(-GAMMA, GAMMA);
+            let (u, f) = law.step(&r, angle);
             saturated += (f.abs() == GAMMA) as usize;
-            proxy += T * (f - free_coupling) / stiffness;
-            let u = ((LAMBDA * (r.velocity - x[1]) - x[2] + f) / B0 + g * x[0]).clamp(-40.0, 40.0);
             assert!((got - u).abs() <= 1e-12 * u.abs().max(1.0), "step {k}: {got} vs {u}");
-            last = got;
+            law.sent(got);
             // The joint: a double integrator under B0 u less a spring and a load.
             let acc = B0 * (got - g * angle) - 3.0 - 0.5 * speed;
             angle += T * speed + 0.5 * T * T * acc;
@@ -419,10 +462,10 @@ mod tests {
     proptest::proptest! {
         /// Random sequences (references that jump and move, readings anywhere in ±1 rad, and
         /// now and then an applied command other than the one computed, as a supervisor's)
-        /// against the law written out here (as in the long run above, with the plain
-        /// divisions by `K_p T + K_d` and b0 of the print): every command within 1e-12
-        /// relative. The step multiplies by reciprocals computed once, so the two differ by
-        /// round-off only; a wrong term, sign or gain shows up at 1e-3 or more.
+        /// against [`WrittenOutLaw`] (as in the long run above, with the plain divisions by
+        /// `K_p T + K_d` and b0 of the print): every command within 1e-12 relative. The step
+        /// multiplies by reciprocals computed once, so the two differ by round-off only; a
+        /// wrong term, sign or gain shows up at 1e-3 or more.
         #[test]
         fn random_sequences_match_the_written_out_law(
             steps in proptest::collection::vec(
@@ -435,31 +478,17 @@ mod tests {
                 .with_spring_compensation(spring).unwrap();
             let c = NpsmcParams::new(KP, KD, LAMBDA, GAMMA, leso, OutputLimits::symmetric(40.0).unwrap()).unwrap();
             let mut s = c.initial_state(0.0);
-            let z = (-w * T).exp();
-            let l = [1.0 - z * z * z, 1.5 / T * (1.0 - z) * (1.0 - z) * (1.0 + z), (1.0 - z).powi(3) / (T * T)];
-            let a = 1.0 - (-T / lag).exp();
-            let (mut x, mut line, mut m, mut proxy, mut last) = ([0.0f64; 3], [0.0f64; 2], 0.0, 0.0, 0.0);
+            let mut law = WrittenOutLaw::new(w, lag, spring);
             for (k, (position, velocity, acceleration, y, applied)) in steps.into_iter().enumerate() {
                 let r = Reference { position, velocity, acceleration };
                 let got = c.step(&mut s, &r, y);
-                let delayed = line[k % 2];
-                line[k % 2] = last - spring * x[0];
-                m += (delayed - m) * a;
-                let p = [x[0] + T * x[1] + 0.5 * T * T * (x[2] + B0 * m), x[1] + T * (x[2] + B0 * m), x[2]];
-                let e = y - p[0];
-                x = [p[0] + l[0] * e, p[1] + l[1] * e, p[2] + l[2] * e];
-                let free_coupling = KP * (proxy - x[0]) - KD * x[1];
-                let stiffness = KP * T + KD;
-                let free = velocity + LAMBDA * (position - proxy);
-                let f = (stiffness / (1.0 + LAMBDA * T) * free + free_coupling).clamp(-GAMMA, GAMMA);
-                proxy += T * (f - free_coupling) / stiffness;
-                let u = ((acceleration + LAMBDA * (velocity - x[1]) - x[2] + f) / B0 + spring * x[0]).clamp(-40.0, 40.0);
+                let (u, _) = law.step(&r, y);
                 proptest::prop_assert!((got - u).abs() <= 1e-12 * u.abs().max(1.0), "step {}: {} vs {}", k, got, u);
-                proptest::prop_assert!((s.proxy - proxy).abs() <= 1e-12 * proxy.abs().max(1.0));
-                last = got;
+                proptest::prop_assert!((s.proxy - law.proxy).abs() <= 1e-12 * law.proxy.abs().max(1.0));
+                law.sent(got);
                 if let Some(v) = applied {
                     c.applied(&mut s, v);
-                    last = v;
+                    law.sent(v);
                 }
             }
         }
