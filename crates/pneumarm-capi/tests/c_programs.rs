@@ -100,7 +100,7 @@ struct Row {
 fn rust_loop(kind: &str) -> (Vec<Row>, [f64; 6]) {
     const T: f64 = 1e-3;
     const SUBSTEPS: usize = 4;
-    const RESOLUTION: f64 = std::f64::consts::TAU / 10000.0; // the literal closed_loop.c uses
+    const RESOLUTION: f64 = std::f64::consts::TAU / 10000.0; // the literal tests/c/loop.h uses
     let load = JointLoad::new(0.05, 2.0, 0.0, 0.3, 0.05).unwrap();
     let joint = AntagonisticJointParams::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125, 3.0e5, 6.0e5, load).unwrap();
     let valve = ValveParams::new(6.0e5, 10.0, 0.03, 0.0).unwrap();

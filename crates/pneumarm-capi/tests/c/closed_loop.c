@@ -17,19 +17,14 @@
 #define PERIODS 2000
 #define MOVE_TIME 1.0
 #define TARGET 0.3
-#define RESOLUTION (6.283185307179586 / 10000.0)
 
 int main(int argc, char **argv) {
   if (argc != 2) {
     fprintf(stderr, "usage: closed_loop pid|psmc|npsmc|adrc\n");
     return 2;
   }
-  PaMuscleParams muscle;
-  CHECK(pa_muscle_festo_mas20(0.3, &muscle, msg, sizeof msg));
-  PaPairSide side = {muscle, 0.03, 0.125};
-  PaJointParams jp = {side, side, 3.0e5, 6.0e5, 0.05, 2.0, 0.0, 0.3, 0.05};
   PaJoint joint;
-  CHECK(pa_joint_init(&joint, &jp, msg, sizeof msg));
+  if (init_test_joint(&joint) != 0) return 1;
   PaValveParams vp = {6.0e5, 10.0, 0.03, 0.0};
   PaValve valve;
   CHECK(pa_valve_init(&valve, &vp, msg, sizeof msg));
@@ -63,7 +58,7 @@ int main(int argc, char **argv) {
   for (int k = 0; k < PERIODS; k++) {
     double r, rd, rdd, u, sl, sr, vl, vr, tl, tr;
     min_jerk(k * PERIOD, 0.0, MOVE_TIME, TARGET, &r, &rd, &rdd);
-    double y = floor(x.angle / RESOLUTION + 0.5) * RESOLUTION;
+    double y = encoder_reading(x.angle);
     CHECK(pa_controller_step(&c, r, rd, rdd, y, &u, msg, sizeof msg));
     CHECK(pa_joint_pressures(&joint, u, &sl, &sr, msg, sizeof msg));
     CHECK(pa_valve_voltage_for(&valve, sl, &vl, msg, sizeof msg));

@@ -26,7 +26,6 @@
 #define INERTIA 0.05
 #define DAMPING 0.05
 #define SPRING 1.0 /* K, N m/rad */
-#define RESOLUTION (6.283185307179586 / 10000.0)
 
 int main(void) {
   PaPidParams pp = {200.0, 200.0, 8.0, 2e-3, PERIOD, -VOLTAGE_LIMIT, VOLTAGE_LIMIT};
@@ -46,7 +45,7 @@ int main(void) {
   double q = 0.0, w = 0.0, h = PERIOD / SUBSTEPS, nk = GEAR * KT;
   for (int k = 0; k < PERIODS; k++) {
     double t = k * PERIOD, v;
-    double y = floor(q / RESOLUTION + 0.5) * RESOLUTION;
+    double y = encoder_reading(q);
     if (k == NAN_AT) y = NAN;
     if (k == STOP_AT) CHECK(pa_supervisor_request_stop(&sup, msg, sizeof msg));
     CHECK(pa_supervisor_step_motor(&sup, &c, TARGET, 0.0, 0.0, y, t, 0, &v, msg, sizeof msg));
@@ -63,9 +62,5 @@ int main(void) {
     }
     printf("%d %s %.17g %.17g %.17g\n", k, pa_mode_name(st.mode), v, y, q);
   }
-  PaSupervisorStatus st;
-  CHECK(pa_supervisor_status(&sup, &st, msg, sizeof msg));
-  printf("transitions %u last %s %s -> %s at %.17g\n", st.transitions, pa_reason_name(st.last_reason),
-         pa_mode_name(st.last_from), pa_mode_name(st.last_to), st.last_time);
-  return 0;
+  return print_transitions(&sup);
 }

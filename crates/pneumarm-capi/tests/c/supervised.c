@@ -21,15 +21,10 @@
 #define TARGET 0.3
 #define NAN_AT 1000
 #define STOP_AT 2000
-#define RESOLUTION (6.283185307179586 / 10000.0)
 
 int main(void) {
-  PaMuscleParams muscle;
-  CHECK(pa_muscle_festo_mas20(0.3, &muscle, msg, sizeof msg));
-  PaPairSide side = {muscle, 0.03, 0.125};
-  PaJointParams jp = {side, side, 3.0e5, 6.0e5, 0.05, 2.0, 0.0, 0.3, 0.05};
   PaJoint joint;
-  CHECK(pa_joint_init(&joint, &jp, msg, sizeof msg));
+  if (init_test_joint(&joint) != 0) return 1;
   double lo, hi, b, amin, amax;
   CHECK(pa_joint_pressure_difference_range(&joint, &lo, &hi, msg, sizeof msg));
   CHECK(pa_joint_input_gain(&joint, 0.0, &b, msg, sizeof msg));
@@ -52,7 +47,7 @@ int main(void) {
   for (int k = 0; k < PERIODS; k++) {
     double t = k * PERIOD, r, rd, rdd, cl, cr;
     min_jerk(t, MOVE_START, MOVE_TIME, TARGET, &r, &rd, &rdd);
-    double y = floor(x.angle / RESOLUTION + 0.5) * RESOLUTION;
+    double y = encoder_reading(x.angle);
     if (k == NAN_AT) y = NAN;
     if (k == STOP_AT) CHECK(pa_supervisor_request_stop(&sup, msg, sizeof msg));
     CHECK(pa_supervisor_step(&sup, &c, r, rd, rdd, y, t, 0, &cl, &cr, msg, sizeof msg));
@@ -65,9 +60,5 @@ int main(void) {
     CHECK(pa_supervisor_status(&sup, &st, msg, sizeof msg));
     printf("%d %s %.17g %.17g %.17g\n", k, pa_mode_name(st.mode), cl, cr, y);
   }
-  PaSupervisorStatus st;
-  CHECK(pa_supervisor_status(&sup, &st, msg, sizeof msg));
-  printf("transitions %u last %s %s -> %s at %.17g\n", st.transitions, pa_reason_name(st.last_reason),
-         pa_mode_name(st.last_from), pa_mode_name(st.last_to), st.last_time);
-  return 0;
+  return print_transitions(&sup);
 }
