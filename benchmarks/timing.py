@@ -4,18 +4,24 @@ from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
 
 REPEATS = 7
 
 
-def per_call(fn, n: int, repeats: int = REPEATS) -> float:
-    """Median over ``repeats`` runs of ``fn()`` of its time divided by ``n`` (s)."""
+def _median_per_call(fn, n: int, repeats: int, clock: Callable[[], float]) -> float:
+    """Median over ``repeats`` runs of ``fn()`` of the time ``clock`` measures, divided by ``n``."""
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append((time.perf_counter() - t0) / n)
+        times.append((clock() - t0) / n)
     return statistics.median(times)
+
+
+def per_call(fn, n: int, repeats: int = REPEATS) -> float:
+    """Median over ``repeats`` runs of ``fn()`` of its time divided by ``n`` (s)."""
+    return _median_per_call(fn, n, repeats, time.perf_counter)
 
 
 def cpu_per_call(fn, n: int, repeats: int = REPEATS) -> float:
@@ -23,9 +29,4 @@ def cpu_per_call(fn, n: int, repeats: int = REPEATS) -> float:
     user and system) divided by ``n`` (s): for a call over all cores this is the cost per
     item per core, and unlike wall time it does not count waits for a core on a shared
     machine."""
-    times = []
-    for _ in range(repeats):
-        t0 = time.process_time()
-        fn()
-        times.append((time.process_time() - t0) / n)
-    return statistics.median(times)
+    return _median_per_call(fn, n, repeats, time.process_time)
