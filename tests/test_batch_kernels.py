@@ -63,3 +63,25 @@ def test_forward_batch_into_out_reuses_the_array_and_rejects_a_wrong_one(desc):
                       (np.empty((4, 4, 9001)).transpose(2, 0, 1), "not C-contiguous"), ([0.0], "list")):
         with pytest.raises(ValueError, match=rf"^out: expected a C-contiguous \(9001, 4, 4\) float64 array, got .*{what}"):
             arm.forward_batch(q, out=bad)
+
+
+def test_the_paper_arm_and_a_general_chain_refuse_bad_batches_alike():
+    """One line naming what is wrong, from the 6R ``Arm`` and a 3-joint ``Chain`` alike: the
+    angles' columns, a non-finite angle, the poses' shape, a non-finite pose entry."""
+    import pytest
+
+    from pneumarm._core import Arm, Chain
+
+    for body, n in ((Arm(0.1, 0.3, 0.3), 6), (Chain.from_modified_dh([[0, 0, 0.1, 0], [0, 0.3, 0, 0], [0, 0.2, 0, 0]]), 3)):
+        with pytest.raises(ValueError, match=rf"^expected an \(N, {n}\) array, got \[2, 5\]$"):
+            body.forward_batch(np.zeros((2, 5)))
+        angles = np.zeros((2, n))
+        angles[1, n - 1] = np.nan
+        with pytest.raises(ValueError, match=r"^joint angles must be finite; found NaN$"):
+            body.forward_batch(angles)
+        with pytest.raises(ValueError, match=r"^expected an \(N, 4, 4\) array of poses, got \[2, 3, 4\]$"):
+            body.inverse_batch(np.zeros((2, 3, 4)))
+        poses = np.tile(np.eye(4), (2, 1, 1))
+        poses[0, 2, 3] = np.inf
+        with pytest.raises(ValueError, match=r"^poses must be finite; found inf$"):
+            body.inverse_batch(poses)

@@ -19,7 +19,7 @@ use pyo3::types::PyList;
 
 use crate::err;
 use crate::finite;
-use crate::kinematics::matrix;
+use crate::kinematics::{check_angle_batch, check_pose_batch, matrix};
 use crate::map_rows;
 use crate::map_rows_to_poses;
 use crate::padded;
@@ -233,12 +233,7 @@ impl Chain {
     fn forward_batch<'py>(&self, py: Python<'py>, q: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let q = q.as_array();
         let n = self.n();
-        if q.ncols() != n {
-            return Err(PyValueError::new_err(format!("expected an (N, {n}) array, got {:?}", q.shape())));
-        }
-        if let Some(v) = q.iter().find(|v| !v.is_finite()) {
-            return Err(PyValueError::new_err(format!("joint angles must be finite; found {v}")));
-        }
+        check_angle_batch(&q, n)?;
         let q = q.as_standard_layout();
         let rows: Vec<&[f64]> = q.as_slice().expect("standard layout").chunks(n).collect();
         let chain = self.chain;
@@ -315,12 +310,7 @@ impl Chain {
     #[pyo3(signature = (poses, seeds=None))]
     fn inverse_batch<'py>(&self, py: Python<'py>, poses: PyReadonlyArray3<'py, f64>, seeds: Option<PyReadonlyArray2<'py, f64>>) -> PyResult<Bound<'py, PyDict>> {
         let p = poses.as_array();
-        if p.shape()[1..] != [4, 4] {
-            return Err(PyValueError::new_err(format!("expected an (N, 4, 4) array of poses, got {:?}", p.shape())));
-        }
-        if let Some(v) = p.iter().find(|v| !v.is_finite()) {
-            return Err(PyValueError::new_err(format!("poses must be finite; found {v}")));
-        }
+        check_pose_batch(&p)?;
         let count = p.shape()[0];
         let n = self.n();
         let seeds: Vec<[f64; MAX_JOINTS]> = match seeds {

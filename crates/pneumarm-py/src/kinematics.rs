@@ -4,6 +4,7 @@ use core::f64::consts::PI;
 use numpy::PyArrayMethods;
 use numpy::PyUntypedArrayMethods;
 use numpy::PyReadonlyArray2;
+use numpy::ndarray::{ArrayView2, ArrayView3};
 use pneumarm_core::MAX_JOINTS;
 use pneumarm_core::kinematics::closed_form::Arm as CoreArm;
 use pneumarm_core::kinematics::closed_form::IkResult;
@@ -69,6 +70,28 @@ fn angles(q: Vec<f64>) -> PyResult<[f64; JOINTS]> {
         finite(&format!("angle[{i}]"), *v)?;
     }
     Ok(q)
+}
+
+/// An (N, n) batch of joint angles (rad) checked: `n` columns, every angle finite.
+pub(crate) fn check_angle_batch(q: &ArrayView2<'_, f64>, n: usize) -> PyResult<()> {
+    if q.ncols() != n {
+        return Err(PyValueError::new_err(format!("expected an (N, {n}) array, got {:?}", q.shape())));
+    }
+    if let Some(v) = q.iter().find(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!("joint angles must be finite; found {v}")));
+    }
+    Ok(())
+}
+
+/// An (N, 4, 4) batch of poses checked: that shape, every entry finite.
+pub(crate) fn check_pose_batch(p: &ArrayView3<'_, f64>) -> PyResult<()> {
+    if p.shape()[1..] != [4, 4] {
+        return Err(PyValueError::new_err(format!("expected an (N, 4, 4) array of poses, got {:?}", p.shape())));
+    }
+    if let Some(v) = p.iter().find(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!("poses must be finite; found {v}")));
+    }
+    Ok(())
 }
 
 pub(crate) fn matrix(p: &Pose) -> [[f64; 4]; 4] {
@@ -189,12 +212,7 @@ impl Arm {
         out: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
         let q = q.as_array();
-        if q.ncols() != JOINTS {
-            return Err(PyValueError::new_err(format!("expected an (N, {JOINTS}) array, got {:?}", q.shape())));
-        }
-        if let Some(v) = q.iter().find(|v| !v.is_finite()) {
-            return Err(PyValueError::new_err(format!("joint angles must be finite; found {v}")));
-        }
+        check_angle_batch(&q, JOINTS)?;
         let q = q.as_standard_layout();
         let (rows, _) = q.as_slice().expect("standard layout").as_chunks::<JOINTS>();
         let array = match out {
@@ -253,12 +271,7 @@ impl Arm {
     /// `wrist_singular` (N, 8) and `distance` (N,; > 0 where unreachable, then `count` = 0).
     fn inverse_batch<'py>(&self, py: Python<'py>, poses: numpy::PyReadonlyArray3<'py, f64>) -> PyResult<Bound<'py, PyDict>> {
         let p = poses.as_array();
-        if p.shape()[1..] != [4, 4] {
-            return Err(PyValueError::new_err(format!("expected an (N, 4, 4) array of poses, got {:?}", p.shape())));
-        }
-        if let Some(v) = p.iter().find(|v| !v.is_finite()) {
-            return Err(PyValueError::new_err(format!("poses must be finite; found {v}")));
-        }
+        check_pose_batch(&p)?;
         let p = p.as_standard_layout();
         let (targets, _) = p.as_slice().expect("standard layout").as_chunks::<16>();
         let n = targets.len();
