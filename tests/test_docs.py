@@ -5,16 +5,14 @@ with its docstring."""
 import importlib
 import inspect
 import pkgutil
-import subprocess
 from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
 import pytest
+from artefacts import build
 
 import pneumarm
-
-ROOT = Path(__file__).parent.parent
 
 
 class _Page(HTMLParser):
@@ -79,10 +77,7 @@ def broken_links(site: Path) -> list[str]:
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
-    out = tmp_path_factory.mktemp("site")
-    p = subprocess.run(["bash", str(ROOT / "scripts" / "docs"), str(out)], capture_output=True, text=True)
-    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
-    return out
+    return build("docs", tmp_path_factory.mktemp("site"))
 
 
 def test_the_site_has_every_page(site):

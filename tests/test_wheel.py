@@ -13,6 +13,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from artefacts import build
 
 from pneumarm import description
 from pneumarm.experiments import setpoint
@@ -23,10 +24,7 @@ VERSION = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["versi
 
 @pytest.fixture(scope="module")
 def dist(tmp_path_factory):
-    out = tmp_path_factory.mktemp("dist")
-    p = subprocess.run(["bash", str(ROOT / "scripts" / "wheel"), str(out)], capture_output=True, text=True)
-    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
-    return out
+    return build("wheel", tmp_path_factory.mktemp("dist"))
 
 
 def test_the_wheel_holds_the_compiled_core_and_the_data(dist):
