@@ -69,6 +69,13 @@ def test_the_description_types_the_safety_table(desc):
     ("safety.frozen_periods=0", "[safety] frozen_periods"),
     ("safety.nope=1", "unknown key"),
     ("safety.stop_from_valve_model=3", "[safety] stop_from_valve_model"),
+    ("safety.contact_reaction=1", "[safety] contact_reaction"),
+    ("safety.contact_error_threshold=0.0", "[safety] contact_error_threshold"),
+    ("safety.contact_persistence=1.0e-4", "[safety] contact_persistence"),
+    ("safety.contact_still_band=4.0", "[safety] contact_still_band"),
+    ("safety.contact_lead=-0.1", "[safety] contact_lead"),
+    ("safety.contact_rejoin_rate=0.0", "[safety] contact_rejoin_rate"),
+    ("safety.contact_release_time=100.0", "[safety] contact_release_time"),
 ])
 def test_bad_safety_settings_are_one_line_exit_2(override, message):
     p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "describe", "--set", override],

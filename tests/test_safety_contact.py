@@ -3,9 +3,6 @@ docs/safety.md "The contact reaction"): its settings, a held joint by hand throu
 binding, arbitrary readings (hypothesis), and the contact scenarios it mends, with their
 thresholds asserted."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -14,6 +11,7 @@ from hypothesis import strategies as st
 from pneumarm import description, models
 from pneumarm._core import JointController, Supervisor
 from pneumarm.experiments import safety
+from test_safety import settings_of
 
 T = 1e-3
 P0 = 3e5
@@ -22,14 +20,8 @@ SHIPPED = (0.1, 0.1, 0.02, 0.02, 0.5, 0.2)
 
 
 def elbow(desc, contact=SHIPPED, **change):
-    s = desc.safety
-    kw = dict(velocity_limit=s.velocity_limit, angle_margin=s.angle_margin, pressure_slew_rate=s.pressure_slew_rate,
-              voltage_slew_rate=s.voltage_slew_rate, watchdog_timeout=s.watchdog_factor * T, action=s.action,
-              vent_rate=s.vent_rate, safe_pressure=s.safe_pressure, soft_start_time=s.soft_start_time,
-              jump_limit=s.jump_limit, frozen_periods=s.frozen_periods, frozen_velocity=s.frozen_velocity,
-              hold_periods=s.hold_periods, encoder_range=s.encoder_range)
-    kw.update(change)
-    return Supervisor(models.joint_plant(desc, "elbow", desc.model), (-1.0, 1.0), contact=contact, **kw)
+    return Supervisor(models.joint_plant(desc, "elbow", desc.model), (-1.0, 1.0), contact=contact,
+                      **settings_of(desc, **change))
 
 
 def proportional(kp, limit=3e5):
@@ -43,22 +35,6 @@ def test_the_reaction_is_off_by_default_and_typed(desc):
             s.contact_rejoin_rate, s.contact_release_time) == SHIPPED
     on = description.load(overrides=["safety.contact_reaction=true", "safety.contact_lead=0.05"])
     assert models.contact_reaction(on) == (0.1, 0.1, 0.02, 0.05, 0.5, 0.2)
-
-
-@pytest.mark.parametrize("override, message", [
-    ("safety.contact_reaction=1", "[safety] contact_reaction"),
-    ("safety.contact_error_threshold=0.0", "[safety] contact_error_threshold"),
-    ("safety.contact_persistence=1.0e-4", "[safety] contact_persistence"),
-    ("safety.contact_still_band=4.0", "[safety] contact_still_band"),
-    ("safety.contact_lead=-0.1", "[safety] contact_lead"),
-    ("safety.contact_rejoin_rate=0.0", "[safety] contact_rejoin_rate"),
-    ("safety.contact_release_time=100.0", "[safety] contact_release_time"),
-])
-def test_bad_contact_settings_are_one_line_exit_2(override, message):
-    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "describe", "--set", override],
-                       capture_output=True, text=True)
-    assert p.returncode == 2, p.stderr
-    assert message in p.stderr and len(p.stderr.strip().splitlines()) == 1
 
 
 def test_the_binding_refuses_a_bad_reaction_by_name(desc):
