@@ -20,6 +20,12 @@ fn kinematics(c: &mut Criterion<ThreadCpuTime>) {
     let q = configurations(4096);
     let poses: Vec<_> = q.iter().map(|q| arm.forward(q)).collect();
     c.bench_function("forward", |b| b.iter(|| arm.forward(black_box(&q[17]))));
+    // The same chain with one twist 1e-13 off Table 1's double (Arm::new accepts 1e-12): the
+    // general plane rotations by cached (sin α, cos α) instead of the exact turns.
+    let mut rows = *arm.rows();
+    rows[1].alpha += 1e-13;
+    let general = Arm::new(rows).unwrap();
+    c.bench_function("forward_general_twists", |b| b.iter(|| general.forward(black_box(&q[17]))));
     c.bench_function("forward_generic_product", |b| b.iter(|| modified_forward(arm.rows(), black_box(&q[17]))));
     let mut g = c.benchmark_group("batch");
     g.throughput(Throughput::Elements(q.len() as u64));

@@ -128,6 +128,10 @@ pub struct Arm {
     rows: [DhRow; JOINTS],
     /// `(sin α, cos α)` of each row, cached: forward kinematics is on every hot path.
     twists: [(f64, f64); JOINTS],
+    /// Whether every twist is exactly Table 1's double (`0`, `±π/2`, `π`): forward kinematics
+    /// then turns by them as exact quarter and half turns (structured.rs); a twist within
+    /// the accepted 1e-12 of Table 1 but not equal to it takes the general plane rotation.
+    exact_twists: bool,
     d2: f64,
     a2: f64,
     d4: f64,
@@ -217,7 +221,8 @@ impl Arm {
                 return Err(ParamError { name: "a/d (Table 1 structure: only a2, d2, d4 may be non-zero)", value: stray, min: 0.0, max: 0.0, min_open: false, max_open: false });
             }
         }
-        Ok(Arm { rows, twists: rows.map(|r| libm::sincos(r.alpha)), d2, a2, d4, tool: None })
+        let exact_twists = rows.iter().zip(&twist).all(|(r, t)| r.alpha == *t);
+        Ok(Arm { rows, twists: rows.map(|r| libm::sincos(r.alpha)), exact_twists, d2, a2, d4, tool: None })
     }
 
     /// The same chain with a fixed `tool` pose after frame 6 (proper orthonormal rotation,
@@ -263,6 +268,11 @@ impl Arm {
     /// `(sin α, cos α)` of every row.
     pub(crate) fn twists(&self) -> &[(f64, f64); JOINTS] {
         &self.twists
+    }
+
+    /// Whether the twists are exactly Table 1's (see the field).
+    pub(crate) fn exact_twists(&self) -> bool {
+        self.exact_twists
     }
 
     /// The tool, `None` for the identity.

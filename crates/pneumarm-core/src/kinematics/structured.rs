@@ -8,6 +8,14 @@
 //! changes no bit: they add exact zeros). The first link from the identity is the link
 //! transform itself.
 //!
+//! Table 1's twists are quarter and half turns. When an arm's twists are exactly those
+//! doubles ([`Arm::paper`] and every arm from Python), `RotX(α)` only renames and negates the
+//! columns `y, z`, and links 1-2 are written out from the identity with their zeros, so per
+//! link only `RotZ(θ)` multiplies (12 multiplications); the plane rotation by the cached
+//! `(sin α, cos α)` would add products with `cos(±π/2) ≈ 6e-17` and `sin π ≈ 1.2e-16`, so
+//! the two differ by round-off only. Twists that [`Arm::new`] accepts within 1e-12 of Table 1
+//! but that are not its doubles take the general plane rotations.
+//!
 //! The batch lays poses out as structure-of-arrays blocks of [`LANES`], so every line below
 //! is a loop over lanes that the compiler vectorises, with the branch-free polynomial
 //! [`sincos`](crate::kinematics::sincos) (libm's cannot be vectorised). Single poses use the
@@ -92,6 +100,58 @@ impl<const L: usize> Block<L> {
         }
     }
 
+    /// Links 1 and 2 of Table 1 from the identity (`α_0 = a_0 = d_1 = 0`, `α_1 = -π/2`,
+    /// `a_1 = 0`): `RotZ(θ1) RotX(-π/2) RotZ(θ2) TransZ(d2)` written out, with its zeros.
+    #[inline(always)]
+    fn table1_first(d2: f64, s: &[[f64; L]; JOINTS], c: &[[f64; L]; JOINTS]) -> Self {
+        let mut b = Block { r: [[[0.0; L]; 3]; 3], p: [[0.0; L]; 3] };
+        for l in 0..L {
+            let (s1, c1, s2, c2) = (s[0][l], c[0][l], s[1][l], c[1][l]);
+            b.r[0][0][l] = c1 * c2;
+            b.r[0][1][l] = -(s2 * c1);
+            b.r[0][2][l] = -s1;
+            b.r[1][0][l] = s1 * c2;
+            b.r[1][1][l] = -(s2 * s1);
+            b.r[1][2][l] = c1;
+            b.r[2][0][l] = -s2;
+            b.r[2][1][l] = -c2;
+            b.p[0][l] = -(d2 * s1);
+            b.p[1][l] = d2 * c1;
+        }
+        b
+    }
+
+    /// Appends `RotX(α) RotZ(θ)` for an exact quarter or half turn `α`, in each row `(x, y, z)`:
+    /// the twist only renames and negates columns (`-π/2`: `(y, z) → (-z, y)`; `π/2`:
+    /// `(z, -y)`; `π`: `(-y, -z)`), so only `θ`'s rotation multiplies.
+    #[inline(always)]
+    fn turn(&mut self, twist: Twist, st: &[f64; L], ct: &[f64; L]) {
+        for row in &mut self.r {
+            for l in 0..L {
+                let (x, y, z) = (row[0][l], row[1][l], row[2][l]);
+                let (y, z) = match twist {
+                    Twist::MinusHalf => (-z, y),
+                    Twist::Half => (z, -y),
+                    Twist::Full => (-y, -z),
+                };
+                row[0][l] = ct[l] * x + st[l] * y;
+                row[1][l] = ct[l] * y - st[l] * x;
+                row[2][l] = z;
+            }
+        }
+    }
+
+    /// `p += k R e_axis` (`axis` 0 for `TransX` before the link's rotation, 2 for `TransZ`
+    /// after it).
+    #[inline(always)]
+    fn translate(&mut self, axis: usize, k: f64) {
+        for i in 0..3 {
+            for l in 0..L {
+                self.p[i][l] += k * self.r[i][axis][l];
+            }
+        }
+    }
+
     fn pose(&self, l: usize) -> Pose {
         Pose { r: core::array::from_fn(|i| core::array::from_fn(|j| self.r[i][j][l])), p: core::array::from_fn(|i| self.p[i][l]) }
     }
@@ -119,10 +179,49 @@ fn joint_sincos<const L: usize>(arm: &Arm, q: &[[f64; JOINTS]; L]) -> ([[f64; L]
     (s, c)
 }
 
-/// Frames `0T1 … 0Tn` of the lanes, through `visit(link, block)` after each link.
+/// An exact quarter or half turn about x: a twist of Table 1 after the first link.
+#[derive(Clone, Copy)]
+enum Twist {
+    /// `α = -π/2`.
+    MinusHalf,
+    /// `α = π/2`.
+    Half,
+    /// `α = π`.
+    Full,
+}
+
+/// Table 1's chain (the structure [`Arm::new`] enforces, with twists equal to Table 1's
+/// doubles): links 1-2 written out from the identity, then `TransX(a2)` and the exact turns.
+/// Against the general plane rotation by the cached `(sin α, cos α)` this drops the terms
+/// in `cos(±π/2) ≈ 6e-17` and `sin π ≈ 1.2e-16`, so entries differ by rounding only.
+#[inline(always)]
+fn table1_chain<const L: usize>(arm: &Arm, s: &[[f64; L]; JOINTS], c: &[[f64; L]; JOINTS],
+                                visit: &mut impl FnMut(usize, &Block<L>)) -> Block<L> {
+    let rows = arm.rows();
+    visit(0, &Block::first(0.0, 1.0, 0.0, 0.0, &s[0], &c[0]));
+    let mut b = Block::table1_first(rows[1].d, s, c);
+    visit(1, &b);
+    b.translate(0, rows[2].a);
+    b.turn(Twist::Full, &s[2], &c[2]);
+    visit(2, &b);
+    b.turn(Twist::MinusHalf, &s[3], &c[3]);
+    b.translate(2, rows[3].d);
+    visit(3, &b);
+    b.turn(Twist::Half, &s[4], &c[4]);
+    visit(4, &b);
+    b.turn(Twist::MinusHalf, &s[5], &c[5]);
+    visit(5, &b);
+    b
+}
+
+/// Frames `0T1 … 0Tn` of the lanes, through `visit(link, block)` after each link: Table 1's
+/// exact turns when the arm has them, the general plane rotations otherwise.
 #[inline(always)]
 fn chain<const L: usize>(arm: &Arm, q: &[[f64; JOINTS]; L], mut visit: impl FnMut(usize, &Block<L>)) -> Block<L> {
     let (s, c) = joint_sincos(arm, q);
+    if arm.exact_twists() {
+        return table1_chain(arm, &s, &c, &mut visit);
+    }
     let (rows, twists) = (arm.rows(), arm.twists());
     let mut b = Block::first(twists[0].0, twists[0].1, rows[0].a, rows[0].d, &s[0], &c[0]);
     visit(0, &b);
@@ -225,6 +324,66 @@ mod tests {
                 }
                 let e = modified_forward(arm.rows(), &q).compose(&tool());
                 assert!(max_difference(&with_tool.forward(&q), &e) < 1e-14, "k {k} with tool");
+            }
+        }
+    }
+
+    /// `RotX(α) TransX(a) RotZ(θ) TransZ(d)` of Eq. 4 as the product of its four elementary
+    /// 4×4 homogeneous matrices (std's `sin`/`cos`), written here independently of `dh.rs`.
+    fn elementary_link(alpha: f64, a: f64, theta: f64, d: f64) -> [[f64; 4]; 4] {
+        let (sa, ca, st, ct) = (alpha.sin(), alpha.cos(), theta.sin(), theta.cos());
+        let rot_x = [[1.0, 0.0, 0.0, 0.0], [0.0, ca, -sa, 0.0], [0.0, sa, ca, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        let trans_x = [[1.0, 0.0, 0.0, a], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        let rot_z = [[ct, -st, 0.0, 0.0], [st, ct, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+        let trans_z = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, d], [0.0, 0.0, 0.0, 1.0]];
+        product(&product(&product(&rot_x, &trans_x), &rot_z), &trans_z)
+    }
+
+    fn product(a: &[[f64; 4]; 4], b: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
+        core::array::from_fn(|i| core::array::from_fn(|j| (0..4).map(|k| a[i][k] * b[k][j]).sum()))
+    }
+
+    fn deviation(pose: &Pose, m: &[[f64; 4]; 4]) -> f64 {
+        let rows = (0..3).flat_map(|i| (0..3).map(move |j| (i, j)));
+        let r = rows.map(|(i, j)| (pose.r[i][j] - m[i][j]).abs()).fold(0.0, f64::max);
+        (0..3).map(|i| (pose.p[i] - m[i][3]).abs()).fold(r, f64::max)
+    }
+
+    /// Table 1's exact turns (and, for an arm whose twist is 1e-13 off Table 1's double, the
+    /// general plane rotations) against the general product of 4×4 homogeneous transforms:
+    /// every frame, the tool pose and the batch within 1e-12 over 5000 random configurations
+    /// in ±2π per arm (two link sets, with and without a tool).
+    #[test]
+    fn exact_turns_equal_the_general_product_over_random_angles() {
+        let mut seed = 11u64;
+        let mut uniform = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut off = *Arm::paper(0.06, 0.3, 0.25).unwrap().rows();
+        off[3].alpha += 1e-13;
+        let arms = [Arm::paper(0.06, 0.3, 0.25).unwrap(), Arm::paper(0.0, 0.41, 0.17).unwrap(), Arm::new(off).unwrap()];
+        assert_eq!(arms.map(|a| a.exact_twists()), [true, true, false]);
+        let tool_matrix = {
+            let t = tool();
+            core::array::from_fn(|i| if i == 3 { [0.0, 0.0, 0.0, 1.0] } else { [t.r[i][0], t.r[i][1], t.r[i][2], t.p[i]] })
+        };
+        for arm in arms {
+            let with_tool = arm.with_tool(tool()).unwrap();
+            let q: Vec<[f64; JOINTS]> = (0..5000).map(|_| core::array::from_fn(|_| (uniform() * 2.0 - 1.0) * 2.0 * core::f64::consts::PI)).collect();
+            let mut batch = vec![[0.0; 16]; q.len()];
+            with_tool.forward_batch(&q, &mut batch);
+            for (k, q) in q.iter().enumerate() {
+                let mut m = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+                let frames = arm.frames(q);
+                for (j, row) in arm.rows().iter().enumerate() {
+                    m = product(&m, &elementary_link(row.alpha, row.a, q[j] + row.offset, row.d));
+                    assert!(deviation(&frames[j], &m) < 1e-12, "k {k} frame {j}");
+                }
+                assert!(deviation(&arm.forward(q), &m) < 1e-12, "k {k}");
+                let m = product(&m, &tool_matrix);
+                assert!(deviation(&with_tool.forward(q), &m) < 1e-12, "k {k} with tool");
+                assert!(batch[k].iter().enumerate().all(|(e, v)| (v - m[e / 4][e % 4]).abs() < 1e-12), "k {k} batch");
             }
         }
     }
