@@ -6,7 +6,8 @@
 //!   (its low mantissa bits are then `k mod 4`) and `π/2 = P1 + P2 + P3` split Cody-Waite
 //!   style: `P1`, `P2` carry 32 significant bits each, so `k P1` and `k P2` are exact for
 //!   `|k| < 2²¹`, and `x - k P1` is exact by Sterbenz's lemma;
-//! - the Taylor polynomials of `sin r` to `r¹⁵` and `cos r` to `r¹⁶` (Horner in `r²`): on
+//! - the Taylor polynomials of `sin r` to `r¹⁵` and `cos r` to `r¹⁶` (Estrin's scheme in `r²`,
+//!   for a short dependency chain: a single pose or one feed-forward waits on it): on
 //!   `|r| <= π/4` the truncation errors are below `(π/4)¹⁷/17! < 5e-17` and
 //!   `(π/4)¹⁸/18! < 3e-18`, so rounding dominates; the absolute error against the exact value
 //!   is below 1e-15 (the unit tests check it against libm);
@@ -58,15 +59,14 @@ pub fn sincos_poly(x: f64) -> (f64, f64) {
     let k = shifted - ROUNDER;
     let r = ((x - k * P1) - k * P2) - k * P3;
     let r2 = r * r;
-    let mut ps = SIN[6];
-    let mut pc = COS[6];
-    for i in (0..6).rev() {
-        ps = ps * r2 + SIN[i];
-        pc = pc * r2 + COS[i];
-    }
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    // Estrin's scheme in r²: three levels of products instead of Horner's chain of seven.
+    let estrin = |k: &[f64; 7]| ((k[0] + r2 * k[1]) + r4 * (k[2] + r2 * k[3])) + r8 * ((k[4] + r2 * k[5]) + r4 * k[6]);
+    let (ps, pc) = (estrin(&SIN), estrin(&COS));
     // `r (1 + …)` rather than `r + r (…)`: keeps the sign of -0.
     let s = r * (1.0 + r2 * ps);
-    let c = (1.0 - 0.5 * r2) + r2 * r2 * pc;
+    let c = (1.0 - 0.5 * r2) + r4 * pc;
     // Quadrant n: sin x = (s, c, -s, -c)[n], cos x = (c, -s, -c, s)[n].
     let swap = quadrant & 1 == 1;
     let (a, b) = (if swap { c } else { s }, if swap { s } else { c });
