@@ -10,7 +10,9 @@
 //!   the truncation error is below `(ln 2 / 2)¹⁴ / 14! < 5e-18`, so rounding dominates and
 //!   the relative error against the exact value is a few ulp (the tests check 1e-15 against
 //!   libm);
-//! - `2ᵏ` built from its exponent bits (`k` in `[-1022, 1022]` for `|x| <= 708`).
+//! - `2ᵏ` built from its exponent bits (`k` in `[-1022, 1022]` for `|x| <= 708`), taken from
+//!   the rounded `x log2 e + 1.5·2⁵²` itself (its low mantissa bits are `k`): no float-to-integer
+//!   conversion, so that [`exp_pair`] computes both sides of a muscle pair in one vector.
 //!
 //! Beyond `±POLY_LIMIT` (subnormal or overflowing results, NaN, infinities) it falls back to
 //! libm's `exp`.
@@ -49,7 +51,27 @@ pub fn exp(x: f64) -> f64 {
     if !(x.abs() <= POLY_LIMIT) {
         return libm::exp(x);
     }
-    let k = (x * core::f64::consts::LOG2_E + ROUNDER) - ROUNDER;
+    exp_poly(x)
+}
+
+/// [`exp`] of both lanes, equal to it bit for bit: the polynomial on both at once (a loop the
+/// compiler vectorises), then libm for a lane beyond `±POLY_LIMIT`, if any.
+#[inline(always)]
+pub fn exp_pair(x: [f64; 2]) -> [f64; 2] {
+    let mut y = [exp_poly(x[0]), exp_poly(x[1])];
+    for l in 0..2 {
+        if !(x[l].abs() <= POLY_LIMIT) {
+            y[l] = libm::exp(x[l]);
+        }
+    }
+    y
+}
+
+/// The polynomial path, for `|x| <= POLY_LIMIT` (garbage beyond: callers check).
+#[inline(always)]
+fn exp_poly(x: f64) -> f64 {
+    let shifted = x * core::f64::consts::LOG2_E + ROUNDER;
+    let k = shifted - ROUNDER;
     let r = (x - k * LN2_HI) - k * LN2_LO;
     let c = &INVERSE_FACTORIAL;
     let r2 = r * r;
@@ -59,7 +81,9 @@ pub fn exp(x: f64) -> f64 {
     let low = (pair(0) + r2 * pair(2)) + r4 * (pair(4) + r2 * pair(6));
     let high = (pair(8) + r2 * pair(10)) + r4 * pair(12);
     let p = low + r8 * high;
-    p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+    // The low 12 bits of `shifted`'s bits are those of `k` (two's complement), the rest of the
+    // mantissa and the exponent drop out of the shift.
+    p * f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52)
 }
 
 #[cfg(test)]
@@ -97,6 +121,23 @@ mod tests {
         }
         assert!(worst < 1e-15, "worst relative error {worst:e}");
         assert_eq!(exp(0.0), 1.0);
+    }
+
+    /// The pair equals the scalar path lane by lane, bit for bit: over the model's range,
+    /// the reduction's `k ln 2` boundaries, the extreme `k` of the polynomial range, and with
+    /// one lane beyond it (libm's) beside one within.
+    #[test]
+    fn pair_equals_the_scalar_path_bit_for_bit() {
+        let mut seed = 3u64;
+        let mut xs: Vec<f64> = (0..20_000).map(|_| -POLY_LIMIT + 2.0 * POLY_LIMIT * uniform(&mut seed)).collect();
+        xs.extend((-1000..=1000).map(|k| k as f64 * core::f64::consts::LN_2 * 0.5));
+        xs.extend([0.0, -0.0, POLY_LIMIT, -POLY_LIMIT, 709.0, -720.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+        for w in xs.windows(2) {
+            let y = exp_pair([w[0], w[1]]);
+            for l in 0..2 {
+                assert!(y[l].to_bits() == exp(w[l]).to_bits() || (y[l].is_nan() && w[l].is_nan()), "{}", w[l]);
+            }
+        }
     }
 
     /// Beyond the polynomial's range the result is libm's, bit for bit: subnormals, overflow
