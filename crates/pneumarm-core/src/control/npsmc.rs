@@ -132,6 +132,9 @@ impl NpsmcParams {
     /// step (no options) is compiled without their registers and branches.
     #[inline(never)]
     fn step_with_options(&self, s: &mut NpsmcState, r: &Reference, measurement: f64) -> f64 {
+        // The options' model first: it needs no estimate, so its chain runs beside the LESO's.
+        let b0 = self.leso.input_gain();
+        let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
         let leso = self.leso.propose_limited(&s.leso, measurement, self.options.observer_input(&s.options, s.command),
                                              s.command, &self.limits);
         let (x1, x2, x3) = (leso.position, leso.velocity, leso.disturbance);
@@ -140,8 +143,7 @@ impl NpsmcParams {
         let f = symmetric_clamp(self.sliding_gain * free_sliding + free_coupling, self.coupling_limit);
         let proxy_velocity = (f - free_coupling) * self.inverse_stiffness;
         let proxy = s.proxy + (f - free_coupling) * self.period_over_stiffness;
-        let (b0, spring) = (self.leso.input_gain(), leso.spring_command(&self.leso));
-        let sh = self.options.shape(r, measurement, &s.options, b0, self.leso.spring_compensation());
+        let spring = leso.spring_command(&self.leso);
         // As the plain step (bit for bit when the options pass the command through), with the
         // scheduled b0's reciprocal when there is one.
         let inverse = if sh.input_gain == b0 { self.inverse_input_gain } else { 1.0 / sh.input_gain };
