@@ -57,8 +57,7 @@ pub const INPUT_GAIN_RATIO_RANGE: (f64, f64) = (0.25, 4.0);
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairModel {
     joint: AntagonisticJointParams,
-    friction_velocity: f64,
-    /// `1 / v_s`, computed once (the feed-forward's friction multiplies by it every step).
+    /// `1 / v_s` (`friction_velocity`), computed once (the feed-forward's friction multiplies by it every step).
     inverse_friction_velocity: f64,
     nominal_gain: f64,
     /// `1 / nominal_gain`, computed once (b0 scheduling multiplies by it every step).
@@ -144,7 +143,6 @@ impl PairModel {
         let friction_velocity = check("friction_velocity", friction_velocity, 0.0, 10.0, true, false)?;
         let mut m = PairModel {
             joint,
-            friction_velocity,
             inverse_friction_velocity: 1.0 / friction_velocity,
             nominal_gain: 1.0,
             inverse_nominal_gain: 1.0,
