@@ -42,7 +42,6 @@
 //! ```
 
 use crate::actuation::joint::{AntagonisticJointParams, PairSide};
-use crate::actuation::muscle::MuscleCoefficients;
 use crate::control::controller::Reference;
 use crate::error::{check, ParamError};
 use crate::control::exp::exp_pair;
@@ -59,50 +58,20 @@ pub struct PairModel {
     joint: AntagonisticJointParams,
     /// `1 / v_s` (`friction_velocity`), computed once (the feed-forward's friction multiplies by it every step).
     inverse_friction_velocity: f64,
-    nominal_gain: f64,
-    /// `1 / nominal_gain`, computed once (b0 scheduling multiplies by it every step).
+    /// `1 / torque_gain(0, 0)`, computed once (b0 scheduling multiplies by it every step).
     inverse_nominal_gain: f64,
-    left: SideModel,
-    right: SideModel,
-    /// `pressure_difference_range()` of the joint, computed once.
-    range: (f64, f64),
+    /// `κ = ±r / L0` of each side (left, right): the contraction is `ε0 + κ θ`, the quotient
+    /// taken once (the joint's `r θ / L0` divides every call). Kept this small: the C API
+    /// embeds the controller in a fixed-size slot.
+    contraction_per_rad: [f64; 2],
 }
 
-/// One side as the model evaluates it every step, copied once from the joint: Eq. 1's
-/// coefficients, the contraction `ε0 + κ θ` with `κ = ±r / L0` (the quotient taken once:
-/// the joint's `r θ / L0` divides every call) and the pulley radius.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct SideModel {
-    coefficients: MuscleCoefficients,
-    pre_contraction: f64,
-    contraction_per_rad: f64,
-    pulley_radius: f64,
-}
-
-impl SideModel {
-    /// `sign` +1 for the side that contracts with positive θ (left), -1 for the other.
-    fn of(side: &PairSide, sign: f64) -> Self {
-        SideModel {
-            coefficients: *side.muscle().coefficients(),
-            pre_contraction: side.pre_contraction(),
-            contraction_per_rad: sign * side.pulley_radius() / side.muscle().nominal_length(),
-            pulley_radius: side.pulley_radius(),
-        }
-    }
-
-    /// The contraction at `angle`, limited to `>= 0` as in
-    /// [`crate::actuation::muscle::MuscleParams::force`].
-    #[inline(always)]
-    fn contraction(&self, angle: f64) -> f64 {
-        (self.pre_contraction + self.contraction_per_rad * angle).max(0.0)
-    }
-
-    /// `(m(ε), h(ε))` of Eq. 1 at contraction `e` with `x = exp(μ e)`.
-    #[inline(always)]
-    fn law(&self, e: f64, x: f64) -> (f64, f64) {
-        let c = &self.coefficients;
-        (c.k11 - c.k21 * e + c.k31 * x, c.k12 - c.k22 * e + c.k32 * x)
-    }
+/// `(m(ε), h(ε))` of Eq. 1 for one side at contraction `e` (limited to `>= 0` by the caller,
+/// as in [`crate::actuation::muscle::MuscleParams::force`]) with `x = exp(μ e)`.
+#[inline(always)]
+fn side_law(side: &PairSide, e: f64, x: f64) -> (f64, f64) {
+    let c = side.muscle().coefficients();
+    (c.k11 - c.k21 * e + c.k31 * x, c.k12 - c.k22 * e + c.k32 * x)
 }
 
 /// Eq. 1 at this angle for both sides: `(m_L, h_L, m_R, h_R)` and the pulley radii.
@@ -141,18 +110,15 @@ impl PairModel {
     /// with ΔP at θ = 0 (`∂τ/∂ΔP > 0` there), as every valid pair does.
     pub fn new(joint: AntagonisticJointParams, friction_velocity: f64) -> Result<Self, ParamError> {
         let friction_velocity = check("friction_velocity", friction_velocity, 0.0, 10.0, true, false)?;
+        let slope = |side: &PairSide| side.pulley_radius() / side.muscle().nominal_length();
         let mut m = PairModel {
             joint,
             inverse_friction_velocity: 1.0 / friction_velocity,
-            nominal_gain: 1.0,
             inverse_nominal_gain: 1.0,
-            left: SideModel::of(joint.left(), 1.0),
-            right: SideModel::of(joint.right(), -1.0),
-            range: joint.pressure_difference_range(),
+            contraction_per_rad: [slope(joint.left()), -slope(joint.right())],
         };
         let g = m.torque_gain(0.0, 0.0);
-        m.nominal_gain = check("nominal_torque_gain", g, 0.0, f64::INFINITY, true, true)?;
-        m.inverse_nominal_gain = 1.0 / m.nominal_gain;
+        m.inverse_nominal_gain = 1.0 / check("nominal_torque_gain", g, 0.0, f64::INFINITY, true, true)?;
         Ok(m)
     }
 
@@ -163,11 +129,13 @@ impl PairModel {
 
     #[inline(always)]
     fn laws(&self, angle: f64) -> Laws {
-        let (el, er) = (self.left.contraction(angle), self.right.contraction(angle));
-        let [xl, xr] = exp_pair([self.left.coefficients.mu * el, self.right.coefficients.mu * er]);
-        let (ml, hl) = self.left.law(el, xl);
-        let (mr, hr) = self.right.law(er, xr);
-        Laws { ml, hl, mr, hr, rl: self.left.pulley_radius, rr: self.right.pulley_radius, p0: self.joint.bias_pressure() }
+        let (l, r) = (self.joint.left(), self.joint.right());
+        let el = (l.pre_contraction() + self.contraction_per_rad[0] * angle).max(0.0);
+        let er = (r.pre_contraction() + self.contraction_per_rad[1] * angle).max(0.0);
+        let [xl, xr] = exp_pair([l.muscle().coefficients().mu * el, r.muscle().coefficients().mu * er]);
+        let (ml, hl) = side_law(l, el, xl);
+        let (mr, hr) = side_law(r, er, xr);
+        Laws { ml, hl, mr, hr, rl: l.pulley_radius(), rr: r.pulley_radius(), p0: self.joint.bias_pressure() }
     }
 
     /// The torque (N m) the muscles must give for the reference: `J θ̈_d` against the model's
@@ -190,7 +158,7 @@ impl PairModel {
     #[inline]
     pub fn pressure_difference(&self, angle: f64, torque: f64) -> f64 {
         let w = self.laws(angle);
-        let (lo, hi) = self.range;
+        let (lo, hi) = self.joint.pressure_difference_range();
         let (t_lo, t_hi) = (w.torque(lo), w.torque(hi));
         if !(w.ml > 0.0 && w.mr > 0.0) {
             return if (torque - t_lo).abs() <= (torque - t_hi).abs() { lo } else { hi };
