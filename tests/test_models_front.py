@@ -76,7 +76,10 @@ def test_loads_follow_the_description_they_are_asked_for_after_others_are_cached
             mujoco.mj_forward(model, data)
             assert -loads[i].gravity_torque * math.sin(angle + loads[i].gravity_angle) == pytest.approx(
                 -data.qfrc_bias[i], abs=1e-12)
-    assert models.joint_loads(heavy, heavy.plant)[-1].gravity_torque > 2 * models.joint_loads(desc, desc.plant)[-1].gravity_torque
+    # Joint 6's axis carries no gravity torque at the operating angles (both arms give round-off,
+    # ~1e-17, whose order flips with the last bit of the link frames): the payload's own weight
+    # is checked on joint 5, which it loads (0.16 -> 0.47 N m with 3 kg).
+    assert models.joint_loads(heavy, heavy.plant)[-2].gravity_torque > 2 * models.joint_loads(desc, desc.plant)[-2].gravity_torque
 
 
 def test_the_coupled_gain_uses_the_apparent_inertia(desc):
