@@ -226,8 +226,9 @@ fn in_lockstep_udp_is_the_in_process_simulation() {
     assert_eq!((stats.watchdog_trips, stats.stops), (0, 1));
 }
 
-/// A backend that stalls its own cycle: 15 ms every 300 cycles, in `write` (after the
-/// command is computed, before it goes out).
+/// A backend that stalls its own cycle: 15 ms every 300 cycles from cycle 150, in `write`
+/// (after the command is computed, before it goes out); none in the last cycle, whose
+/// overrun the runtime does not count because the run ends there.
 struct StallingIo<'a> {
     io: &'a mut UdpIo,
     cycle: u64,
@@ -245,7 +246,7 @@ impl Hardware for StallingIo<'_> {
     }
     fn write(&mut self, now_ns: u64, outputs: &pneumarm_rt::hal::Outputs) -> Result<(), pneumarm_rt::hal::HwError> {
         self.cycle += 1;
-        if self.cycle.is_multiple_of(300) {
+        if self.cycle % 300 == 150 {
             std::thread::sleep(std::time::Duration::from_millis(15));
         }
         self.io.write(now_ns, outputs)
