@@ -109,6 +109,15 @@ pub struct LinkIo<T: Transport> {
     pub lockstep: bool,
 }
 
+/// How long a runtime in lockstep waits for the answer to its command (ns): half the server's
+/// `watchdog` (s). A reply later than that costs one held cycle, and the next command still
+/// reaches the server within its watchdog; a wait as long as the watchdog let one late reply
+/// (a pseudo-terminal's kernel worker ran 50 ms late at a load average of 13) trip the server
+/// into its safe state, whose free-running ramp then moved the arm under the runtime.
+pub fn lockstep_wait_ns(watchdog: f64) -> u64 {
+    (watchdog * 0.5e9) as u64
+}
+
 impl<T: Transport> LinkIo<T> {
     /// A backend for `joints` joints over `link`.
     pub fn over(link: T, joints: usize) -> Self {
@@ -131,9 +140,9 @@ impl<T: Transport> LinkIo<T> {
     }
 
     /// In lockstep with the server ([`ServerOptions::lockstep`]): every `read` waits up to
-    /// `wait_ns` (the server's watchdog is the natural bound: past it the server is safe
-    /// anyway) for the measurement answering the last command, so the arm's time moves by
-    /// one period per command whatever either process's scheduling.
+    /// `wait_ns` ([`lockstep_wait_ns`] of the server's watchdog) for the measurement answering
+    /// the last command, so the arm's time moves by one period per command whatever either
+    /// process's scheduling.
     pub fn in_lockstep(mut self, wait_ns: u64) -> Self {
         self.lockstep = true;
         self.read_wait_ns = wait_ns;

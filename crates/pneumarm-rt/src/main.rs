@@ -124,8 +124,7 @@ fn run(args: &[String]) -> Result<ExitCode, Usage> {
     if lockstep && matches!(io, Io::Sim) {
         return Err(Usage("--lockstep: for an I/O server in lockstep (--io udp:// or serial://); --io sim is in step already".into()));
     }
-    // In lockstep a reading may wait as long as the server's watchdog: past it the server is safe.
-    let wait_ns = (arm.runtime.watchdog * 1e9) as u64;
+    let wait_ns = pneumarm_rt::link::lockstep_wait_ns(arm.runtime.watchdog);
     install_stop_handlers();
     let (mut hw, name): (Box<dyn Hardware>, String) = match &io {
         Io::Sim => (Box::new(SimIo::new(arm.plant, &arm.initial_angles, arm.seed)), "sim".into()),

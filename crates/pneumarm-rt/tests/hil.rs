@@ -200,7 +200,8 @@ fn another_protocol_version_is_refused() {
 /// in-process run: every cycle's reading, command and voltages equal, bit for bit, even
 /// with the runtime's cycle stalled 15 ms every 300 cycles (a stall a free-running server
 /// would have run 15 periods of the arm through, under a held command; well within the
-/// 50 ms watchdog, which a stall past it trips as it should). An off-by-one in either side's stepping
+/// 25 ms the runtime waits for a reply, half the 50 ms watchdog, which a stall past it trips
+/// as it should). An off-by-one in either side's stepping
 /// (a period run twice, or a reply before the period) changes every reading after it.
 #[test]
 fn in_lockstep_udp_is_the_in_process_simulation() {
@@ -208,7 +209,7 @@ fn in_lockstep_udp_is_the_in_process_simulation() {
     let sim = run_sim(&arm);
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let (addr, h) = server_in(&arm, Lossy::default(), 30.0, true);
-    let mut io = UdpIo::new(&addr, arm.n).unwrap().in_lockstep((arm.runtime.watchdog * 1e9) as u64);
+    let mut io = UdpIo::new(&addr, arm.n).unwrap().in_lockstep(pneumarm_rt::link::lockstep_wait_ns(arm.runtime.watchdog));
     let (tx, logger) = common::collector();
     let s = rt::run(&arm, &mut StallingIo { io: &mut io, cycle: 0 }, &Options { io: "udp".into(), ..Options::default() }, Some(tx)).unwrap();
     let (records, _) = logger.join().unwrap();

@@ -284,7 +284,7 @@ fn run_serial_in(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64, lock
     let _one = SERIAL_RUNS.lock().unwrap_or_else(|e| e.into_inner());
     let (path, h) = serve_pty(arm, lossy, duration, lockstep);
     let io = SerialIo::open(&path, serial::DEFAULT_BAUD, arm.n).unwrap();
-    let mut io = if lockstep { io.in_lockstep((arm.runtime.watchdog * 1e9) as u64) } else { io };
+    let mut io = if lockstep { io.in_lockstep(pneumarm_rt::link::lockstep_wait_ns(arm.runtime.watchdog)) } else { io };
     let (tx, logger) = common::collector();
     let s = rt::run(arm, &mut io, &Options { io: "serial".into(), ..Options::default() }, Some(tx)).unwrap();
     let (records, _) = logger.join().unwrap();
@@ -297,6 +297,12 @@ fn run_serial_in(arm: &pneumarm_rt::spec::Arm, lossy: Lossy, duration: f64, lock
 /// 0.1 ms, p99 4.5 ms); UDP on loopback is delivered within `sendto`. The default 20 cycles
 /// would turn the machine's scheduling into link losses; the cut-line test keeps 20.
 const PTY_HOLD: u32 = 100;
+
+/// The server's watchdog (s) of the lockstep tracking test: the pty's worker, late by up to
+/// 50 ms at a load average of 13, must not trip it, since what the test checks is the line's
+/// data path (a safe-state ramp running free would move the arm under the runtime). The
+/// watchdog itself is the cut-line test's.
+const PTY_WATCHDOG: f64 = 0.25;
 
 /// Over the pseudo-terminal pair, in lockstep, each joint's worst error stays within 5° and
 /// its RMS error within 2° of the in-process run's, nothing is corrupt on a clean line, and
@@ -311,7 +317,10 @@ const PTY_HOLD: u32 = 100;
 /// costs tens of degrees. The free-running line is the lossy and cut-line tests'.
 #[test]
 fn serial_tracks_like_the_in_process_simulation() {
-    let arm = common::arm_with(2000, |s| s.runtime.hold_cycles = PTY_HOLD);
+    let arm = common::arm_with(2000, |s| {
+        s.runtime.hold_cycles = PTY_HOLD;
+        s.runtime.watchdog = PTY_WATCHDOG;
+    });
     let sim_records = {
         let _one = SERIAL_RUNS.lock().unwrap_or_else(|e| e.into_inner());
         let mut io = SimIo::new(arm.plant, &arm.initial_angles, arm.seed);
