@@ -140,6 +140,13 @@ def test_spring_compensation_is_the_pair_stiffness_over_its_torque_gain(desc):
     assert models.spring_compensation(desc, "base") == 0.0
     off = description.apply_overrides(desc, ["controllers.spring_compensation=false"])
     assert models.spring_compensation(off, "hand") == 0.0
+    # At a scale of 0.8 the command ΔP = g θ holds 80 % of the spring: a fifth of its torque,
+    # -k θ / 5 with k the pair's stiffness (a central difference of the muscle torque), is left.
+    part = description.apply_overrides(desc, ["controllers.spring_compensation_scale=0.8"])
+    g8 = models.spring_compensation(part, "hand")
+    k = (j.muscle_torque(-theta, p0, p0) - j.muscle_torque(theta, p0, p0)) / (2 * theta)
+    left = j.muscle_torque(theta, p0 + g8 * theta, p0 - g8 * theta)
+    assert left == pytest.approx(-0.2 * k * theta, rel=1e-2)
 
 
 def test_render_writes_a_strip_or_says_why(desc, arm, tmp_path):

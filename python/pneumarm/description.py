@@ -360,6 +360,10 @@ class Controllers:
     pressure_loop: PressureLoop = PressureLoop(False, 0.03)
     options: ControllerOptions = ControllerOptions()
     setpoint_filter: SetpointFilter = SetpointFilter()
+    #: The fraction of the model pair's stiffness the spring compensation cancels (models.py):
+    #: below 1 a margin for a plant pair softer than the model's at its rest, which full
+    #: compensation turns into a negative stiffness faster than the valves (docs/tuning.md).
+    spring_compensation_scale: float = 1.0
 
     def input_gain_scale(self, kind: str, motor: bool) -> float:
         """b0 / nominal input gain of a LESO-based controller ``kind``."""
@@ -1033,7 +1037,8 @@ def _arm(canonical: dict) -> PhysicalArm:
 
 
 def _controllers(layers: _Layers, data: dict, model: PhysicalArm, plant: PhysicalArm) -> Controllers:
-    t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "observer_anti_windup", "motor",
+    t = _Table(layers, "controllers", data, ("observer_input_model", "spring_compensation", "spring_compensation_scale",
+                                             "observer_anti_windup", "motor",
                                              "options", *CONTROLLERS, "pressure_loop",
                                              "setpoint_filter"))
     motor = t.table("motor", ("input_gain_scale",))
@@ -1070,7 +1075,8 @@ def _controllers(layers: _Layers, data: dict, model: PhysicalArm, plant: Physica
         tables["pid"].number("derivative_filter", lo=0.0, hi=10.0), gains, where,
         observer_anti_windup=t.boolean("observer_anti_windup"),
         pressure_loop=_pressure_loop(t.table("pressure_loop", ("enabled", "time_constant")), model, plant),
-        options=_controller_options(t), setpoint_filter=_setpoint_filter(t))
+        options=_controller_options(t), setpoint_filter=_setpoint_filter(t),
+        spring_compensation_scale=t.number("spring_compensation_scale", lo=0.0, hi=1.5))
 
 
 def _setpoint_filter(t: _Table) -> SetpointFilter:

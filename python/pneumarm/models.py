@@ -306,14 +306,15 @@ def _anti_windup(desc: Description) -> dict:
 def spring_compensation(desc: Description, joint_name: str) -> float:
     """``g_s`` (Pa per rad) for a LESO-based controller of ``joint_name``: the model pair's
     stiffness at θ = 0 and ΔP = 0 (central difference of Eq. 2's muscle torque) over its
-    torque per pascal, i.e. the ΔP that holds an angle against the pair's own spring; 0 for
-    the motor or when ``controllers.spring_compensation`` is false (the paper's LESO)."""
+    torque per pascal, i.e. the ΔP that holds an angle against the pair's own spring, times
+    ``controllers.spring_compensation_scale``; 0 for the motor or when
+    ``controllers.spring_compensation`` is false (the paper's LESO)."""
     if not desc.controllers.spring_compensation or desc.model.joint(joint_name).is_motor:
         return 0.0
     joint = pma_joint(desc, joint_name, desc.model)
     p0, h = joint.bias_pressure, 1e-4
     stiffness = (joint.muscle_torque(-h, p0, p0) - joint.muscle_torque(h, p0, p0)) / (2 * h)
-    return stiffness / (joint.input_gain(0.0) * joint.inertia)
+    return desc.controllers.spring_compensation_scale * stiffness / (joint.input_gain(0.0) * joint.inertia)
 
 
 def command_limits(desc: Description, joint_name: str) -> tuple[float, float]:

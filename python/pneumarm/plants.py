@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from pneumarm import models
+from pneumarm import models, trajectory
 from pneumarm._core import ArmLoop
 from pneumarm.description import Description
 
@@ -49,6 +49,61 @@ def arm_loop(desc: Description, controller: str, reference: np.ndarray, seed: in
     abort = desc.experiments.tracking.abort_error if abort_error is None else abort_error
     return ArmLoop(models.arm_plant(desc), ctrls, models.supervisors(desc), reference, list(reference[0, :, 0]),
                    seed, abort_error=abort, names=list(desc.names))
+
+
+#: The time (s) over which a run's reference moves from where the plant rests to its own first
+#: angles (:func:`rest_angles`, :func:`pneumarm.trajectory.from_rest`): the set-point cases' rest.
+REST_BLEND_TIME = 0.5
+
+#: Largest pair torque (N m) left unbalanced at the reference's first angles that still counts
+#: as rest there.
+REST_TOLERANCE = 1e-9
+
+
+def rest_angles(desc: Description, start: np.ndarray, model=None) -> np.ndarray:
+    """Where the plant's MuJoCo arm rests with both muscles of every pair at the bias pressure
+    P0: the end of the supervisor's soft start, which ramps a pair's two pressures together,
+    so slowly that the joint follows its static balance. Each pair's torque F_L r_L - F_R r_R
+    (Eqs. 1-2 of the plant) balances MuJoCo's bias force at rest (gravity through the whole
+    chain); motor joints stay at ``start`` (no torque at 0 V). Returns ``start`` itself when it
+    balances within :data:`REST_TOLERANCE`, as on every plant whose pairs are symmetric with
+    the arm upright, so such runs start exactly where their reference does. A balance past a
+    joint's limits is clamped inside the supervisor's ``angle_margin`` (the joint would rest on
+    its stop). ``model``: the plant's compiled MuJoCo model, if at hand (:func:`mujoco_model`).
+    (The decoupled plant's gravity is each joint's linearisation about its operating angle,
+    whose balance is no rest of the arm; its runs start where the reference does.)"""
+    import mujoco
+
+    start = np.asarray(start, dtype=float)
+    pma = [i for i, n in enumerate(desc.names) if not desc.plant.joint(n).is_motor]
+    joints = [models.pma_joint(desc, desc.names[i], desc.plant) for i in pma]
+    p0 = desc.plant.pneumatics.bias_pressure
+    model = mujoco_model(desc) if model is None else model
+    data = mujoco.MjData(model)
+
+    def gravity(q: np.ndarray) -> np.ndarray:
+        data.qpos[:] = q
+        data.qvel[:] = 0.0
+        mujoco.mj_forward(model, data)
+        return data.qfrc_bias[pma].copy()
+
+    def unbalance(x: np.ndarray) -> np.ndarray:
+        q = start.copy()
+        q[pma] = x
+        return np.array([j.muscle_torque(q[i], p0, p0) for i, j in zip(pma, joints)]) - gravity(q)
+
+    if not pma or np.abs(unbalance(start[pma])).max() <= REST_TOLERANCE:
+        return start
+    from scipy.optimize import root
+    found = root(unbalance, start[pma], method="hybr")
+    if not found.success:
+        raise ValueError(f"plant: no rest of the arm at P0 near {np.degrees(start).round(2).tolist()} deg: {found.message}")
+    x = found.x
+    lo, hi = np.array(models.joint_limits(desc.plant))[pma].T
+    margin = 2 * desc.safety.angle_margin
+    out = start.copy()
+    out[pma] = np.clip(x, lo + margin, hi - margin)
+    return out
 
 
 @functools.cache
@@ -85,7 +140,11 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
     """Runs ``controller`` on every joint along ``reference`` (N, n, 3).
 
     The controllers know ``desc.model``; the simulated arm is ``desc.plant``, so a perturbed
-    plant (:func:`pneumarm.description.perturbed`) runs under the nominal design. On
+    plant (:func:`pneumarm.description.perturbed`) runs under the nominal design. The arm
+    starts at rest where the plant's pairs at P0 hold it (:func:`rest_angles`, the end of a
+    soft start), the reference moving from there to its own over :data:`REST_BLEND_TIME`
+    (the returned ``reference`` is the one tracked); a plant that rests at the reference's
+    first angles runs the reference as given. On
     ``decoupled`` the controllers' b0 uses each joint's own inertia (the model they face); on
     ``mujoco`` the apparent one.
 
@@ -101,13 +160,18 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
     if plant not in PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(PLANTS)}")
     n = len(reference)
+    if plant == "mujoco":
+        import mujoco
+        model = mujoco_model(desc)
+        rest = rest_angles(desc, reference[0, :, 0], model)
+        if not np.array_equal(rest, reference[0, :, 0]):
+            reference = trajectory.from_rest(reference, rest, int(round(REST_BLEND_TIME / desc.control.period)),
+                                             desc.control.period)
     loop = arm_loop(desc, controller, reference, seed, coupled=plant == "mujoco", gains=gains,
                     abort_error=abort_error)
     if plant == "decoupled":
         loop.run_decoupled(np.zeros((n, len(desc.names))) if disturbance is None else disturbance)
     else:
-        import mujoco
-        model = mujoco_model(desc)
         data = mujoco.MjData(model)
         data.qpos[:] = reference[0, :, 0]
         mujoco.mj_forward(model, data)

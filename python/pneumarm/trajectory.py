@@ -185,6 +185,24 @@ def joint_move(start: np.ndarray, end: np.ndarray, duration: float, period: floa
                      sdd[:, None] * delta / duration**2], axis=2)
 
 
+def from_rest(reference: np.ndarray, rest: np.ndarray, samples: int, period: float) -> np.ndarray:
+    """``reference`` (N, n, 3) starting at ``rest`` (rad per joint) instead of its own first
+    angles: the offset ``rest - reference[0]`` fades out by a quintic over the first ``samples``
+    periods, its rate and acceleration added, so the reference and its first two derivatives
+    stay continuous and the rest is ``reference`` unchanged."""
+    out = np.array(reference, dtype=float, copy=True)
+    k = min(samples, len(out))
+    if k == 0:
+        return out
+    duration = k * period
+    s, sd, sdd = quintic(np.arange(k) * period / duration)
+    delta = (np.asarray(rest, dtype=float) - out[0, :, 0])[None, :]
+    out[:k, :, 0] += (1.0 - s)[:, None] * delta
+    out[:k, :, 1] -= sd[:, None] * delta / duration
+    out[:k, :, 2] -= sdd[:, None] * delta / duration**2
+    return out
+
+
 def joint_reference(arm, path: CartesianSamples, start_angles: np.ndarray,
                     singular_tolerance: float = 1e-4) -> JointReference:
     """IK of every sample (the solution nearest the previous one) and analytic joint rates.

@@ -30,6 +30,11 @@ friction × 2 (Coulomb and viscous, every joint); and ``random_0`` … ``random_
 parameter (:data:`pneumarm.description.PHYSICAL`) × U(0.8, 1.2), seeded 1000 + k (apart from
 the tuner's 900, 901 and the robustness sweep's 100 + k).
 
+Every run starts at rest where its plant's pairs at P0 hold the arm, as a lab's arm is when
+its soft start hands over to the controller (:func:`pneumarm.plants.rest_angles`): on a
+random plant whose pairs are uneven that is a few degrees off θ = 0, and its reference moves
+from there to the path's over the first 0.5 s; every other plant rests at θ = 0.
+
 A run is *stable* when it runs to the end (no non-finite state, no joint error beyond the abort
 limit: ``experiments.tracking.abort_error``, plus the step for a set-point case) and no joint
 reaches a hard stop (within :data:`HARD_STOP_MARGIN` of its limit); ``stopped`` says why not.
