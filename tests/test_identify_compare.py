@@ -124,6 +124,8 @@ def test_on_the_nominal_plant_both_labs_end_alike(tmp_path, monkeypatch, capsys)
     (["--config", "arm.toml"], "--config"),
     (["--work", "FILE"], "--work"),
     (["--out", "FILE"], "--out"),
+    (["--gains", "nowhere.toml"], "--gains 'nowhere.toml'"),
+    (["--gains", "FILE"], "not TOML"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, names):
     """Each bad argument is refused before any run, in one line naming it (no traceback)."""
@@ -208,3 +210,65 @@ def test_ablation_swaps_only_its_group_and_keeps_the_plant(tmp_path, monkeypatch
     assert seen["ablate_datasheet_with_friction_0"].model.joint("elbow").coulomb_friction == 0.45
     png = compare.ablation_figure(r, ["npsmc"], tmp_path / "compare_ablation.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("text, names", [
+    ("[payload]\nmass = 0.3\n", "only [controllers]"),
+    ("[controllers.npsmc.gains]\nwrist = { kp = 100.0, kd = 20.0, lambda_h = 10.0, coupling_limit = 50.0, "
+     "observer_bandwidth = 300.0 }\n", "no [controllers.pid.gains]"),
+    ("[controllers.npsmc.gains]\nwrist = { kp = -1.0 }\n[controllers.pid.gains]\n", "kp"),
+])
+def test_shared_gains_file_must_hold_only_gains(tmp_path, text, names):
+    """``--gains FILE``: a layer that moved the model would be a third difference between the
+    labs, so only ``[controllers]`` is taken, with gains for every compared controller."""
+    gains = tmp_path / "gains.toml"
+    gains.write_text(text)
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "identify", "compare", "--gains", str(gains),
+                        "--out", str(tmp_path / "o"), "--quiet"], capture_output=True, text=True, timeout=120)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and names in lines[0] and "Traceback" not in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize("shared", ["shipped", "file"])
+def test_shared_gains_differ_only_in_the_model(tmp_path, monkeypatch, shared):
+    """``compare(gains=...)`` with the identification replaced by the hand-written layer and
+    the scorecards by a record of each run's description: nothing is tuned; both labs run
+    the same gains (the shipped ones, or the file's) on the same hidden plant, their models
+    differing as the layer says; the ablation has no gain swaps; the JSON names the gains."""
+    def identify(work, hidden):
+        path = work / "identified" / "model.toml"
+        path.parent.mkdir(parents=True)
+        path.write_text(LAYER)
+        return path
+
+    def no_tuning(*args, **kwargs):
+        raise AssertionError("a lab tuned with shared gains")
+
+    seen = {}
+
+    def score(configs, sets, controllers, cases, folder, jobs, progress):
+        seen[folder.name] = description.load(configs, sets)
+        return {k: [{"case": "default/nominal", "stable": True, "stopped": "", "end_effector_max_mm": 1.0,
+                     "joint_max_deg": 0.1}] for k in controllers}
+
+    monkeypatch.setattr(compare, "identify", identify)
+    monkeypatch.setattr(compare, "tune_all", no_tuning)
+    monkeypatch.setattr(compare, "_score", score)
+    bandwidth = description.load().controllers.gains["npsmc"]["wrist"].observer_bandwidth
+    gains = "shipped"
+    if shared == "file":
+        gains, bandwidth = tmp_path / "gains.toml", 300.0
+        gains.write_text("[controllers.npsmc.gains]\nwrist = { kp = 100.0, kd = 20.0, lambda_h = 10.0, "
+                         "coupling_limit = 50.0, observer_bandwidth = 300.0 }\n")
+    summary = compare.compare([0], ["npsmc"], ["default/nominal"], 3, tmp_path / "out" / "compare.json", jobs=1,
+                              work=tmp_path / "work", progress=False, ablate=True, gains=gains)
+    assert summary["gains"] == ("shipped" if shared == "shipped" else str(gains)) and "tuning_budget" not in summary
+    assert summary["tuning"]["shared"]["npsmc"]["gains"]["wrist"]["observer_bandwidth"] == bandwidth
+    a, b = seen["evaluate_datasheet_0"], seen["evaluate_identified_0"]
+    assert a.controllers.gains == b.controllers.gains
+    assert all(d.controllers.gains["npsmc"]["wrist"].observer_bandwidth == bandwidth for d in seen.values())
+    assert a.plant.canonical == b.plant.canonical and (a.model.payload.mass, b.model.payload.mass) == (0.2, 0.35)
+    names = {"datasheet", "identified"} | {f"{w}_{g}" for g in compare.GROUPS for w in ("identified_less",
+                                                                                         "datasheet_with")}
+    assert set(summary["ablation"]["pooled"]) == names
+    assert (tmp_path / "out" / "compare_ablation.png").is_file()

@@ -322,6 +322,9 @@ def _parser() -> argparse.ArgumentParser:
     ic.add_argument("--ablate", action="store_true",
                     help="also score each lab's model with one identified group (valve, payload, friction, "
                          "hysteresis) swapped, and with the other lab's tuned gains")
+    ic.add_argument("--gains", default="own", metavar="own|shipped|GAINS.toml",
+                    help="own: each lab tunes on its own model (default); shipped: both labs the description's "
+                         "gains; a gains.toml (pneumarm tune's): both labs those, so only the model differs")
     ic.add_argument("--jobs", type=_count(1, 64), default=2, help="processes (default: 2)")
     ic.add_argument("--smoke", action="store_true", help="one plant, NPSMC, 2 trials, default/nominal")
     ic.add_argument("--work", type=Path, help="keep the logs, models, tunings and scorecards here; a rerun resumes "
@@ -549,10 +552,11 @@ def _identify_compare(args: argparse.Namespace) -> None:
         raise ValueError(f"--seeds {' '.join(map(str, seeds))}: a hidden plant is named twice")
     if args.work is not None and args.work.exists() and not args.work.is_dir():
         raise ValueError(f"--work {str(args.work)!r} is a file, not a folder")
+    gains = args.gains if args.gains in ("own", "shipped") else _shared_gains_file(Path(args.gains), controllers)
     out = args.out / "compare.json"
     try:
         summary = compare.compare(seeds, controllers, cases, trials, out, jobs=args.jobs, work=args.work,
-                                  progress=not args.quiet, ablate=args.ablate)
+                                  progress=not args.quiet, ablate=args.ablate, gains=gains)
     except RuntimeError as exc:
         raise RuntimeFailure(str(exc)) from None
     for kind in controllers:
@@ -564,6 +568,28 @@ def _identify_compare(args: argparse.Namespace) -> None:
     for name, row in summary.get("ablation", {}).get("pooled", {}).items():
         print(f"  ablation {name}: " + ", ".join(f"{k} stable {row[k]['stable']}/{row[k]['cases']}" for k in controllers))
     print(f"results in {args.out}: compare.json, compare.png" + (", compare_ablation.png" if args.ablate else ""))
+
+
+def _shared_gains_file(path: Path, controllers: list[str]) -> Path:
+    """``identify compare --gains FILE``: a TOML file whose only table is ``[controllers]``
+    with gains for every compared controller (a layer that moved the model would make the
+    two labs' models differ by more than the identification)."""
+    import tomllib
+    if not path.is_file():
+        raise ValueError(f"--gains {str(path)!r}: not own, shipped or a file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"--gains {str(path)!r}: not TOML ({exc})") from None
+    if set(data) != {"controllers"}:
+        raise ValueError(f"--gains {str(path)!r}: tables {', '.join(sorted(data)) or 'none'}; only [controllers] "
+                         "(gains) may be shared")
+    missing = [k for k in controllers if "gains" not in data["controllers"].get(k, {})]
+    if missing:
+        raise ValueError(f"--gains {str(path)!r}: no [controllers.{missing[0]}.gains] for the compared controller "
+                         f"{missing[0]}")
+    description.load(path)
+    return path.resolve()
 
 
 def _out(path: Path) -> Path:

@@ -4,8 +4,8 @@ from the model it identified on the plant's own logs, both scored by the scoreca
 hidden plant.
 
 Run: ``pneumarm identify compare [--seeds 0 1 2] [--trials N] [--cases PATTERN ...]
-[--controller KIND ...] [--ablate] [--jobs 2] [--smoke] [--work DIR] [--out DIR]`` (the command
-line is in :mod:`pneumarm.cli`).
+[--controller KIND ...] [--gains own|shipped|GAINS.toml] [--ablate] [--jobs 2] [--smoke] [--work DIR]
+[--out DIR]`` (the command line is in :mod:`pneumarm.cli`).
 
 For every hidden plant P (:func:`hidden_plant`; seed 0 is the hand-written :data:`HIDDEN`,
 the others are drawn from :data:`RANGES`):
@@ -16,7 +16,11 @@ the others are drawn from :data:`RANGES`):
 2. **tune**: lab A runs ``pneumarm tune`` on the datasheet model, lab B ``pneumarm tune
    --config model.toml``, the same controllers, budget (``--trials``) and sampler seed; each
    lab's tuner sees only its own model (its training plants are perturbations of that model).
-   Lab A's model is the same for every P, so it is tuned once;
+   Lab A's model is the same for every P, so it is tuned once. With shared gains (``gains``
+   ``"shipped"``, the description's, or a ``gains.toml``, e.g. ``pneumarm tune`` run once on a
+   third model) neither lab tunes: both build their controllers from their own model (b0, the
+   LESO's input model, feed-forward, saturation limits) with the same gains, so that the
+   model is the only difference;
 3. **score**: ``pneumarm evaluate`` of both labs' descriptions (model + tuned gains) with P as
    the plant, over ``--cases`` (default: the default path on every plant axis of the
    scorecard, ``default/*``, 14 cases; the scorecard's plant cases change P, the controllers
@@ -25,12 +29,14 @@ the others are drawn from :data:`RANGES`):
 4. **ablate** (``ablate``, optional): both labs' scorecards again with one group of the
    identified values (:data:`GROUPS`) swapped: lab B's model with the group set back to the
    datasheet's, lab A's with it set to the identified values, each lab with its own tuned
-   gains; each lab's model with the other lab's tuned gains; and NPSMC's design per joint and
+   gains; each lab's model with the other lab's tuned gains (not with shared gains, where
+   that is the lab's own); and NPSMC's design per joint and
    variant (b0, the LESO's valve lag and delay, the spring compensation), so that which value
    moves NPSMC, and how much, is measured (``ablation`` in the JSON, ``compare_ablation.png``).
 
 Writes ``compare.json`` and ``compare.png`` into the output folder (the committed runs:
-``results/identify/``, and the ablation's ``results/identify/ablation/``): the hidden plants,
+``results/identify/``, the ablation's ``results/identify/ablation/``, both with shared shipped gains
+``results/identify/shared/``): the hidden plants,
 each identified value against its hidden truth, each tuning's choice and gains, and per
 controller, per plant and pooled over the plants: the stable fraction and the median, p95 and
 worst of the end-effector and joint errors over the stable runs (the scorecard's statistics),
@@ -43,6 +49,7 @@ docs/identification.md shows its numbers through scripts/numbers.py.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import subprocess
@@ -258,9 +265,12 @@ def figure(per_case: dict, controllers: list[str], path: Path) -> Path:
 
 def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: int, out: Path,
             jobs: int = 2, tune_seed: int = 0, hidden: dict[int, dict[str, float]] | None = None,
-            work: Path | None = None, progress: bool = True, ablate: bool = False) -> dict:
+            work: Path | None = None, progress: bool = True, ablate: bool = False,
+            gains: str | Path = "own") -> dict:
     """The whole comparison (see the module doc); ``hidden`` replaces :func:`hidden_plant`
-    for the seeds it names. Writes ``out`` (JSON) and the figure beside it; returns the summary.
+    for the seeds it names; ``gains``: ``"own"`` (each lab tunes on its own model),
+    ``"shipped"`` (both labs the description's gains) or a ``gains.toml`` both labs use.
+    Writes ``out`` (JSON) and the figure beside it; returns the summary.
     ``work`` keeps the logs, models, tunings and scorecards (default: a temporary folder) and
     lets an interrupted run resume: a step whose output is there is not run again (clear the
     folder after changing the code, the budget or the cases). ``ablate`` adds step 4."""
@@ -274,17 +284,12 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
                 identify(work / f"plant_{s}", hidden[s])
                 write_json(work / f"plant_{s}" / "hidden.json", hidden[s])
             _same_plant(s, description.load(None, _sets(hidden[s])), description.load(model[s], _sets(hidden[s])))
-        tunes = {"datasheet": _tune_command([], controllers, trials, tune_seed, work / "tune_datasheet")}
-        tunes.update({f"identified_{s}": _tune_command([model[s]], controllers, trials, tune_seed,
-                                                       work / f"tune_identified_{s}") for s in seeds})
-        tune_all({k: v for k, v in tunes.items() if not (work / f"tune_{k}" / "gains.toml").is_file()}, jobs,
-                 progress)
-        tuning = {label: {k: {**{key: json.loads((work / f"tune_{label}" / k / "tuning.json").read_text())[key]
-                                 for key in ("chosen", "candidates")},
-                              "gains": _gains(work / f"tune_{label}" / "gains.toml", k)}
-                          for k in controllers} for label in tunes}
-        configs = {s: {"datasheet": [work / "tune_datasheet" / "gains.toml"],
-                       "identified": [model[s], work / f"tune_identified_{s}" / "gains.toml"]} for s in seeds}
+        if gains == "own":
+            tuning, configs = _tune_labs(seeds, model, controllers, trials, tune_seed, work, jobs, progress)
+        else:
+            shared = [] if gains == "shipped" else [Path(gains)]
+            tuning = {"shared": {k: {"gains": _shared_gains(shared, k)} for k in controllers}}
+            configs = {s: {"datasheet": shared, "identified": [model[s], *shared]} for s in seeds}
         per_case = {}
         for s in seeds:
             per_case[str(s)] = {k: {} for k in controllers}
@@ -293,18 +298,29 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
                                          work / f"evaluate_{lab}_{s}", jobs, progress).items():
                     per_case[str(s)][kind][lab] = rows
         truth = {str(s): _truth_table(model[s], hidden[s]) for s in seeds}
-        ablation = (_ablation(seeds, configs, hidden, controllers, cases, work, jobs, progress)
-                    if ablate else None)
-    summary = {"experiment": "issue 13: two labs on hidden plants, each building and tuning its controllers from its "
-                             "own model (A: the datasheet, B: identified on the plant's logs), scored on the plant",
+        ablation = (_ablation(seeds, configs, hidden, controllers, cases, work, jobs, progress,
+                              swap_gains=gains == "own") if ablate else None)
+    shared_name = "own" if gains == "own" else "shipped" if gains == "shipped" else str(gains)
+    summary = {"experiment": ("issue 13: two labs on hidden plants, each building and tuning its controllers from "
+                              "its own model (A: the datasheet, B: identified on the plant's logs), scored on the plant"
+                              if gains == "own" else
+                              "issue 13: two labs on hidden plants, each building its controllers from its own model "
+                              "(A: the datasheet, B: identified on the plant's logs) with the same gains "
+                              f"({shared_name}), scored on the plant"),
+               "gains": shared_name,
                "hidden_plants": {str(s): hidden[s] for s in seeds}, "cases": cases, "controllers": controllers,
-               "tuning_budget": {"trials_per_joint": trials, "sampler_seed": tune_seed,
-                                 "command": "pneumarm tune [--config model.toml] --controller KIND --trials N --seed S"},
                "tuning": tuning, "identified_vs_truth": truth,
                "identification_worst_error_percent": {s: _worst_error(t) for s, t in truth.items()}, "per_case": per_case, "per_plant": {},
                "pooled": {}, "identified_no_worse": {},
-               "in_sample": "no: neither lab tuned on the hidden plant; each tuning's own scores (tuning) are on its "
-                            "own model"}
+               "in_sample": ("no: neither lab tuned on the hidden plant; each tuning's own scores (tuning) are on "
+                             "its own model" if gains == "own" else
+                             "no: the shared gains were not tuned on the hidden plants (the shipped ones on the "
+                             "datasheet model, lab A's own: in-sample for lab A's model, held-out for lab B's)"
+                             if gains == "shipped" else
+                             "no: the shared gains were not tuned on the hidden plants")}
+    if gains == "own":
+        summary["tuning_budget"] = {"trials_per_joint": trials, "sampler_seed": tune_seed,
+                                    "command": "pneumarm tune [--config model.toml] --controller KIND --trials N --seed S"}
     for kind in controllers:
         for s in map(str, seeds):
             cell = {lab: statistics(per_case[s][kind][lab]) for lab in LABS}
@@ -353,6 +369,30 @@ def _gains(path: Path, kind: str) -> dict:
     return tomllib.loads(path.read_text())["controllers"][kind]["gains"]
 
 
+def _tune_labs(seeds: list[int], model: dict[int, Path], controllers: list[str], trials: int, tune_seed: int,
+               work: Path, jobs: int, progress: bool) -> tuple[dict, dict]:
+    """Step 2 with each lab tuning on its own model: the tunings (choice, candidates, gains)
+    and each plant's two labs' descriptions (``[gains A]``, ``[model B, gains B]``)."""
+    tunes = {"datasheet": _tune_command([], controllers, trials, tune_seed, work / "tune_datasheet")}
+    tunes.update({f"identified_{s}": _tune_command([model[s]], controllers, trials, tune_seed,
+                                                   work / f"tune_identified_{s}") for s in seeds})
+    tune_all({k: v for k, v in tunes.items() if not (work / f"tune_{k}" / "gains.toml").is_file()}, jobs, progress)
+    tuning = {label: {k: {**{key: json.loads((work / f"tune_{label}" / k / "tuning.json").read_text())[key]
+                             for key in ("chosen", "candidates")},
+                          "gains": _gains(work / f"tune_{label}" / "gains.toml", k)}
+                      for k in controllers} for label in tunes}
+    configs = {s: {"datasheet": [work / "tune_datasheet" / "gains.toml"],
+                   "identified": [model[s], work / f"tune_identified_{s}" / "gains.toml"]} for s in seeds}
+    return tuning, configs
+
+
+def _shared_gains(files: list[Path], kind: str) -> dict:
+    """The per-joint gains of ``kind`` both labs share: the description's with ``files`` (none:
+    the shipped ones), as the description holds them."""
+    gains = description.load(files).controllers.gains[kind]
+    return {joint: dataclasses.asdict(g) for joint, g in gains.items()}
+
+
 def _same_plant(seed: int, a: description.Description, b: description.Description) -> None:
     """Raises naming the keys where two descriptions' plants differ (the hidden plant must
     pin every key a lab's model changes)."""
@@ -390,13 +430,13 @@ def design(desc: description.Description) -> dict[str, dict[str, float]]:
 
 
 def _ablation(seeds: list[int], configs: dict, hidden: dict, controllers: list[str], cases: list[str],
-              work: Path, jobs: int, progress: bool) -> dict:
+              work: Path, jobs: int, progress: bool, swap_gains: bool = True) -> dict:
     """Step 4 of the module doc: per hidden plant and group of :data:`GROUPS`, lab B's model
     with the group set back to the datasheet's (``identified_less_GROUP``) and lab A's with
     it set to lab B's values (``datasheet_with_GROUP``), each scored with its lab's gains on
     the plant; each lab's model with the other lab's tuned gains (``identified_with_datasheet_gains``,
-    ``datasheet_with_identified_gains``: the tuning's share against the model's); and NPSMC's
-    design per joint for every variant."""
+    ``datasheet_with_identified_gains``: the tuning's share against the model's; only with
+    ``swap_gains``, the labs' gains being their own); and NPSMC's design per joint for every variant."""
     sheet = description.load().model
     result = {"groups": {g: list(keys) for g, keys in GROUPS.items()}, "per_plant": {}, "pooled": {},
               "design": {}, "per_case": {}}
@@ -409,8 +449,9 @@ def _ablation(seeds: list[int], configs: dict, hidden: dict, controllers: list[s
         for g, keys in GROUPS.items():
             variants[f"identified_less_{g}"] = (b, [f"{k}={_READ[k](sheet)!r}" for k in keys])
             variants[f"datasheet_with_{g}"] = (a, [f"{k}={_READ[k](ident)!r}" for k in keys])
-        variants["identified_with_datasheet_gains"] = ([*b[:-1], a[-1]], [])   # lab B's model, lab A's tuning
-        variants["datasheet_with_identified_gains"] = ([b[-1]], [])            # lab A's model, lab B's tuning
+        if swap_gains:
+            variants["identified_with_datasheet_gains"] = ([*b[:-1], a[-1]], [])   # lab B's model, lab A's tuning
+            variants["datasheet_with_identified_gains"] = ([b[-1]], [])            # lab A's model, lab B's tuning
         cell, designs, cases_of = {}, {}, {}
         for name, (files, swap) in variants.items():
             desc = description.load(files, sets + swap)
