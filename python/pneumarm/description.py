@@ -61,7 +61,7 @@ TRACKED_POINTS = ("tool", "last_frame")
 
 #: Tables of the physical arm: what the plant layer may override.
 PHYSICAL_TABLES = ("pneumatics", "valve", "valves", "encoder", "friction", "dynamics", "tool",
-                   "payload", "kinematics", "muscles", "joints", "pressure_sensor")
+                   "payload", "kinematics", "muscles", "joints", "pressure_sensor", "current_sensor")
 #: Tables a description may have at its top level.
 TABLES = ("control", *PHYSICAL_TABLES, "controllers", "safety", "experiments", "runtime", "plant")
 SAFE_ACTIONS = ("hold", "vent")
@@ -210,6 +210,18 @@ class PressureSensor:
 
 
 @dataclass(frozen=True)
+class CurrentSensor:
+    """``[current_sensor]``: the armature current sensor on every motor joint: each period's
+    reading is the mean armature current over that period (a converter sampling in step with
+    the drive, as PWM-centred sampling does), clamped to ``[-range, range]`` (A), with white
+    noise ``noise_std`` (A) and converter ``resolution`` (A, 0: continuous)."""
+
+    range: float
+    noise_std: float
+    resolution: float
+
+
+@dataclass(frozen=True)
 class Tool:
     """The tool point's pose in the last joint frame."""
 
@@ -240,6 +252,7 @@ class PhysicalArm:
     payload: Payload
     canonical: dict = field(compare=False, repr=False)
     pressure_sensor: PressureSensor | None = None   # None: the pairs have no pressure gauges
+    current_sensor: CurrentSensor | None = None     # None: the motors have no current sensors
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -990,6 +1003,12 @@ def _resolve_arm(layers: _Layers, data: dict) -> dict:
         out["pressure_sensor"] = {"range": rng, "noise_std": gauge.number("noise_std", lo=0.0, hi=rng),
                                   "resolution": gauge.number("resolution", lo=0.0, hi=rng),
                                   "time_constant": gauge.number("time_constant", lo=0.0, hi=10.0)}
+    amps = _Table(layers, "current_sensor", data.get("current_sensor", {}), ("present", "range", "noise_std",
+                                                                              "resolution"))
+    if amps.boolean("present", False):
+        rng = amps.number("range", lo=0.0, hi=1e4, lo_open=True)
+        out["current_sensor"] = {"range": rng, "noise_std": amps.number("noise_std", lo=0.0, hi=rng),
+                                 "resolution": amps.number("resolution", lo=0.0, hi=rng)}
     return out
 
 
@@ -1025,7 +1044,8 @@ def _arm(canonical: dict) -> PhysicalArm:
         Pneumatics(**c["pneumatics"]), Encoder(**c["encoder"]), c["dynamics"]["gravity"],
         tuple(c["dynamics"]["operating_angles"]), Tool(tuple(c["tool"]["position"]), tuple(c["tool"]["rpy"])),
         Payload(**c["payload"]), canonical,
-        PressureSensor(**c["pressure_sensor"]) if "pressure_sensor" in c else None)
+        PressureSensor(**c["pressure_sensor"]) if "pressure_sensor" in c else None,
+        CurrentSensor(**c["current_sensor"]) if "current_sensor" in c else None)
 
 
 # ---------------------------------------------------------------------------------------------

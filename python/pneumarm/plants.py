@@ -176,3 +176,28 @@ def safety_outcome(transitions: list[dict]) -> dict:
             held[t["joint"]] = held.get(t["joint"], 0) + 1
     return {"transitions": transitions, "first_fault": faults[0] if faults else None,
             "safe_stop": any(t["to"] == "safe_stop" for t in transitions), "held": held}
+
+
+def motor_current(desc: Description, joint: str, run: dict, seed: int = 0) -> np.ndarray:
+    """The plant's ``[current_sensor]`` reading of motor joint ``joint`` in a
+    :func:`simulate_joint` run: row k is the mean armature current over period k, ``(V_k -
+    N k_t (θ_{k+1} - θ_k) / T) / R`` with the plant's gear ratio, torque constant and
+    resistance (armature inductance neglected, as ``actuation/motor.rs``; over a period of
+    constant voltage the mean back-EMF is the angle's increment), then the sensor's white
+    noise (``numpy``'s generator seeded ``(seed, 1)``, apart from the encoder's), its step
+    and its range. The last period's end angle is taken at its start velocity (the
+    excitations end at rest)."""
+    sensor = desc.plant.current_sensor
+    if sensor is None:
+        raise ValueError(f"joint {joint!r}: the plant has no current sensor ([plant.current_sensor] present = false)")
+    j = desc.plant.joint(joint)
+    if not j.is_motor:
+        raise ValueError(f"joint {joint!r} is a muscle pair: the current sensor is on motor joints")
+    period = desc.control.period
+    angle = np.append(run["angle"], run["angle"][-1] + period * run["velocity"][-1])
+    ke = j.gear_ratio * j.torque_constant
+    current = (run["voltage_left"] - ke * np.diff(angle) / period) / j.resistance
+    current = current + np.random.default_rng((seed, 1)).normal(0.0, sensor.noise_std, len(current))
+    if sensor.resolution > 0:
+        current = np.round(current / sensor.resolution) * sensor.resolution
+    return np.clip(current, -sensor.range, sensor.range)

@@ -440,7 +440,9 @@ def simulate_log(desc: Description, joint_name: str, reference: np.ndarray, seed
     ``command_right_pa`` (for identifying the valves from the same run), and
     ``true_angle_rad``, the plant's true angle, which no lab has. For a motor joint the
     columns are those of :data:`pneumarm.identify.motor.COLUMNS` (the voltage applied over
-    each period) with ``external_torque_nm`` and ``true_angle_rad``. The joint runs behind its
+    each period), ``current_a`` where the plant has a ``[current_sensor]`` (each period's mean
+    armature current: :func:`pneumarm.plants.motor_current`), ``external_torque_nm`` and
+    ``true_angle_rad``. The joint runs behind its
     safety supervisor; an excitation it holds or stops is refused (``ValueError``)."""
     reference = np.asarray(reference, dtype=float)
     if reference.ndim != 2 or reference.shape[1] != 3 or len(reference) < 2:
@@ -455,7 +457,9 @@ def simulate_log(desc: Description, joint_name: str, reference: np.ndarray, seed
         raise ValueError(f"the excitation of joint {joint_name!r} was stopped: {run['stopped']}; "
                          "lower its amplitude or frequency, or check [safety]")
     if desc.plant.joint(joint_name).is_motor:   # row k: the angle at period k's start, the voltage over it
-        return {"time_s": run["time"], "angle_rad": run["measured"], "voltage_v": run["voltage_left"],
+        current = ({} if desc.plant.current_sensor is None else
+                   {"current_a": plants.motor_current(desc, joint_name, run, seed)})
+        return {"time_s": run["time"], "angle_rad": run["measured"], "voltage_v": run["voltage_left"], **current,
                 "external_torque_nm": load, "true_angle_rad": run["angle"]}
     # The plant reports each period's pressures at its end: shift them to its start.
     p0 = desc.plant.pneumatics.bias_pressure

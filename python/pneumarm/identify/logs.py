@@ -74,11 +74,13 @@ def _finite(where: str, cols: dict[str, np.ndarray], names: tuple[str, ...]) -> 
 def read_joint(path: str | Path, desc: Description, joint_name: str) -> ij.JointLog | im.MotorLog:
     """The log of ``joint_name`` (a pair or a motor, as the description's model says) from
     the CSV file or runtime MCAP log ``path``, checked (the angle must span five counts of
-    the model's encoder)."""
+    the model's encoder; a motor's CSV must have the current when the model's motors have a
+    ``[current_sensor]``)."""
     motor = desc.model.joint(joint_name).is_motor
     min_range = 5 * 2 * math.pi / desc.model.encoder.counts_per_revolution
     if not is_mcap(path):
-        return im.read_motor_csv(path, min_range) if motor else ij.read_joint_csv(path, min_range)
+        return (im.read_motor_csv(path, min_range, current=desc.model.current_sensor is not None) if motor
+                else ij.read_joint_csv(path, min_range))
     where, cols = mcap_columns(path, joint_name)
     if motor:
         _finite(where, cols, ("angle_rad", "voltage_v"))

@@ -183,12 +183,19 @@ def _joint_tables(fits: dict[str, dict]) -> str:
     payloads = []
     for name, r in fits.items():
         ident, table = r["identified"], r["description"]["joints"][name]
-        viscous = "N m s/rad" + (", the total less the datasheet's back-EMF damping" if r.get("actuator") == "motor" else "")
+        viscous = "N m s/rad" + ((", the total less the current log's back-EMF damping" if r.get("electrical") else
+                                  ", the total less the datasheet's back-EMF damping") if r.get("actuator") == "motor" else "")
         lines += [f"[joints.{name}]                  # from {Path(r['log']).name}, rms torque residual "
                   f"{r['rms_residual_nm']:.3g} N m",
                   f"coulomb_friction = {table['coulomb_friction']!r}   # N m, 95 % ± {ident['coulomb_friction']['ci95']:.3g}",
-                  f"viscous_friction = {table['viscous_friction']!r}   # {viscous}, 95 % ± {ident['viscous_friction']['ci95']:.3g}",
-                  ""]
+                  f"viscous_friction = {table['viscous_friction']!r}   # {viscous}, 95 % ± {ident['viscous_friction']['ci95']:.3g}"]
+        if r.get("electrical"):
+            e = r["electrical"]
+            lines += [f"torque_constant = {table['torque_constant']!r}   # N m/A, from the current log (the gear ratio "
+                      f"{e['gear_ratio']:g} the datasheet's), 95 % ± {e['torque_constant_nm_per_a']['ci95']:.3g}",
+                      f"resistance = {table['resistance']!r}   # ohm, from the current log, 95 % ± "
+                      f"{e['resistance_ohm']['ci95']:.3g}"]
+        lines.append("")
         if "payload" in r["description"]:
             payloads.append(r["description"]["payload"]["mass"])
     if payloads and max(payloads) - min(payloads) <= 0.1 * max(payloads):
