@@ -14,6 +14,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -229,20 +230,43 @@ def test_shared_gains_file_must_hold_only_gains(tmp_path, text, names):
     assert p.returncode == 2 and len(lines) == 1 and names in lines[0] and "Traceback" not in p.stderr, p.stderr
 
 
-@pytest.mark.parametrize("shared", ["shipped", "file"])
+def test_third_model_is_the_ranges_midpoints():
+    """``--gains third`` tunes on lag 35 ms, delay 6 ms, 0.25 kg, the elbow's and base's
+    Coulomb friction 0.35 and 0.3 N m, a 10.5 N loop: neither the datasheet nor a hidden plant."""
+    third = compare.third_model()
+    assert {k: third[k] for k in compare.RANGES} == {
+        "valve.time_constant": 0.035, "valve.transport_delay": 0.006, "payload.mass": 0.25,
+        "joints.elbow.coulomb_friction": 0.35, "joints.base.coulomb_friction": 0.3,
+        "muscles.mas20_300.hysteresis_half_width": 10.5}
+    assert set(third) == set(compare.HIDDEN) and all(third != compare.hidden_plant(s) for s in (0, 1, 2))
+
+
+@pytest.mark.parametrize("shared", ["shipped", "file", "third"])
 def test_shared_gains_differ_only_in_the_model(tmp_path, monkeypatch, shared):
-    """``compare(gains=...)`` with the identification replaced by the hand-written layer and
-    the scorecards by a record of each run's description: nothing is tuned; both labs run
-    the same gains (the shipped ones, or the file's) on the same hidden plant, their models
-    differing as the layer says; the ablation has no gain swaps; the JSON names the gains."""
+    """``compare(gains=...)`` with the identification replaced by the hand-written layer, the
+    tuner by one that writes a wrist's gains (and records its command) and the scorecards by
+    a record of each run's description: no lab tunes (with ``third``, one tuning on the third
+    model alone); both labs run the same gains (the shipped ones, the file's or the third
+    model's tuning) on the same hidden plant, their models differing as the layer says; the
+    ablation has no gain swaps; the JSON names the gains."""
     def identify(work, hidden):
         path = work / "identified" / "model.toml"
         path.parent.mkdir(parents=True)
         path.write_text(LAYER)
         return path
 
-    def no_tuning(*args, **kwargs):
-        raise AssertionError("a lab tuned with shared gains")
+    wrist = ("[controllers.npsmc.gains]\nwrist = { kp = 100.0, kd = 20.0, lambda_h = 10.0, "
+             "coupling_limit = 50.0, observer_bandwidth = 300.0 }\n")
+    tuned = []
+
+    def no_tuning(jobs, parallel, progress=True):
+        assert shared == "third" and list(jobs) == ["third"], "a lab tuned with shared gains"
+        cmd = jobs["third"]
+        tuned.append(cmd)
+        folder = Path(cmd[cmd.index("--out") + 1])
+        (folder / "npsmc").mkdir(parents=True)
+        (folder / "gains.toml").write_text(wrist)
+        (folder / "npsmc" / "tuning.json").write_text(json.dumps({"chosen": "x", "candidates": []}))
 
     seen = {}
 
@@ -258,12 +282,18 @@ def test_shared_gains_differ_only_in_the_model(tmp_path, monkeypatch, shared):
     gains = "shipped"
     if shared == "file":
         gains, bandwidth = tmp_path / "gains.toml", 300.0
-        gains.write_text("[controllers.npsmc.gains]\nwrist = { kp = 100.0, kd = 20.0, lambda_h = 10.0, "
-                         "coupling_limit = 50.0, observer_bandwidth = 300.0 }\n")
+        gains.write_text(wrist)
+    elif shared == "third":
+        gains, bandwidth = "third", 300.0
     summary = compare.compare([0], ["npsmc"], ["default/nominal"], 3, tmp_path / "out" / "compare.json", jobs=1,
                               work=tmp_path / "work", progress=False, ablate=True, gains=gains)
-    assert summary["gains"] == ("shipped" if shared == "shipped" else str(gains)) and "tuning_budget" not in summary
-    assert summary["tuning"]["shared"]["npsmc"]["gains"]["wrist"]["observer_bandwidth"] == bandwidth
+    assert summary["gains"] == str(gains) and ("tuning_budget" in summary) == (shared == "third")
+    label = "third" if shared == "third" else "shared"
+    assert summary["tuning"][label]["npsmc"]["gains"]["wrist"]["observer_bandwidth"] == bandwidth
+    if shared == "third":
+        (cmd,) = tuned
+        assert "--config" not in cmd and "valve.time_constant=0.035" in cmd and "payload.mass=0.25" in cmd
+        assert cmd[cmd.index("--trials") + 1] == "3" and summary["third_model"] == compare.third_model()
     a, b = seen["evaluate_datasheet_0"], seen["evaluate_identified_0"]
     assert a.controllers.gains == b.controllers.gains
     assert all(d.controllers.gains["npsmc"]["wrist"].observer_bandwidth == bandwidth for d in seen.values())

@@ -322,9 +322,10 @@ def _parser() -> argparse.ArgumentParser:
     ic.add_argument("--ablate", action="store_true",
                     help="also score each lab's model with one identified group (valve, payload, friction, "
                          "hysteresis) swapped, and with the other lab's tuned gains")
-    ic.add_argument("--gains", default="own", metavar="own|shipped|GAINS.toml",
+    ic.add_argument("--gains", default="own", metavar="own|shipped|third|GAINS.toml",
                     help="own: each lab tunes on its own model (default); shipped: both labs the description's "
-                         "gains; a gains.toml (pneumarm tune's): both labs those, so only the model differs")
+                         "gains; third: both labs the gains tuned once on a third model; a gains.toml (pneumarm "
+                         "tune's): both labs those, so only the model differs")
     ic.add_argument("--jobs", type=_count(1, 64), default=2, help="processes (default: 2)")
     ic.add_argument("--smoke", action="store_true", help="one plant, NPSMC, 2 trials, default/nominal")
     ic.add_argument("--work", type=Path, help="keep the logs, models, tunings and scorecards here; a rerun resumes "
@@ -552,7 +553,8 @@ def _identify_compare(args: argparse.Namespace) -> None:
         raise ValueError(f"--seeds {' '.join(map(str, seeds))}: a hidden plant is named twice")
     if args.work is not None and args.work.exists() and not args.work.is_dir():
         raise ValueError(f"--work {str(args.work)!r} is a file, not a folder")
-    gains = args.gains if args.gains in ("own", "shipped") else _shared_gains_file(Path(args.gains), controllers)
+    gains = (args.gains if args.gains in ("own", "shipped", "third")
+             else _shared_gains_file(Path(args.gains), controllers))
     out = args.out / "compare.json"
     try:
         summary = compare.compare(seeds, controllers, cases, trials, out, jobs=args.jobs, work=args.work,
@@ -576,7 +578,7 @@ def _shared_gains_file(path: Path, controllers: list[str]) -> Path:
     two labs' models differ by more than the identification)."""
     import tomllib
     if not path.is_file():
-        raise ValueError(f"--gains {str(path)!r}: not own, shipped or a file")
+        raise ValueError(f"--gains {str(path)!r}: not own, shipped, third or a file")
     try:
         data = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

@@ -4,7 +4,7 @@ from the model it identified on the plant's own logs, both scored by the scoreca
 hidden plant.
 
 Run: ``pneumarm identify compare [--seeds 0 1 2] [--trials N] [--cases PATTERN ...]
-[--controller KIND ...] [--gains own|shipped|GAINS.toml] [--ablate] [--jobs 2] [--smoke] [--work DIR]
+[--controller KIND ...] [--gains own|shipped|third|GAINS.toml] [--ablate] [--jobs 2] [--smoke] [--work DIR]
 [--out DIR]`` (the command line is in :mod:`pneumarm.cli`).
 
 For every hidden plant P (:func:`hidden_plant`; seed 0 is the hand-written :data:`HIDDEN`,
@@ -17,10 +17,11 @@ the others are drawn from :data:`RANGES`):
    --config model.toml``, the same controllers, budget (``--trials``) and sampler seed; each
    lab's tuner sees only its own model (its training plants are perturbations of that model).
    Lab A's model is the same for every P, so it is tuned once. With shared gains (``gains``
-   ``"shipped"``, the description's, or a ``gains.toml``, e.g. ``pneumarm tune`` run once on a
-   third model) neither lab tunes: both build their controllers from their own model (b0, the
-   LESO's input model, feed-forward, saturation limits) with the same gains, so that the
-   model is the only difference;
+   ``"shipped"``, the description's; ``"third"``, ``pneumarm tune`` run once, with the same
+   budget and seed, on :func:`third_model`, which neither lab has; or a ``gains.toml``)
+   neither lab tunes: both build their controllers from their own model (b0, the LESO's
+   input model, feed-forward, saturation limits) with the same gains, so that the model is
+   the only difference;
 3. **score**: ``pneumarm evaluate`` of both labs' descriptions (model + tuned gains) with P as
    the plant, over ``--cases`` (default: the default path on every plant axis of the
    scorecard, ``default/*``, 14 cases; the scorecard's plant cases change P, the controllers
@@ -107,6 +108,14 @@ def hidden_plant(seed: int) -> dict[str, float]:
     drawn["valve.transport_delay"] = round(drawn["valve.transport_delay"], 3)
     drawn = {k: round(v, 4) for k, v in drawn.items()}
     return {**drawn, "joints.elbow.viscous_friction": 0.05, "joints.base.viscous_friction": 0.05}
+
+
+def third_model() -> dict[str, float]:
+    """The model ``--gains third`` tunes on (keys of the model, as ``--set`` takes them): the
+    midpoint of each range of :data:`RANGES`, the viscous frictions the datasheet's 0.05 N m s/rad;
+    neither the datasheet nor any hidden plant."""
+    mid = {k: round((lo + hi) / 2, 4) for k, (lo, hi) in RANGES.items()}
+    return {**mid, "joints.elbow.viscous_friction": 0.05, "joints.base.viscous_friction": 0.05}
 
 
 def _sets(hidden: dict[str, float] | None = None) -> list[str]:
@@ -269,7 +278,8 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
             gains: str | Path = "own") -> dict:
     """The whole comparison (see the module doc); ``hidden`` replaces :func:`hidden_plant`
     for the seeds it names; ``gains``: ``"own"`` (each lab tunes on its own model),
-    ``"shipped"`` (both labs the description's gains) or a ``gains.toml`` both labs use.
+    ``"shipped"`` (both labs the description's gains), ``"third"`` (both labs the gains tuned
+    once on :func:`third_model`) or a ``gains.toml`` both labs use.
     Writes ``out`` (JSON) and the figure beside it; returns the summary.
     ``work`` keeps the logs, models, tunings and scorecards (default: a temporary folder) and
     lets an interrupted run resume: a step whose output is there is not run again (clear the
@@ -286,6 +296,14 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
             _same_plant(s, description.load(None, _sets(hidden[s])), description.load(model[s], _sets(hidden[s])))
         if gains == "own":
             tuning, configs = _tune_labs(seeds, model, controllers, trials, tune_seed, work, jobs, progress)
+        elif gains == "third":
+            third = [a for k, v in third_model().items() for a in ("--set", f"{k}={v!r}")]
+            if not (work / "tune_third" / "gains.toml").is_file():
+                tune_all({"third": [*_tune_command([], controllers, trials, tune_seed, work / "tune_third"), *third]},
+                         1, progress)
+            tuning = {"third": {k: _tuning(work / "tune_third", k) for k in controllers}}
+            configs = {s: {"datasheet": [work / "tune_third" / "gains.toml"],
+                           "identified": [model[s], work / "tune_third" / "gains.toml"]} for s in seeds}
         else:
             shared = [] if gains == "shipped" else [Path(gains)]
             tuning = {"shared": {k: {"gains": _shared_gains(shared, k)} for k in controllers}}
@@ -300,7 +318,7 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
         truth = {str(s): _truth_table(model[s], hidden[s]) for s in seeds}
         ablation = (_ablation(seeds, configs, hidden, controllers, cases, work, jobs, progress,
                               swap_gains=gains == "own") if ablate else None)
-    shared_name = "own" if gains == "own" else "shipped" if gains == "shipped" else str(gains)
+    shared_name = gains if gains in ("own", "shipped", "third") else str(gains)
     summary = {"experiment": ("issue 13: two labs on hidden plants, each building and tuning its controllers from "
                               "its own model (A: the datasheet, B: identified on the plant's logs), scored on the plant"
                               if gains == "own" else
@@ -318,7 +336,9 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
                              "datasheet model, lab A's own: in-sample for lab A's model, held-out for lab B's)"
                              if gains == "shipped" else
                              "no: the shared gains were not tuned on the hidden plants")}
-    if gains == "own":
+    if gains == "third":
+        summary["third_model"] = third_model()
+    if gains in ("own", "third"):
         summary["tuning_budget"] = {"trials_per_joint": trials, "sampler_seed": tune_seed,
                                     "command": "pneumarm tune [--config model.toml] --controller KIND --trials N --seed S"}
     for kind in controllers:
@@ -377,13 +397,16 @@ def _tune_labs(seeds: list[int], model: dict[int, Path], controllers: list[str],
     tunes.update({f"identified_{s}": _tune_command([model[s]], controllers, trials, tune_seed,
                                                    work / f"tune_identified_{s}") for s in seeds})
     tune_all({k: v for k, v in tunes.items() if not (work / f"tune_{k}" / "gains.toml").is_file()}, jobs, progress)
-    tuning = {label: {k: {**{key: json.loads((work / f"tune_{label}" / k / "tuning.json").read_text())[key]
-                             for key in ("chosen", "candidates")},
-                          "gains": _gains(work / f"tune_{label}" / "gains.toml", k)}
-                      for k in controllers} for label in tunes}
+    tuning = {label: {k: _tuning(work / f"tune_{label}", k) for k in controllers} for label in tunes}
     configs = {s: {"datasheet": [work / "tune_datasheet" / "gains.toml"],
                    "identified": [model[s], work / f"tune_identified_{s}" / "gains.toml"]} for s in seeds}
     return tuning, configs
+
+
+def _tuning(folder: Path, kind: str) -> dict:
+    """One ``pneumarm tune`` run's choice, candidates and chosen gains of ``kind``."""
+    record = json.loads((folder / kind / "tuning.json").read_text())
+    return {"chosen": record["chosen"], "candidates": record["candidates"], "gains": _gains(folder / "gains.toml", kind)}
 
 
 def _shared_gains(files: list[Path], kind: str) -> dict:
