@@ -242,9 +242,10 @@ def no_worse(a: dict, b: dict) -> dict:
     return {**checks, "all": all(checks.values())}
 
 
-def figure(per_case: dict, controllers: list[str], path: Path) -> Path:
+def figure(per_case: dict, controllers: list[str], path: Path,
+           how: str = "each lab tuned on its own model") -> Path:
     """End-effector error per case and hidden plant, lab A against lab B (unstable: a cross
-    on the top edge)."""
+    on the top edge); ``how`` says where the gains came from."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -265,7 +266,7 @@ def figure(per_case: dict, controllers: list[str], path: Path) -> Path:
         ax.set_yscale("log")
         ax.set_xlim(-0.5, len(labels) - 0.5)
         ax.set_ylabel("end-effector max error (mm)")
-        ax.set_title(f"{kind}: each lab tuned on its own model, scored on the hidden plant (x: stopped)")
+        ax.set_title(f"{kind}: {how}, scored on the hidden plant (x: stopped)")
         ax.set_xticks(x, labels, rotation=70, fontsize=7)
         ax.legend(fontsize=8)
     fig.tight_layout()
@@ -353,7 +354,8 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
     if ablation is not None:
         summary["ablation"] = ablation
     write_json(out, summary)
-    figure(per_case, controllers, out.with_suffix(".png"))
+    figure(per_case, controllers, out.with_suffix(".png"),
+           "each lab tuned on its own model" if gains == "own" else f"both labs the {shared_name} gains")
     if ablation is not None:
         ablation_figure(ablation, controllers, out.with_name(out.stem + "_ablation.png"))
     return summary
