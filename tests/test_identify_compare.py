@@ -158,6 +158,19 @@ mass = 0.35
 """
 
 
+def _recorder():
+    """A stand-in for ``compare._score``: records each run's description by its folder's name
+    and scores every case stable at 1 mm."""
+    seen = {}
+
+    def score(configs, sets, controllers, cases, folder, jobs, progress):
+        seen[folder.name] = description.load(configs, sets)
+        return {k: [{"case": "default/nominal", "stable": True, "stopped": "", "end_effector_max_mm": 1.0,
+                     "joint_max_deg": 0.1}] for k in controllers}
+
+    return seen, score
+
+
 def test_ablation_swaps_only_its_group_and_keeps_the_plant(tmp_path, monkeypatch):
     """``_ablation`` on a hand-written identified layer, the scorecards replaced by a record of
     what each variant's controllers and plant were: every variant runs on the hidden plant;
@@ -169,13 +182,7 @@ def test_ablation_swaps_only_its_group_and_keeps_the_plant(tmp_path, monkeypatch
     layer.write_text(LAYER)
     gains = tmp_path / "gains.toml"
     gains.write_text("")
-    seen = {}
-
-    def score(configs, sets, controllers, cases, folder, jobs, progress):
-        seen[folder.name] = description.load(configs, sets)
-        return {k: [{"case": "default/nominal", "stable": True, "stopped": "", "end_effector_max_mm": 1.0,
-                     "joint_max_deg": 0.1}] for k in controllers}
-
+    seen, score = _recorder()
     monkeypatch.setattr(compare, "_score", score)
     other = tmp_path / "gains_b.toml"   # lab B's tuning: another wrist
     other.write_text("[controllers.npsmc.gains]\nwrist = { kp = 100.0, kd = 20.0, lambda_h = 10.0, "
@@ -268,13 +275,7 @@ def test_shared_gains_differ_only_in_the_model(tmp_path, monkeypatch, shared):
         (folder / "gains.toml").write_text(wrist)
         (folder / "npsmc" / "tuning.json").write_text(json.dumps({"chosen": "x", "candidates": []}))
 
-    seen = {}
-
-    def score(configs, sets, controllers, cases, folder, jobs, progress):
-        seen[folder.name] = description.load(configs, sets)
-        return {k: [{"case": "default/nominal", "stable": True, "stopped": "", "end_effector_max_mm": 1.0,
-                     "joint_max_deg": 0.1}] for k in controllers}
-
+    seen, score = _recorder()
     monkeypatch.setattr(compare, "identify", identify)
     monkeypatch.setattr(compare, "tune_all", no_tuning)
     monkeypatch.setattr(compare, "_score", score)

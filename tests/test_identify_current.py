@@ -15,15 +15,15 @@ import math
 import numpy as np
 import pytest
 
-from pneumarm import description, models, plants
+from pneumarm import description, plants
 from pneumarm.cli import main
 from pneumarm.identify import joint as ij
 from pneumarm.identify import loop
 from pneumarm.identify import motor as im
+from test_identify_motor import _inertia, simulated_csv
 
 HIDDEN = {"torque_constant": 0.033, "resistance": 2.3, "coulomb_friction": 0.2, "viscous_friction": 0.05}
 KE = 50 * 0.033
-ROTOR = 50**2 * 1e-6
 
 
 def _desc(*extra: str) -> description.Description:
@@ -31,17 +31,10 @@ def _desc(*extra: str) -> description.Description:
                             + ["plant.payload.mass=0.35", "plant.current_sensor.present=true", *extra])
 
 
-def _inertia(desc) -> float:
-    return models.joint_loads(desc, desc.plant)[desc.plant.names.index("base")].inertia + ROTOR
-
-
 @pytest.fixture(scope="module")
 def base_log(tmp_path_factory):
     desc = _desc()
-    columns = ij.simulate_log(desc, "base", ij.excitation(desc, "base", duration=30.0), seed=2)
-    path = ij.write_csv({k: v for k, v in columns.items() if k != "true_angle_rad"},
-                        tmp_path_factory.mktemp("current") / "joint_base.csv")
-    return desc, columns, path
+    return (desc, *simulated_csv(desc, tmp_path_factory.mktemp("current")))
 
 
 def test_no_current_sensor_by_default():

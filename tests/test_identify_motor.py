@@ -33,13 +33,18 @@ def _inertia(desc) -> float:
     return models.joint_loads(desc, desc.plant)[desc.plant.names.index("base")].inertia + ROTOR
 
 
+def simulated_csv(desc, folder):
+    """The base's 30 s excitation on the plant of ``desc`` (seed 2): the log's columns (with
+    the true angle) and the CSV a lab would have (without it)."""
+    columns = ij.simulate_log(desc, "base", ij.excitation(desc, "base", duration=30.0), seed=2)
+    path = ij.write_csv({k: v for k, v in columns.items() if k != "true_angle_rad"}, folder / "joint_base.csv")
+    return columns, path
+
+
 @pytest.fixture(scope="module")
 def base_run(tmp_path_factory):
     desc = _desc()
-    columns = ij.simulate_log(desc, "base", ij.excitation(desc, "base", duration=30.0), seed=2)
-    path = ij.write_csv({k: v for k, v in columns.items() if k != "true_angle_rad"},
-                        tmp_path_factory.mktemp("base") / "joint_base.csv")
-    return desc, columns, path
+    return (desc, *simulated_csv(desc, tmp_path_factory.mktemp("base")))
 
 
 def test_datasheet_constants_written_out():
