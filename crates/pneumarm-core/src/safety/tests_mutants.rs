@@ -213,3 +213,95 @@ fn a_pairs_check_counts_its_persistence_in_whole_periods() {
     }
     assert_eq!(PressureCheckParams::for_pair(&plant, 0.3e5, 0.5 * T).unwrap_err().name, "pressure_persistence");
 }
+
+/// Without a cap in the way the controller is told exactly the command it got, not the
+/// command sent through the pair's pressures and back: 1/3 Pa around P0 = 3 bar is
+/// `((3e5 + 1/3) - (3e5 - 1/3)) / 2 = 0.33333333331...` that way, a rounding the
+/// controller's integrator or observer would then carry.
+#[test]
+fn an_uncapped_command_is_told_back_exactly() {
+    let p = SupervisorParams::pma(&config(), &pair(), (-1.0, 1.0), T).unwrap();
+    let c = recorder(1.0);
+    let (mut s, mut cs) = running(&p, &c);
+    p.step(&mut s, &c, &mut cs, &Reference::hold(1.0 / 3.0), 0.0, T, false);
+    assert_eq!((s.command, cs.applied), (1.0 / 3.0, 1.0 / 3.0));
+    assert_ne!((s.output[0] - s.output[1]) / 2.0, 1.0 / 3.0);
+}
+
+/// The trip's offset goes to the command of the joint's last free period, not to 0: a
+/// period tracking 0.01 rad off (within the 0.02 rad lead) with command 400 is free, one
+/// 0.05 rad off with 999 is not. Held at 0 against 0.3 rad it trips in the 100th period;
+/// an offset of 1401 then falls by (1401 - 400) / 200 = 5.005 a period to exactly 400 (in
+/// period 200), stays there while the joint follows the seen reference (rejoined in period
+/// 600), then falls by 400 / 200 = 2 a period to exactly 0 (period 800).
+#[test]
+fn the_offset_is_released_to_the_last_free_command() {
+    let p = ContactParams::new(&ContactConfig::default(), T).unwrap();
+    let mut s = ContactState::default();
+    let r = Reference::hold(0.3);
+    p.step(&mut s, &r, 0.29, 400.0);
+    p.step(&mut s, &r, 0.25, 999.0);
+    assert_eq!(s.free, 400.0);
+    let trips: [bool; 100] = core::array::from_fn(|_| p.step(&mut s, &r, 0.0, 999.0).trip);
+    assert_eq!(trips.iter().position(|t| *t), Some(99));
+    p.tripped(&mut s, 1401.0, 0.0);
+    assert_eq!((s.offset, s.target), (1401.0, 400.0));
+    let mut y = 0.0;
+    for k in 1..=900 {
+        let out = p.step(&mut s, &r, y, 0.0);
+        y = out.reference.position;
+        assert!(!out.trip, "period {k}");
+        assert_eq!(s.yielding, k < 600, "period {k}");
+        match k {
+            1..=199 => assert!((s.offset - (1401.0 - 5.005 * k as f64)).abs() < 1e-9, "period {k}: {}", s.offset),
+            200..=600 => assert_eq!(s.offset, 400.0, "period {k}"),
+            601..=799 => assert!((s.offset - (400.0 - 2.0 * (k - 600) as f64)).abs() < 1e-9, "period {k}: {}", s.offset),
+            _ => assert_eq!(s.offset, 0.0, "period {k}"),
+        }
+    }
+}
+
+/// The seen reference heads for the true one from wherever it is, even from the other
+/// side of 0: tripped at 0 against 0.3 rad, a joint pushed to -0.5 drags the seen
+/// reference to the lead above it (-0.48, held: velocity 0) and keeps it there while it is
+/// held; when the joint comes up to -0.47 the seen reference moves up by one step (-0.4795)
+/// at +0.5 rad/s.
+#[test]
+fn the_seen_reference_heads_up_from_below_zero() {
+    let p = ContactParams::new(&ContactConfig::default(), T).unwrap();
+    let mut s = ContactState::default();
+    let r = Reference::hold(0.3);
+    let trips: [bool; 100] = core::array::from_fn(|_| p.step(&mut s, &r, 0.0, 0.0).trip);
+    assert_eq!(trips.iter().position(|t| *t), Some(99));
+    for _ in 0..2 {
+        let out = p.step(&mut s, &r, -0.5, 0.0);
+        assert_eq!((out.reference.position, out.reference.velocity), (-0.5 + 0.02, 0.0));
+    }
+    let out = p.step(&mut s, &r, -0.47, 0.0);
+    assert!((out.reference.position - (-0.48 + 0.0005)).abs() < 1e-12, "{}", out.reference.position);
+    assert_eq!(out.reference.velocity, 0.5);
+}
+
+/// A joint standing on its reference (0.3 rad, still for 1000 periods) has no error and
+/// never trips.
+#[test]
+fn a_joint_on_its_reference_never_trips() {
+    let p = ContactParams::new(&ContactConfig::default(), T).unwrap();
+    let mut s = ContactState::default();
+    for k in 0..1000 {
+        assert!(!p.step(&mut s, &Reference::hold(0.3), 0.3, 0.0).trip, "period {k}");
+    }
+    assert_eq!((s.count, s.trips), (0, 0));
+}
+
+/// The still band is closed: a held joint that moves exactly `still_band` (0.02 rad) from
+/// where the error first passed the threshold is still held, so 50 periods at 0 and 50 at
+/// 0.02 rad trip in the 100th.
+#[test]
+fn a_move_of_exactly_the_still_band_is_still() {
+    let p = ContactParams::new(&ContactConfig::default(), T).unwrap();
+    let mut s = ContactState::default();
+    let r = Reference::hold(0.5);
+    let trips: [bool; 100] = core::array::from_fn(|k| p.step(&mut s, &r, if k < 50 { 0.0 } else { 0.02 }, 0.0).trip);
+    assert_eq!(trips.iter().position(|t| *t), Some(99));
+}
