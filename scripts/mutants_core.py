@@ -11,7 +11,7 @@ those (or proptest's other cases) would catch counts as a survivor: the score is
 
 ``python scripts/mutants_core.py`` runs every chunk (``--only NAME ...`` some, ``--list``
 counts their mutants without running them) and records; ``--rerun`` reruns only the
-survivors of each chunk (``cargo mutants --iterate``) once tests are written for them
+survivors of each chunk (named to cargo-mutants one by one, ``--re``) once tests are written for them
 (each rerun's outcomes kept beside the first run's), and ``--record`` only merges the
 folders into ``results/mutants.json`` (the first run's counts, its survivors, the reruns'
 outcome and the score after them; the last run of the chunks not run again kept as
@@ -69,6 +69,9 @@ EQUIVALENT[SRC + "control/observer.rs: replace > with >= in LesoParams::with_inp
     "a lag of exactly 0 gives 1 - exp(-T/0) = 1 - exp(-inf) = 1, the factor of no lag, either way")
 
 TIMEOUT_S = 60
+
+#: How a ``--shard`` sample is drawn (cargo-mutants' ``--sharding``).
+SHARDING = "round-robin"
 
 
 def cargo_mutants(chunk: str, folder: Path, *extra: str) -> list[str]:
@@ -142,9 +145,10 @@ def record(folder: Path) -> dict:
         meta = json.loads((kept if kept.exists() else latest).read_text())
         times.append((meta["start_time"], meta["end_time"], meta["cargo_mutants_version"]))
         # A chunk cut short still counts what it tested, marked incomplete.
-        shard = (base / "shard.txt").read_text().strip() if (base / "shard.txt").exists() else None
+        # shard.txt: "K/N round-robin"; a bare "K/N" is a run before --sharding was given (slice).
+        shard, _, sharding = (base / "shard.txt").read_text().strip().partition(" ") if (base / "shard.txt").exists() else (None, "", "")
         per_chunk[chunk] = {"files": files, "tests": tests, "complete": len(result) == meta["total_mutants"],
-                            "shard": shard, **counts(result)}
+                            "shard": shard, "sharding": (sharding or "slice") if shard else None, **counts(result)}
         first.update(result)
         for rerun in sorted(base.glob("rerun-*/outcomes.json"), key=lambda r: int(r.parent.name.split("-")[1])):
             reruns.update({n: v for n, v in outcomes(rerun).items() if v != "NotTested"})
@@ -201,6 +205,22 @@ def record(folder: Path) -> dict:
     return data
 
 
+def survivors_left(base: Path) -> list[str]:
+    """The first run's survivors in the chunk folder ``base`` not caught by a rerun since.
+
+    They are named to cargo-mutants one by one rather than with ``--iterate``, which skips
+    only the mutants caught before: after a ``--shard`` sample it would test every mutant
+    the sample left out."""
+    first = outcomes(base / "first" / "outcomes.json")
+    caught = {n for r in base.glob("rerun-*/outcomes.json") for n, v in outcomes(r).items() if v == "CaughtMutant"}
+    return sorted(n for n, v in first.items() if v in ("MissedMutant", "Timeout") and n not in caught)
+
+
+def regex_escape(name: str) -> str:
+    """``name`` as a literal for the Rust regex crate (``--re``): its metacharacters escaped."""
+    return re.sub(r"([\\.+*?()|\[\]{}^$])", r"\\\1", name)
+
+
 def shard(text: str) -> str:
     """``K/N`` with 0 <= K < N, as cargo-mutants' ``--shard`` takes it."""
     k, _, n = text.partition("/")
@@ -213,10 +233,11 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--list", action="store_true", help="count each chunk's mutants, run nothing")
     parser.add_argument("--only", nargs="+", metavar="CHUNK", choices=list(CHUNKS), help="only these chunks")
-    parser.add_argument("--rerun", action="store_true", help="rerun only each chunk's survivors (cargo mutants --iterate)")
+    parser.add_argument("--rerun", action="store_true", help="rerun only each chunk's survivors (cargo mutants --re NAME ...)")
     parser.add_argument("--shard", metavar="K/N", type=shard,
-                        help="test only every N-th mutant of each chunk, from the K-th (cargo mutants --shard): "
-                             "a sample whose score estimates the chunk's, recorded as such")
+                        help="test only every N-th mutant of each chunk, from the K-th (cargo mutants --shard "
+                             "--sharding round-robin): a sample over all the chunk's files whose score estimates "
+                             "the chunk's, recorded as such")
     parser.add_argument("--record", action="store_true", help="only merge the chunk folders into results/")
     parser.add_argument("--jobs", type=int, default=1, help="cargo-mutants jobs (default: 1)")
     parser.add_argument("--dir", type=Path, default=ROOT / "target" / "mutants", help="the chunks' folders (default: target/mutants)")
@@ -243,16 +264,23 @@ def main() -> int:
             extra = ["--timeout", str(TIMEOUT_S), "-j", str(args.jobs), "--baseline", baseline]
             shard_file = args.dir / chunk / "shard.txt"
             if args.shard and not args.rerun:
-                extra += ["--shard", args.shard]
+                # Round-robin: mutant i on shard i % N, a sample spread over every file of the
+                # chunk (cargo-mutants' default, slice, gives shard 0 the first N-th of the
+                # list: the first file or two only).
+                extra += ["--shard", args.shard, "--sharding", SHARDING]
                 shard_file.parent.mkdir(parents=True, exist_ok=True)
-                shard_file.write_text(args.shard + "\n")
+                shard_file.write_text(f"{args.shard} {SHARDING}\n")
             elif not args.rerun:
                 shard_file.unlink(missing_ok=True)
             if args.rerun:
                 kept = args.dir / chunk / "first"
                 if not kept.exists():
                     shutil.copytree(args.dir / chunk / "mutants.out", kept)
-                extra.append("--iterate")
+                left = survivors_left(args.dir / chunk)
+                if not left:
+                    print(f"mutants_core: {chunk}: no survivor left", flush=True)
+                    continue
+                extra += [a for n in left for a in ("--re", f"^{regex_escape(n)}$")]
             print(f"mutants_core: {chunk}", flush=True)
             (args.dir / chunk).mkdir(parents=True, exist_ok=True)  # cargo-mutants makes only the last level
             subprocess.run(["nice", "-n", "10", *cargo_mutants(chunk, args.dir, *extra)], cwd=ROOT, env=env)

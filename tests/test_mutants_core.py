@@ -44,3 +44,40 @@ def test_the_committed_run_adds_up():
     for s in data["still_surviving"]:
         assert s["why"], s["name"]
         assert re.match(r"crates/pneumarm-core/src/\S+\.rs:\d+:\d+: ", s["name"])
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("mutants_core", ROOT / "scripts" / "mutants_core.py")
+    module = sys.modules["mutants_core"] = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_rerun_names_exactly_the_survivors_left(tmp_path):
+    """A rerun passes each survivor of the first run not yet caught as its own anchored
+    literal: the escaped name matches itself and not a mutant on another line or with
+    another replacement (Python's re stands in for the regex crate: both take a backslash
+    before each of these metacharacters as the character itself)."""
+    m = _script()
+    names = [
+        "crates/pneumarm-core/src/safety/supervisor.rs:448:9: replace SupervisorParams::angle_limits -> (f64, f64) with (0.0, -1.0)",
+        "crates/pneumarm-core/src/kinematics/closed_form.rs:56:9: replace Pose::position -> [f64; 3] with [1.0; 3]",
+        "crates/pneumarm-core/src/sim/fault.rs:279:66: replace * with / in <impl LoopHooks for FaultInjector>::latched",
+        "crates/pneumarm-core/src/safety/supervisor.rs:590:27: replace && with || in SupervisorParams::safe_output",
+    ]
+    for n in names:
+        assert re.fullmatch(m.regex_escape(n), n), n
+    assert not re.fullmatch(m.regex_escape(names[0]), names[0].replace(":448:", ":4480:"))
+    assert not re.fullmatch(m.regex_escape(names[0]), names[0].replace("(0.0, -1.0)", "(0.0, 1.0)"))
+    assert not re.fullmatch(m.regex_escape(names[2]), names[2].replace("* with /", "* with +"))
+
+    def outcomes(folder, results):
+        folder.mkdir(parents=True)
+        folder.joinpath("outcomes.json").write_text(json.dumps({"outcomes": [{"scenario": "Baseline"}] + [
+            {"scenario": {"Mutant": {"name": n}}, "summary": s, "log_path": "log/none"} for n, s in results]}))
+
+    outcomes(tmp_path / "first", [(names[0], "MissedMutant"), (names[1], "CaughtMutant"), (names[2], "Timeout"),
+                                  (names[3], "Unviable")])
+    assert m.survivors_left(tmp_path) == sorted([names[0], names[2]])
+    outcomes(tmp_path / "rerun-1", [(names[2], "CaughtMutant"), (names[0], "MissedMutant")])
+    assert m.survivors_left(tmp_path) == [names[0]]
