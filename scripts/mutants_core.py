@@ -255,7 +255,11 @@ def main() -> int:
         # Never two builds on one target dir: cargo names the crate's artefacts alike from every
         # copy of the tree, so one job would test the other's mutant. With --jobs > 1 each of
         # cargo-mutants' copies keeps its own target/ (its dependencies built once per copy).
-        env = {**os.environ, "PROPTEST_CASES": "64"}
+        # No failure persistence: cargo-mutants tests every mutant in one copy of the tree, so
+        # a case proptest saved for one mutant (proptest-regressions/) would be replayed against
+        # every later one, and a saved case that fails on any code (a property test's input the
+        # settings refuse, reached by shrinking) would "catch" them all.
+        env = {**os.environ, "PROPTEST_CASES": "64", "PROPTEST_DISABLE_FAILURE_PERSISTENCE": "1"}
         env.pop("CARGO_TARGET_DIR", None)
         if args.jobs == 1:
             env["CARGO_TARGET_DIR"] = str(args.dir / "target")

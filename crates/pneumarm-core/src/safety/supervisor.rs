@@ -1229,7 +1229,8 @@ mod tests {
         #[test]
         fn the_controller_always_holds_the_applied_command(
             ys in prop::collection::vec(measurement(), 1..200),
-            slew in 1e5f64..1e9,
+            // From P0 / soft_start_time = 1.5e5 Pa/s: a slower slew is refused (sup() would panic).
+            slew in 1.5e5f64..1e9,
             r in -0.5f64..0.5,
         ) {
             use crate::control::npsmc::NpsmcParams;
