@@ -75,6 +75,17 @@ fn running(p: &SupervisorParams, c: &Recorder) -> (SupervisorState, RecorderStat
     (s, cs)
 }
 
+/// The default contact reaction (threshold 0.1 rad, 100 periods, lead 0.02 rad, 0.5 mrad
+/// of rejoin and 1/200 of the offset a period) and a fresh state.
+fn contact() -> (ContactParams, ContactState) {
+    (ContactParams::new(&ContactConfig::default(), T).unwrap(), ContactState::default())
+}
+
+/// The period (from 0) in which `readings` (rad, against `r`, with `command`) first trip.
+fn first_trip(p: &ContactParams, s: &mut ContactState, r: f64, readings: impl Fn(usize) -> f64, command: f64) -> Option<usize> {
+    (0..1000).find(|&k| p.step(s, &Reference::hold(r), readings(k), command).trip)
+}
+
 /// A fault reported from outside (the pressure check) is not acted on at once: the next step
 /// enters SafeStop with that reason and at its time, in the same period as a limit would; a
 /// requested stop in the same period wins (it is checked first), and a reset forgets the
@@ -167,11 +178,8 @@ fn the_contact_settings_come_back_as_given() {
 /// its one trip.
 #[test]
 fn clearing_a_contact_keeps_only_the_trips() {
-    let p = ContactParams::new(&ContactConfig::default(), T).unwrap();
-    let mut s = ContactState::default();
-    let r = Reference::hold(0.3);
-    let trips: [bool; 100] = core::array::from_fn(|_| p.step(&mut s, &r, 0.0, 0.0).trip);
-    assert_eq!(trips.iter().position(|t| *t), Some(99));
+    let (p, mut s) = contact();
+    assert_eq!(first_trip(&p, &mut s, 0.3, |_| 0.0, 0.0), Some(99));
     p.tripped(&mut s, 1000.0, 0.0);
     s.free = 2.0;
     s.anchor = 0.05;
@@ -236,14 +244,12 @@ fn an_uncapped_command_is_told_back_exactly() {
 /// 600), then falls by 400 / 200 = 2 a period to exactly 0 (period 800).
 #[test]
 fn the_offset_is_released_to_the_last_free_command() {
-    let p = ContactParams::new(&ContactConfig::default(), T).unwrap();
-    let mut s = ContactState::default();
+    let (p, mut s) = contact();
     let r = Reference::hold(0.3);
     p.step(&mut s, &r, 0.29, 400.0);
     p.step(&mut s, &r, 0.25, 999.0);
     assert_eq!(s.free, 400.0);
-    let trips: [bool; 100] = core::array::from_fn(|_| p.step(&mut s, &r, 0.0, 999.0).trip);
-    assert_eq!(trips.iter().position(|t| *t), Some(99));
+    assert_eq!(first_trip(&p, &mut s, 0.3, |_| 0.0, 999.0), Some(99));
     p.tripped(&mut s, 1401.0, 0.0);
     assert_eq!((s.offset, s.target), (1401.0, 400.0));
     let mut y = 0.0;
@@ -268,11 +274,9 @@ fn the_offset_is_released_to_the_last_free_command() {
 /// at +0.5 rad/s.
 #[test]
 fn the_seen_reference_heads_up_from_below_zero() {
-    let p = ContactParams::new(&ContactConfig::default(), T).unwrap();
-    let mut s = ContactState::default();
+    let (p, mut s) = contact();
     let r = Reference::hold(0.3);
-    let trips: [bool; 100] = core::array::from_fn(|_| p.step(&mut s, &r, 0.0, 0.0).trip);
-    assert_eq!(trips.iter().position(|t| *t), Some(99));
+    assert_eq!(first_trip(&p, &mut s, 0.3, |_| 0.0, 0.0), Some(99));
     for _ in 0..2 {
         let out = p.step(&mut s, &r, -0.5, 0.0);
         assert_eq!((out.reference.position, out.reference.velocity), (-0.5 + 0.02, 0.0));
@@ -286,11 +290,8 @@ fn the_seen_reference_heads_up_from_below_zero() {
 /// never trips.
 #[test]
 fn a_joint_on_its_reference_never_trips() {
-    let p = ContactParams::new(&ContactConfig::default(), T).unwrap();
-    let mut s = ContactState::default();
-    for k in 0..1000 {
-        assert!(!p.step(&mut s, &Reference::hold(0.3), 0.3, 0.0).trip, "period {k}");
-    }
+    let (p, mut s) = contact();
+    assert_eq!(first_trip(&p, &mut s, 0.3, |_| 0.3, 0.0), None);
     assert_eq!((s.count, s.trips), (0, 0));
 }
 
@@ -299,9 +300,6 @@ fn a_joint_on_its_reference_never_trips() {
 /// 0.02 rad trip in the 100th.
 #[test]
 fn a_move_of_exactly_the_still_band_is_still() {
-    let p = ContactParams::new(&ContactConfig::default(), T).unwrap();
-    let mut s = ContactState::default();
-    let r = Reference::hold(0.5);
-    let trips: [bool; 100] = core::array::from_fn(|k| p.step(&mut s, &r, if k < 50 { 0.0 } else { 0.02 }, 0.0).trip);
-    assert_eq!(trips.iter().position(|t| *t), Some(99));
+    let (p, mut s) = contact();
+    assert_eq!(first_trip(&p, &mut s, 0.5, |k| if k < 50 { 0.0 } else { 0.02 }, 0.0), Some(99));
 }
