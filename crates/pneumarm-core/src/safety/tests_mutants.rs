@@ -303,3 +303,22 @@ fn a_move_of_exactly_the_still_band_is_still() {
     let (p, mut s) = contact();
     assert_eq!(first_trip(&p, &mut s, 0.5, |k| if k < 50 { 0.0 } else { 0.02 }, 0.0), Some(99));
 }
+
+/// The valve model is a first-order lag, `1 - e^{-T/τ}` of the way per period (τ = 30 ms),
+/// so it never overshoots: a command stepped from P0 ± 0 to P0 ± 1e5 Pa is believed reached
+/// by 1e5 (1 - e^{-k/30}) after k periods, always between where the muscles were and the
+/// command (after an even number of periods a factor of `1 + e^{-T/τ}` would agree).
+#[test]
+fn the_valve_model_approaches_the_command_without_overshoot() {
+    let p = SupervisorParams::pma(&config(), &pair(), (-1.0, 1.0), T).unwrap().with_valve_lag(0.03).unwrap();
+    let c = recorder(1e6);
+    let (mut s, mut cs) = running(&p, &c);
+    assert_eq!(s.estimate, [3e5, 3e5]);
+    for k in 1..=9 {
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.1), 0.0, k as f64 * T, false);
+        assert_eq!(s.output, [4e5, 2e5]);
+        let reached = 1e5 * (1.0 - libm::exp(-(k as f64) / 30.0));
+        assert!((s.estimate[0] - (3e5 + reached)).abs() < 1e-6 && (s.estimate[1] - (3e5 - reached)).abs() < 1e-6, "period {k}: {:?}", s.estimate);
+        assert!(s.estimate[0] < 4e5 && s.estimate[1] > 2e5, "period {k}: {:?}", s.estimate);
+    }
+}
