@@ -222,4 +222,53 @@ mod tests {
             assert!((x - y).abs() < 1e-12);
         }
     }
+
+    /// The doc example's certificate against SciPy: β = (30, 300, 1000), Q = I, H = 0.5.
+    /// `scipy.linalg.solve_continuous_lyapunov(A.T, -Q)` gives P (below), `numpy.linalg.eigvalsh`
+    /// its largest eigenvalue 70.07664488266505, so Eq. 20's decay rate is
+    /// (1 - 0.5) / 70.07664488266505 = 0.007135044790417551.
+    #[test]
+    fn certificate_matches_scipy() {
+        let q = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let c = leso_certificate([30.0, 300.0, 1000.0], &q, 0.5).unwrap();
+        let scipy = [[70.0187499999998, -0.5000000000000259, -1.9500624999999885], [-0.500000000000022, 1.9500625000000065, -0.5000000000000016], [-1.9500624999999892, -0.5000000000000014, 0.2080018750000002]];
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((c.p[i][j] - scipy[i][j]).abs() < 1e-9, "P[{i}][{j}] = {}", c.p[i][j]);
+            }
+        }
+        assert_eq!(c.lambda_min_q, 1.0);
+        assert!((c.lambda_max_p - 70.07664488266505).abs() < 1e-9, "{}", c.lambda_max_p);
+        assert!((c.decay_rate - 0.007135044790417551).abs() < 1e-12, "{}", c.decay_rate);
+    }
+
+    /// Eigenvalues whose mean is not the middle one (so the closed form's determinant is not
+    /// 0, unlike 1, 3, 5): a block rotated by 45° with eigenvalues 1.5 ± 0.5 and 6 gives 1, 2,
+    /// 6 by hand; a full matrix against `numpy.linalg.eigvalsh`.
+    #[test]
+    fn eigenvalues_of_uneven_spectra() {
+        let cases = [
+            ([[1.5, 0.5, 0.0], [0.5, 1.5, 0.0], [0.0, 0.0, 6.0]], [1.0, 2.0, 6.0]),
+            ([[4.0, 1.0, 2.0], [1.0, 3.0, 0.0], [2.0, 0.0, 5.0]], [1.854897308799576, 3.4760236029181333, 6.669079088282287]),
+        ];
+        for (m, expected) in cases {
+            let e = symmetric_eigenvalues(&m);
+            for (x, y) in e.iter().zip(expected) {
+                assert!((x - y).abs() < 1e-12, "{e:?} vs {expected:?}");
+            }
+        }
+    }
+
+    /// The singular-operator threshold is strict: for A = diag(0.5e-300, -1, -1) the first
+    /// pivot, 2 · 0.5e-300, is exactly 1e-300 and is kept, so P = diag(-1 / 1e-300, 1/2, 1/2)
+    /// (P_ii = -q_ii / (2 a_ii) for a diagonal A); a zero eigenvalue has no solution.
+    #[test]
+    fn a_pivot_of_exactly_the_threshold_is_solved() {
+        let q = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let a = [[0.5e-300, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]];
+        let p = solve_lyapunov(&a, &q).unwrap();
+        assert_eq!(p, [[-1.0 / 1e-300, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 0.5]]);
+        let a = [[0.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]];
+        assert_eq!(solve_lyapunov(&a, &q), None);
+    }
 }
