@@ -63,7 +63,19 @@ EQUIVALENT: dict[str, str] = {
         "vent's three comparisons: fall(p, to) at p == to gives max(p - d, to) = p either way; "
         "with l != r and the higher side exactly at safe_pressure both branches leave both "
         "sides where they are; l > r is asked only where l != r",
+    SUP + "replace > with >= in SupervisorParams::step":
+        "the valve model's update, estimate + lag (output - estimate), run at lag exactly 0 (no "
+        "model) adds 0 times a finite difference: the estimate stays what it was, the pressures "
+        "at the start, as without the update",
 }
+
+EQUIVALENT[SRC + "safety/contact.rs: replace * with / in ContactParams::step"] = (
+    "each of the three (the seen reference's step, its lead over the reading, its place at the "
+    "lead) multiplies by ahead, the sign of target - seen, taken where |target - seen| > "
+    "rejoin_step > 0, so exactly 1 or -1: x / 1 = x * 1 and x / -1 = x * -1 exactly")
+
+EQUIVALENT[SRC + "control/npsmc.rs: replace > with >= in symmetric_clamp"] = (
+    "at y == limit the branch sets y to limit, the value it already has")
 
 EQUIVALENT[SRC + "control/observer.rs: replace > with >= in LesoParams::with_input_model"] = (
     "a lag of exactly 0 gives 1 - exp(-T/0) = 1 - exp(-inf) = 1, the factor of no lag, either way")
@@ -148,7 +160,8 @@ def record(folder: Path) -> dict:
         # shard.txt: "K/N round-robin"; a bare "K/N" is a run before --sharding was given (slice).
         shard, _, sharding = (base / "shard.txt").read_text().strip().partition(" ") if (base / "shard.txt").exists() else (None, "", "")
         per_chunk[chunk] = {"files": files, "tests": tests, "complete": len(result) == meta["total_mutants"],
-                            "shard": shard, "sharding": (sharding or "slice") if shard else None, **counts(result)}
+                            "shard": shard, "sharding": (sharding or "slice") if shard else None,
+                            "shard_every": int(shard.split("/")[1]) if shard else None, **counts(result)}
         first.update(result)
         for rerun in sorted(base.glob("rerun-*/outcomes.json"), key=lambda r: int(r.parent.name.split("-")[1])):
             reruns.update({n: v for n, v in outcomes(rerun).items() if v != "NotTested"})

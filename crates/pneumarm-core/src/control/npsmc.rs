@@ -337,6 +337,30 @@ mod tests {
         }
     }
 
+    /// With control options on (b0 scheduled: the step with options) the proxy moves as in
+    /// the plain step, the options changing only the command. From rest with the proxy 0.02 rad
+    /// towards a jump of 0.5 rad the coupling saturates at ±γ_N, and the massless proxy,
+    /// `K_p (θ_p - x̂1) + K_d (θ̇_p - x̂2) = γ_N` with `θ_p = θ_p' + T θ̇_p` and `x̂ = 0`, moves at
+    /// `θ̇_p = (γ_N - K_p θ_p') / (K_p T + K_d)`.
+    #[test]
+    fn with_options_the_saturated_proxy_is_the_same() {
+        use crate::actuation::joint::{AntagonisticJointParams, JointLoad};
+        use crate::actuation::muscle::MuscleParams;
+        use crate::control::feedforward::PairModel;
+        let load = JointLoad::new(0.05, 2.0, 0.3, 0.3, 0.05).unwrap();
+        let joint = AntagonisticJointParams::new(MuscleParams::festo_mas20(0.3).unwrap(), 0.03, 0.125, 3e5, 6e5, load).unwrap();
+        let options = ControlOptions::new(Some(PairModel::new(joint, 0.01).unwrap()), false, true, None, 0.03, T).unwrap();
+        let c = npsmc(0.0).with_options(options);
+        for sign in [1.0, -1.0] {
+            let mut s = c.initial_state(0.0);
+            s.proxy = 0.02 * sign;
+            c.step(&mut s, &Reference::hold(0.5 * sign), 0.0);
+            let v = sign * (GAMMA - KP * 0.02) / (KP * T + KD);
+            assert_eq!(s.coupling, sign * GAMMA);
+            assert!((s.proxy_velocity - v).abs() < 1e-12 && (s.proxy - (0.02 * sign + T * v)).abs() < 1e-15, "{} {}", s.proxy_velocity, s.proxy);
+        }
+    }
+
     /// Switched on at 0.3 rad, observer and proxy start there: holding 0.3 commands nothing.
     #[test]
     fn starts_at_the_measurement() {
