@@ -163,4 +163,28 @@ mod tests {
         let names = controllers.map(|c| c.name());
         assert_eq!(names, ["pid", "psmc", "npsmc", "adrc"]);
     }
+
+    /// Through the enum each variant commands what its own controller commands, step for
+    /// step (20 steps towards 0.2 rad from 0, readings creeping up), and not the neutral 0 a
+    /// missing dispatch would give: each command is non-zero at a 0.2 rad error.
+    #[test]
+    fn each_variant_commands_as_its_own_controller() {
+        fn same<C: Controller>(inner: &C, outer: &JointController) {
+            let (mut si, mut so) = (inner.initial_state(0.0), outer.initial_state(0.0));
+            for k in 0..20 {
+                let (r, y) = (Reference::hold(0.2), 0.005 * k as f64);
+                let u = inner.step(&mut si, &r, y);
+                assert!(u != 0.0, "{} step {k}", outer.name());
+                assert_eq!(outer.step(&mut so, &r, y), u, "{} step {k}", outer.name());
+            }
+        }
+        for c in all() {
+            match &c {
+                JointController::Pid(p) => same(p, &c),
+                JointController::Psmc(p) => same(p, &c),
+                JointController::Npsmc(p) => same(p, &c),
+                JointController::Adrc(p) => same(p, &c),
+            }
+        }
+    }
 }
