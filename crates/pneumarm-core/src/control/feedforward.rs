@@ -251,6 +251,30 @@ mod tests {
         assert!((model.torque_gain(0.0, 2.5e5) - 2e-5).abs() < 1e-15);
     }
 
+    /// Past a side's stroke the torque is not monotone in ΔP and the inverse returns the
+    /// range's end whose torque is nearer. Linear muscles `m = 1e-3 - 8e-3 ε` N/Pa (h = 0),
+    /// pre-contracted 0.1 (m = 2e-4 at θ = 0), r = 0.02 m, L0 = 0.3 m: at θ = 1.5 rad one side
+    /// is contracted 0.1 + 0.02 · 1.5 / 0.3 = 0.2 (m = -6e-4: it pushes nothing, its force
+    /// clamped at 0) and the other 0 (m = 1e-3), so the torque runs from ∓0.02 · 1e-3 · 6e5 =
+    /// ∓12 N m at one end of ΔP = ±3 bar to 0 at the other; -5 or 5 N m is nearer the 0 end,
+    /// -10 or 10 N m the 12 N m one.
+    #[test]
+    fn past_the_stroke_the_nearer_end_is_returned() {
+        let load = JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.0).unwrap();
+        let c = MuscleCoefficients { k11: 1e-3, k21: 8e-3, k31: 0.0, mu: 0.0, k12: 0.0, k22: 0.0, k32: 0.0 };
+        let m = MuscleParams::new(c, 0.3, 0.25, 6e5).unwrap();
+        let model = PairModel::new(AntagonisticJointParams::new(m, 0.02, 0.1, 3e5, 6e5, load).unwrap(), 0.01).unwrap();
+        for angle in [1.5, -1.5] {
+            let t = [model.joint().muscle_torque(angle, 0.0, 6e5), model.joint().muscle_torque(angle, 6e5, 0.0)];
+            // Which end gives the 12 N m: the hand values above, whichever side is the slack one.
+            let (far, far_end, near_end) = if t[0].abs() > t[1].abs() { (t[0], -3e5, 3e5) } else { (t[1], 3e5, -3e5) };
+            assert!((far.abs() - 12.0).abs() < 1e-9, "{angle}: {t:?}");
+            let s = far.signum();
+            assert_eq!(model.pressure_difference(angle, 5.0 * s), near_end, "{angle}");
+            assert_eq!(model.pressure_difference(angle, 10.0 * s), far_end, "{angle}");
+        }
+    }
+
     /// Property: over angles across the stroke and torques across (and beyond) what the
     /// pressure range reaches, the forward model of `joint.rs` at the inverted ΔP gives the
     /// torque back, or, beyond reach, the inverse sits at the range's end nearer it.

@@ -277,4 +277,15 @@ mod tests {
         assert_eq!(ControlOptions::new(None, false, true, None, 0.03, T).unwrap_err().name, "b0_schedule");
         assert_eq!(ControlOptions::new(None, false, false, None, 0.0, T).unwrap_err().name, "valve_lag");
     }
+
+    /// A controller just switched on, options or none, reports b0 unscheduled (ρ = 1: the
+    /// nominal b0) and nothing else yet: no observer input, feed-forward or pressure.
+    #[test]
+    fn a_fresh_state_has_the_nominal_b0() {
+        let model = PairModel::new(elbow(), 0.01).unwrap();
+        for o in [ControlOptions::NONE, ControlOptions::new(Some(model), true, true, None, 0.03, T).unwrap()] {
+            let s = o.initial_state();
+            assert_eq!((s.input_gain_ratio, s.observer_input, s.feedforward, s.pressure_difference), (1.0, 0.0, 0.0, 0.0));
+        }
+    }
 }

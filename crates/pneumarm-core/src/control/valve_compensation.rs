@@ -128,4 +128,10 @@ mod tests {
         let mut x = 0.0;
         assert_eq!(none.lead(&mut x, 1.0), 1.0);
     }
+
+    /// The lead ratio comes back as given.
+    #[test]
+    fn the_ratio_is_kept() {
+        assert_eq!(ValveCompensation::new(0.03, 0.005, 3.0, 1e-3).unwrap().ratio(), 3.0);
+    }
 }
