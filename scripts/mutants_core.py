@@ -77,6 +77,10 @@ EQUIVALENT[SRC + "safety/contact.rs: replace * with / in ContactParams::step"] =
 EQUIVALENT[SRC + "control/npsmc.rs: replace > with >= in symmetric_clamp"] = (
     "at y == limit the branch sets y to limit, the value it already has")
 
+EQUIVALENT[SRC + "actuation/muscle.rs: replace > with >= in MuscleParams::force"] = (
+    "at a force of exactly 0 both return 0 (the mutant the f it computed, 0 or -0, equal to 0 in "
+    "every comparison and sum the models make of it)")
+
 EQUIVALENT[SRC + "control/observer.rs: replace > with >= in LesoParams::with_input_model"] = (
     "a lag of exactly 0 gives 1 - exp(-T/0) = 1 - exp(-inf) = 1, the factor of no lag, either way")
 
@@ -175,7 +179,11 @@ def record(folder: Path) -> dict:
     old_missed = [line for line in MISSED.read_text().splitlines()] if MISSED.exists() else []
     carried_survivors = [n for n in old_missed if chunk_of(n) in carried]
     for chunk, entry in carried.items():
-        per_chunk[chunk] = {**entry, "recorded": entry.get("recorded", previous.get("end_time"))}
+        shard = entry.get("shard")
+        per_chunk[chunk] = {**entry, "recorded": entry.get("recorded", previous.get("end_time")),
+                            # Recorded before these keys: a sample then was a slice (the default).
+                            "sharding": entry.get("sharding", "slice" if shard else None),
+                            "shard_every": entry.get("shard_every", int(shard.split("/")[1]) if shard else None)}
     old_reruns = previous.get("reruns", {})
     reruns.update({n: "CaughtMutant" if v == "caught" else "MissedMutant" for n, v in old_reruns.items()
                    if chunk_of(n) in carried})

@@ -228,4 +228,11 @@ mod tests {
             assert_eq!((e.name, e.max), (name, max));
         }
     }
+
+    /// The settings come back as given.
+    #[test]
+    fn the_settings_are_kept() {
+        let v = ValveParams::new(6e5, 10.0, 0.03, 0.002).unwrap();
+        assert_eq!((v.full_scale_pressure(), v.time_constant(), v.transport_delay()), (6e5, 0.03, 0.002));
+    }
 }
