@@ -675,4 +675,11 @@ mod tests {
         }
         assert_eq!(load.with_inertia(1e12).unwrap_err().name, "inertia");
     }
+
+    /// A load's settings come back as given.
+    #[test]
+    fn a_loads_settings_are_kept() {
+        let l = JointLoad::new(0.05, 2.0, 0.3, 0.4, 0.06).unwrap();
+        assert_eq!((l.inertia(), l.gravity_torque(), l.gravity_angle(), l.coulomb_friction(), l.viscous_friction()), (0.05, 2.0, 0.3, 0.4, 0.06));
+    }
 }
