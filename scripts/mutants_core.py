@@ -163,7 +163,9 @@ def record(folder: Path) -> dict:
         # A chunk cut short still counts what it tested, marked incomplete.
         # shard.txt: "K/N round-robin"; a bare "K/N" is a run before --sharding was given (slice).
         shard, _, sharding = (base / "shard.txt").read_text().strip().partition(" ") if (base / "shard.txt").exists() else (None, "", "")
-        per_chunk[chunk] = {"files": files, "tests": tests, "complete": len(result) == meta["total_mutants"],
+        # An interrupted run has no end time (its total_mutants is then what it had tested).
+        per_chunk[chunk] = {"files": files, "tests": tests,
+                            "complete": len(result) == meta["total_mutants"] and meta.get("end_time") is not None,
                             "shard": shard, "sharding": (sharding or "slice") if shard else None,
                             "shard_every": int(shard.split("/")[1]) if shard else None, **counts(result)}
         first.update(result)

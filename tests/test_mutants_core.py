@@ -81,3 +81,15 @@ def test_a_rerun_names_exactly_the_survivors_left(tmp_path):
     assert m.survivors_left(tmp_path) == sorted([names[0], names[2]])
     outcomes(tmp_path / "rerun-1", [(names[2], "CaughtMutant"), (names[0], "MissedMutant")])
     assert m.survivors_left(tmp_path) == [names[0]]
+
+
+def test_every_survivor_left_has_its_line_in_the_docs():
+    """Each mutant still surviving in the committed run (an equivalent mutant) is named in
+    docs/testing.md, its file and its change on one line, so that the page lists them all."""
+    data = json.loads((ROOT / "results" / "mutants.json").read_text())
+    lines = (ROOT / "docs" / "testing.md").read_text().splitlines()
+    for s in data["still_surviving"]:
+        path, _, rest = s["name"].partition(":")
+        path = path.removeprefix("crates/pneumarm-core/src/")
+        change = rest.split(": ", 1)[1]
+        assert any(f"`{path}`" in line and f"`{change}`" in line for line in lines), s["name"]
