@@ -11,7 +11,7 @@ those (or proptest's other cases) would catch counts as a survivor: the score is
 
 ``python scripts/mutants_core.py`` runs every chunk (``--only NAME ...`` some, ``--list``
 counts their mutants without running them) and records; ``--rerun`` reruns only the
-survivors of each chunk (``cargo mutants --iterate``) once tests are written for them
+survivors of each chunk (named to cargo-mutants one by one, ``--re``) once tests are written for them
 (each rerun's outcomes kept beside the first run's), and ``--record`` only merges the
 folders into ``results/mutants.json`` (the first run's counts, its survivors, the reruns'
 outcome and the score after them; the last run of the chunks not run again kept as
@@ -63,12 +63,31 @@ EQUIVALENT: dict[str, str] = {
         "vent's three comparisons: fall(p, to) at p == to gives max(p - d, to) = p either way; "
         "with l != r and the higher side exactly at safe_pressure both branches leave both "
         "sides where they are; l > r is asked only where l != r",
+    SUP + "replace > with >= in SupervisorParams::step":
+        "the valve model's update, estimate + lag (output - estimate), run at lag exactly 0 (no "
+        "model) adds 0 times a finite difference: the estimate stays what it was, the pressures "
+        "at the start, as without the update",
 }
+
+EQUIVALENT[SRC + "safety/contact.rs: replace * with / in ContactParams::step"] = (
+    "each of the three (the seen reference's step, its lead over the reading, its place at the "
+    "lead) multiplies by ahead, the sign of target - seen, taken where |target - seen| > "
+    "rejoin_step > 0, so exactly 1 or -1: x / 1 = x * 1 and x / -1 = x * -1 exactly")
+
+EQUIVALENT[SRC + "control/npsmc.rs: replace > with >= in symmetric_clamp"] = (
+    "at y == limit the branch sets y to limit, the value it already has")
+
+EQUIVALENT[SRC + "actuation/muscle.rs: replace > with >= in MuscleParams::force"] = (
+    "at a force of exactly 0 both return 0 (the mutant the f it computed, 0 or -0, equal to 0 in "
+    "every comparison and sum the models make of it)")
 
 EQUIVALENT[SRC + "control/observer.rs: replace > with >= in LesoParams::with_input_model"] = (
     "a lag of exactly 0 gives 1 - exp(-T/0) = 1 - exp(-inf) = 1, the factor of no lag, either way")
 
 TIMEOUT_S = 60
+
+#: How a ``--shard`` sample is drawn (cargo-mutants' ``--sharding``).
+SHARDING = "round-robin"
 
 
 def cargo_mutants(chunk: str, folder: Path, *extra: str) -> list[str]:
@@ -142,9 +161,13 @@ def record(folder: Path) -> dict:
         meta = json.loads((kept if kept.exists() else latest).read_text())
         times.append((meta["start_time"], meta["end_time"], meta["cargo_mutants_version"]))
         # A chunk cut short still counts what it tested, marked incomplete.
-        shard = (base / "shard.txt").read_text().strip() if (base / "shard.txt").exists() else None
-        per_chunk[chunk] = {"files": files, "tests": tests, "complete": len(result) == meta["total_mutants"],
-                            "shard": shard, **counts(result)}
+        # shard.txt: "K/N round-robin"; a bare "K/N" is a run before --sharding was given (slice).
+        shard, _, sharding = (base / "shard.txt").read_text().strip().partition(" ") if (base / "shard.txt").exists() else (None, "", "")
+        # An interrupted run has no end time (its total_mutants is then what it had tested).
+        per_chunk[chunk] = {"files": files, "tests": tests,
+                            "complete": len(result) == meta["total_mutants"] and meta.get("end_time") is not None,
+                            "shard": shard, "sharding": (sharding or "slice") if shard else None,
+                            "shard_every": int(shard.split("/")[1]) if shard else None, **counts(result)}
         first.update(result)
         for rerun in sorted(base.glob("rerun-*/outcomes.json"), key=lambda r: int(r.parent.name.split("-")[1])):
             reruns.update({n: v for n, v in outcomes(rerun).items() if v != "NotTested"})
@@ -158,7 +181,11 @@ def record(folder: Path) -> dict:
     old_missed = [line for line in MISSED.read_text().splitlines()] if MISSED.exists() else []
     carried_survivors = [n for n in old_missed if chunk_of(n) in carried]
     for chunk, entry in carried.items():
-        per_chunk[chunk] = {**entry, "recorded": entry.get("recorded", previous.get("end_time"))}
+        shard = entry.get("shard")
+        per_chunk[chunk] = {**entry, "recorded": entry.get("recorded", previous.get("end_time")),
+                            # Recorded before these keys: a sample then was a slice (the default).
+                            "sharding": entry.get("sharding", "slice" if shard else None),
+                            "shard_every": entry.get("shard_every", int(shard.split("/")[1]) if shard else None)}
     old_reruns = previous.get("reruns", {})
     reruns.update({n: "CaughtMutant" if v == "caught" else "MissedMutant" for n, v in old_reruns.items()
                    if chunk_of(n) in carried})
@@ -201,6 +228,22 @@ def record(folder: Path) -> dict:
     return data
 
 
+def survivors_left(base: Path) -> list[str]:
+    """The first run's survivors in the chunk folder ``base`` not caught by a rerun since.
+
+    They are named to cargo-mutants one by one rather than with ``--iterate``, which skips
+    only the mutants caught before: after a ``--shard`` sample it would test every mutant
+    the sample left out."""
+    first = outcomes(base / "first" / "outcomes.json")
+    caught = {n for r in base.glob("rerun-*/outcomes.json") for n, v in outcomes(r).items() if v == "CaughtMutant"}
+    return sorted(n for n, v in first.items() if v in ("MissedMutant", "Timeout") and n not in caught)
+
+
+def regex_escape(name: str) -> str:
+    """``name`` as a literal for the Rust regex crate (``--re``): its metacharacters escaped."""
+    return re.sub(r"([\\.+*?()|\[\]{}^$])", r"\\\1", name)
+
+
 def shard(text: str) -> str:
     """``K/N`` with 0 <= K < N, as cargo-mutants' ``--shard`` takes it."""
     k, _, n = text.partition("/")
@@ -213,10 +256,11 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--list", action="store_true", help="count each chunk's mutants, run nothing")
     parser.add_argument("--only", nargs="+", metavar="CHUNK", choices=list(CHUNKS), help="only these chunks")
-    parser.add_argument("--rerun", action="store_true", help="rerun only each chunk's survivors (cargo mutants --iterate)")
+    parser.add_argument("--rerun", action="store_true", help="rerun only each chunk's survivors (cargo mutants --re NAME ...)")
     parser.add_argument("--shard", metavar="K/N", type=shard,
-                        help="test only every N-th mutant of each chunk, from the K-th (cargo mutants --shard): "
-                             "a sample whose score estimates the chunk's, recorded as such")
+                        help="test only every N-th mutant of each chunk, from the K-th (cargo mutants --shard "
+                             "--sharding round-robin): a sample over all the chunk's files whose score estimates "
+                             "the chunk's, recorded as such")
     parser.add_argument("--record", action="store_true", help="only merge the chunk folders into results/")
     parser.add_argument("--jobs", type=int, default=1, help="cargo-mutants jobs (default: 1)")
     parser.add_argument("--dir", type=Path, default=ROOT / "target" / "mutants", help="the chunks' folders (default: target/mutants)")
@@ -234,7 +278,11 @@ def main() -> int:
         # Never two builds on one target dir: cargo names the crate's artefacts alike from every
         # copy of the tree, so one job would test the other's mutant. With --jobs > 1 each of
         # cargo-mutants' copies keeps its own target/ (its dependencies built once per copy).
-        env = {**os.environ, "PROPTEST_CASES": "64"}
+        # No failure persistence: cargo-mutants tests every mutant in one copy of the tree, so
+        # a case proptest saved for one mutant (proptest-regressions/) would be replayed against
+        # every later one, and a saved case that fails on any code (a property test's input the
+        # settings refuse, reached by shrinking) would "catch" them all.
+        env = {**os.environ, "PROPTEST_CASES": "64", "PROPTEST_DISABLE_FAILURE_PERSISTENCE": "1"}
         env.pop("CARGO_TARGET_DIR", None)
         if args.jobs == 1:
             env["CARGO_TARGET_DIR"] = str(args.dir / "target")
@@ -243,16 +291,23 @@ def main() -> int:
             extra = ["--timeout", str(TIMEOUT_S), "-j", str(args.jobs), "--baseline", baseline]
             shard_file = args.dir / chunk / "shard.txt"
             if args.shard and not args.rerun:
-                extra += ["--shard", args.shard]
+                # Round-robin: mutant i on shard i % N, a sample spread over every file of the
+                # chunk (cargo-mutants' default, slice, gives shard 0 the first N-th of the
+                # list: the first file or two only).
+                extra += ["--shard", args.shard, "--sharding", SHARDING]
                 shard_file.parent.mkdir(parents=True, exist_ok=True)
-                shard_file.write_text(args.shard + "\n")
+                shard_file.write_text(f"{args.shard} {SHARDING}\n")
             elif not args.rerun:
                 shard_file.unlink(missing_ok=True)
             if args.rerun:
                 kept = args.dir / chunk / "first"
                 if not kept.exists():
                     shutil.copytree(args.dir / chunk / "mutants.out", kept)
-                extra.append("--iterate")
+                left = survivors_left(args.dir / chunk)
+                if not left:
+                    print(f"mutants_core: {chunk}: no survivor left", flush=True)
+                    continue
+                extra += [a for n in left for a in ("--re", f"^{regex_escape(n)}$")]
             print(f"mutants_core: {chunk}", flush=True)
             (args.dir / chunk).mkdir(parents=True, exist_ok=True)  # cargo-mutants makes only the last level
             subprocess.run(["nice", "-n", "10", *cargo_mutants(chunk, args.dir, *extra)], cwd=ROOT, env=env)
