@@ -52,7 +52,7 @@
 #define PA_MAX_TIME_STEP 1.0
 
 // Size of [`PaSupervisor`] in 64-bit words. Part of the ABI.
-#define PA_SUPERVISOR_WORDS 64
+#define PA_SUPERVISOR_WORDS 80
 
 // [`PaSafetyConfig::action`]: block both muscles at their pressures.
 #define PA_SAFE_ACTION_HOLD 0
@@ -111,6 +111,11 @@
 // Reason: a pressure gauge stayed outside its band around the valve model's prediction (the
 // arm loop's pressure check; a C caller's supervisor has no gauges and never reports it).
 #define PA_REASON_PRESSURE 12
+
+// Reason: the joint did not do what the applied command should make it do (the model-
+// consistency monitor on the controller's disturbance estimate; not enabled through the C
+// API's settings, so a C caller's supervisor never reports it).
+#define PA_REASON_CONSISTENCY 13
 
 // [`PaSupervisorStatus::actuator`]: a muscle pair's supervisor.
 #define PA_ACTUATOR_PAIR 0
@@ -777,7 +782,7 @@ PaStatus pa_supervisor_status(const struct PaSupervisor *supervisor,
 const char *pa_mode_name(uint32_t mode);
 
 // A static, NUL-terminated name for a `PA_REASON_*` value (`"ramp_done"`, ...,
-// `"pressure"`, as the core's logs spell them; `"unknown"` otherwise).
+// `"pressure"`, `"consistency"`, as the core's logs spell them; `"unknown"` otherwise).
 const char *pa_reason_name(uint32_t reason);
 
 // A heap-allocated, uninitialised [`PaSupervisor`] for hosts that cannot declare C

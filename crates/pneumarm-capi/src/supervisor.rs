@@ -27,7 +27,7 @@ use pneumarm_core::safety::supervisor::{
 };
 
 /// Size of [`PaSupervisor`] in 64-bit words. Part of the ABI.
-pub const PA_SUPERVISOR_WORDS: usize = 64;
+pub const PA_SUPERVISOR_WORDS: usize = 80;
 
 /// [`PaSafetyConfig::action`]: block both muscles at their pressures.
 pub const PA_SAFE_ACTION_HOLD: u32 = 0;
@@ -70,6 +70,10 @@ pub const PA_REASON_WATCHDOG: u32 = 11;
 /// Reason: a pressure gauge stayed outside its band around the valve model's prediction (the
 /// arm loop's pressure check; a C caller's supervisor has no gauges and never reports it).
 pub const PA_REASON_PRESSURE: u32 = 12;
+/// Reason: the joint did not do what the applied command should make it do (the model-
+/// consistency monitor on the controller's disturbance estimate; not enabled through the C
+/// API's settings, so a C caller's supervisor never reports it).
+pub const PA_REASON_CONSISTENCY: u32 = 13;
 
 const _: () = {
     assert!(Mode::Starting as u32 == PA_MODE_STARTING && Mode::Running as u32 == PA_MODE_RUNNING);
@@ -80,7 +84,7 @@ const _: () = {
     assert!(Reason::OutOfRange as u32 == PA_REASON_OUT_OF_RANGE && Reason::Jump as u32 == PA_REASON_JUMP);
     assert!(Reason::Frozen as u32 == PA_REASON_FROZEN && Reason::AngleLimit as u32 == PA_REASON_ANGLE_LIMIT);
     assert!(Reason::VelocityLimit as u32 == PA_REASON_VELOCITY_LIMIT && Reason::Watchdog as u32 == PA_REASON_WATCHDOG);
-    assert!(Reason::Pressure as u32 == PA_REASON_PRESSURE);
+    assert!(Reason::Pressure as u32 == PA_REASON_PRESSURE && Reason::Consistency as u32 == PA_REASON_CONSISTENCY);
 };
 
 /// Storage for one joint's supervisor, owned by the caller; contents private, filled by
@@ -170,7 +174,7 @@ struct SupervisorSlot {
 }
 
 impl Slot for SupervisorSlot {
-    const MAGIC: u64 = 0x5041_5355_5056_0002; // "PASUPV" and layout 2 (the contact reaction)
+    const MAGIC: u64 = 0x5041_5355_5056_0003; // "PASUPV" and layout 3 (the consistency monitor, the controlled stop)
     const WHAT: &'static str = "supervisor";
     const INIT: &'static str = "pa_supervisor_init_pma or pa_supervisor_init_motor";
 }
@@ -499,7 +503,7 @@ pub extern "C" fn pa_mode_name(mode: u32) -> *const c_char {
 }
 
 /// A static, NUL-terminated name for a `PA_REASON_*` value (`"ramp_done"`, ...,
-/// `"pressure"`, as the core's logs spell them; `"unknown"` otherwise).
+/// `"pressure"`, `"consistency"`, as the core's logs spell them; `"unknown"` otherwise).
 #[no_mangle]
 pub extern "C" fn pa_reason_name(reason: u32) -> *const c_char {
     let name = match reason {
@@ -516,6 +520,7 @@ pub extern "C" fn pa_reason_name(reason: u32) -> *const c_char {
         PA_REASON_VELOCITY_LIMIT => "velocity_limit\0",
         PA_REASON_WATCHDOG => "watchdog\0",
         PA_REASON_PRESSURE => "pressure\0",
+        PA_REASON_CONSISTENCY => "consistency\0",
         _ => "unknown\0",
     };
     name.as_ptr().cast()

@@ -3,3 +3,4 @@
 pub mod supervisor;
 pub mod pressure_check;
 pub mod contact;
+pub mod consistency;

@@ -62,6 +62,7 @@ use crate::actuation::joint::AntagonisticJointParams;
 use crate::actuation::motor::MotorJointParams;
 use crate::control::controller::{Controller, OutputLimits, Reference};
 use crate::error::{check, finite, ParamError};
+use crate::safety::consistency::{ConsistencyConfig, ConsistencyParams, ConsistencyState};
 use crate::safety::contact::{ContactConfig, ContactParams, ContactState};
 
 /// What a stopped joint does.
@@ -134,10 +135,15 @@ pub enum Reason {
     /// A pressure gauge stayed outside its band around the valve model's prediction
     /// ([`crate::safety::pressure_check`]: a fallen supply, a stuck valve, a burst muscle).
     Pressure,
+    /// The joint did not do what the applied command should make it do: its observer's
+    /// disturbance estimate left its baseline by more than the model explains
+    /// ([`crate::safety::consistency`]: a burst muscle, a broken rope, a stuck valve, a held
+    /// joint).
+    Consistency,
 }
 
 impl Reason {
-    /// 0 to 12 in the order of the declaration, for logs.
+    /// 0 to 13 in the order of the declaration, for logs.
     pub fn code(self) -> u8 {
         self as u8
     }
@@ -158,6 +164,7 @@ impl Reason {
             Reason::VelocityLimit => "velocity_limit",
             Reason::Watchdog => "watchdog",
             Reason::Pressure => "pressure",
+            Reason::Consistency => "consistency",
         }
     }
 }
@@ -273,6 +280,10 @@ pub struct SupervisorParams {
     lag: f64,
     /// The contact reaction ([`with_contact_reaction`](Self::with_contact_reaction)), if any.
     contact: Option<ContactParams>,
+    /// The model-consistency monitor ([`with_consistency_monitor`](Self::with_consistency_monitor)), if any.
+    consistency: Option<ConsistencyParams>,
+    /// Periods of the controlled stop ([`with_controlled_stop`](Self::with_controlled_stop)); 0: none.
+    controlled_stop: u32,
 }
 
 /// One joint's supervisor data (the caller owns it).
@@ -295,6 +306,14 @@ pub struct SupervisorState {
     pub estimate: [f64; 2],
     /// The contact reaction's state (untouched without one).
     pub contact: ContactState,
+    /// The model-consistency monitor's state (untouched without one).
+    pub consistency: ConsistencyState,
+    /// Periods of the controlled stop still to run (the loop holding `stop_angle`).
+    pub stopping: u32,
+    /// The angle a controlled stop holds, rad: the last good reading at the stop.
+    pub stop_angle: f64,
+    inconsistent: bool,
+    acting: bool,
     last_good: f64,
     has_good: bool,
     periods_since_good: u32,
@@ -378,6 +397,8 @@ impl SupervisorParams {
             period,
             lag: 0.0,
             contact: None,
+            consistency: None,
+            controlled_stop: 0,
         })
     }
 
@@ -410,6 +431,45 @@ impl SupervisorParams {
     /// The contact reaction, if any.
     pub fn contact_reaction(&self) -> Option<&ContactParams> {
         self.contact.as_ref()
+    }
+
+    /// This supervisor with the model-consistency monitor of `config`
+    /// ([`crate::safety::consistency`]), U the actuator's largest command (|ΔP| or |V|): while
+    /// running, a controller's disturbance estimate F̂ that leaves its slow baseline by more
+    /// than `threshold · b · U` for the persistence stops the joint (reason [`Reason::Consistency`], the period after). A
+    /// controller without an observer (no F̂ in its [`Terms`](crate::control::controller::Terms))
+    /// is not monitored. Beyond the paper, and an option (`[safety] consistency_monitor`).
+    pub fn with_consistency_monitor(self, config: &ConsistencyConfig) -> Result<Self, ParamError> {
+        let range = match self.output {
+            Output::Pma { range, .. } | Output::Motor { range } => range,
+        };
+        let most = (-range.min()).max(range.max());
+        Ok(SupervisorParams { consistency: Some(ConsistencyParams::new(config, most, self.period)?), ..self })
+    }
+
+    /// The model-consistency monitor, if any.
+    pub fn consistency_monitor(&self) -> Option<&ConsistencyParams> {
+        self.consistency.as_ref()
+    }
+
+    /// This supervisor with a controlled stop of `duration` (s, in [0, 3600]; 0: none, the
+    /// default): a stop whose fault leaves the encoder and the loop's timing trustworthy (the
+    /// consistency monitor, the pressure check, a commanded stop, another joint's stop) first
+    /// runs the joint's own controller for `duration` on a frozen reference, the last good
+    /// angle (IEC 60204-1 stop category 1: stop with power, then remove it), its command
+    /// limited as while running; then the safe action from there. A joint whose fault leaves
+    /// one side pulling (a stuck-open valve, a burst muscle) is thus held by its loop instead
+    /// of being vented into its hard stop; a `duration` as long as the hour holds it until a
+    /// reset (category 2). A bad reading during the controlled stop ends it at once. Beyond
+    /// the paper, and an option (`[safety] controlled_stop_time`).
+    pub fn with_controlled_stop(self, duration: f64) -> Result<Self, ParamError> {
+        let d = check("controlled_stop_time", duration, 0.0, 3600.0, false, false)?;
+        Ok(SupervisorParams { controlled_stop: libm::round(d / self.period) as u32, ..self })
+    }
+
+    /// Periods of the controlled stop (0: none).
+    pub fn controlled_stop_periods(&self) -> u32 {
+        self.controlled_stop
     }
 
     /// The supervisor of an antagonistic pair: pressures within `[0, cap]` of each muscle
@@ -479,6 +539,11 @@ impl SupervisorParams {
             transitions: 0,
             estimate: output,
             contact: ContactState::default(),
+            consistency: ConsistencyState::default(),
+            stopping: 0,
+            stop_angle: 0.0,
+            inconsistent: false,
+            acting: false,
             last_good: 0.0,
             has_good: false,
             periods_since_good: 0,
@@ -513,6 +578,10 @@ impl SupervisorParams {
 
     fn enter(&self, s: &mut SupervisorState, to: Mode, reason: Reason, time: f64) {
         s.last_transition = Some(Transition { from: s.mode, to, reason, time });
+        if to == Mode::SafeStop {
+            s.acting = false;
+            s.stopping = 0;
+        }
         s.transitions = s.transitions.wrapping_add(1);
         s.mode = to;
     }
@@ -543,6 +612,9 @@ impl SupervisorParams {
         s.stop_requested = false;
         s.reported = None;
         s.contact.clear();
+        s.consistency.clear();
+        s.inconsistent = false;
+        s.stopping = 0;
     }
 
     /// The fault of this step that stops the joint, if any (plausibility of `y` aside).
@@ -554,6 +626,9 @@ impl SupervisorParams {
         }
         if let Some(reason) = s.reported {
             return Some(reason);
+        }
+        if s.inconsistent {
+            return Some(Reason::Consistency);
         }
         if arm_stop {
             return Some(Reason::ArmStop);
@@ -598,6 +673,26 @@ impl SupervisorParams {
         }
     }
 
+    /// The controller's command `u` plus `offset` (the contact reaction's), saturated to the
+    /// actuator's range and slew-limited, sent; the controller told what was applied
+    /// (anti-windup: a muscle's cap may have cut one side of the pair).
+    #[inline]
+    fn apply<C: Controller>(&self, s: &mut SupervisorState, controller: &C, controller_state: &mut C::State, u: f64, offset: f64) {
+        let (range, bias, caps) = match self.output {
+            Output::Pma { bias, caps, range } => (range, bias, caps),
+            Output::Motor { range } => (range, 0.0, [0.0; 2]),
+        };
+        let u = approach(s.command, range.saturate(if offset != 0.0 { u + offset } else { u }), self.slew_step);
+        s.command = u;
+        s.output = match self.output {
+            Output::Pma { .. } => [(bias + u).clamp(0.0, caps[0]), (bias - u).clamp(0.0, caps[1])],
+            Output::Motor { .. } => [u, 0.0],
+        };
+        let capped = matches!(self.output, Output::Pma { .. }) && s.output != [bias + u, bias - u];
+        let applied = if capped { self.command_of(&s.output) } else { u };
+        controller.applied(controller_state, if offset != 0.0 { applied - offset } else { applied });
+    }
+
     /// One control period at `time` (s): checks `measurement` (rad) and the timing, steps
     /// `controller` if the mode lets it, and returns what reaches the actuator: always finite,
     /// within the actuator's range, and never more than the slew rate times T from the last
@@ -617,10 +712,15 @@ impl SupervisorParams {
     ) -> ActuatorCommand {
         let y = measurement;
         let fault = implausible(&self.config, s, y);
-        let was_stopped = s.mode == Mode::SafeStop;
         if s.mode != Mode::SafeStop {
             if let Some(reason) = self.stop_reason(s, reference, y, fault.is_none(), time, arm_stop) {
+                // A controlled stop needs a loop it can trust: a good reading, on time, from
+                // a controller that was running.
+                let trusted = matches!(reason, Reason::Consistency | Reason::Pressure | Reason::Commanded | Reason::ArmStop);
+                let stopping = if trusted && fault.is_none() && s.mode == Mode::Running { self.controlled_stop } else { 0 };
                 self.enter(s, Mode::SafeStop, reason, time);
+                s.stopping = stopping;
+                s.stop_angle = y;
             } else if let Some(reason) = fault {
                 if s.bad >= self.config.hold_periods {
                     self.enter(s, Mode::SafeStop, reason, time);
@@ -634,6 +734,7 @@ impl SupervisorParams {
                 if s.restart_controller {
                     *controller_state = controller.initial_state(y);
                     s.restart_controller = false;
+                    s.consistency.clear();
                 }
             }
         }
@@ -662,6 +763,7 @@ impl SupervisorParams {
                         let seen = c.step(&mut s.contact, reference, y, s.command);
                         if seen.trip {
                             *controller_state = controller.initial_state(y);
+                            s.consistency.clear();
                         }
                         let u = controller.step(controller_state, &seen.reference, y);
                         if seen.trip {
@@ -670,21 +772,12 @@ impl SupervisorParams {
                         (u, s.contact.offset)
                     }
                 };
-                let (range, bias, caps) = match self.output {
-                    Output::Pma { bias, caps, range } => (range, bias, caps),
-                    Output::Motor { range } => (range, 0.0, [0.0; 2]),
-                };
-                let u = approach(s.command, range.saturate(if offset != 0.0 { u + offset } else { u }), self.slew_step);
-                s.command = u;
-                s.output = match self.output {
-                    Output::Pma { .. } => [(bias + u).clamp(0.0, caps[0]), (bias - u).clamp(0.0, caps[1])],
-                    Output::Motor { .. } => [u, 0.0],
-                };
-                // Anti-windup: the controller learns what its actuator got (a muscle's cap
-                // may have cut one side of the pair).
-                let capped = matches!(self.output, Output::Pma { .. }) && s.output != [bias + u, bias - u];
-                let applied = if capped { self.command_of(&s.output) } else { u };
-                controller.applied(controller_state, if offset != 0.0 { applied - offset } else { applied });
+                self.apply(s, controller, controller_state, u, offset);
+                if let Some(m) = &self.consistency {
+                    if let Some(d) = controller.terms(controller_state).disturbance {
+                        s.inconsistent |= m.check(&mut s.consistency, d);
+                    }
+                }
             }
             Mode::Holding => {}
             Mode::Starting => {
@@ -694,13 +787,21 @@ impl SupervisorParams {
                 }
                 s.command = self.command_of(&s.output);
             }
+            Mode::SafeStop if s.stopping > 0 && fault.is_none() => {
+                // The controlled stop: the joint's own loop holds the angle of the stop.
+                s.stopping -= 1;
+                let u = controller.step(controller_state, &Reference::hold(s.stop_angle), y);
+                self.apply(s, controller, controller_state, u, 0.0);
+            }
             Mode::SafeStop => {
-                if !was_stopped && self.lag > 0.0 {
+                s.stopping = 0;
+                if !s.acting && self.lag > 0.0 {
                     // The stop starts where the muscles are, not where they were sent.
                     if let Output::Pma { caps, .. } = self.output {
                         s.output = core::array::from_fn(|i| approach(s.output[i], s.estimate[i].clamp(0.0, caps[i]), self.slew_step));
                     }
                 }
+                s.acting = true;
                 s.output = self.safe_output(s);
                 s.command = self.command_of(&s.output);
             }
@@ -1449,5 +1550,187 @@ mod tests {
         assert_eq!((s.mode, cs.steps), (Mode::Starting, 0));
         p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.1, T, false);
         assert_eq!((s.mode, cs), (Mode::Running, ProbeState { steps: 1, start: 0.25 }));
+    }
+
+    /// A controller with a disturbance estimate the test sets (`d`), returning
+    /// `gain · (reference - measurement)`; it counts its steps and keeps the last reference.
+    #[derive(Debug, Clone, Copy)]
+    struct Observed {
+        gain: f64,
+        limits: OutputLimits,
+    }
+
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct ObservedState {
+        steps: u32,
+        d: f64,
+        seen: f64,
+    }
+
+    impl Controller for Observed {
+        type State = ObservedState;
+        fn initial_state(&self, _: f64) -> ObservedState {
+            ObservedState { steps: 0, d: 0.0, seen: f64::NAN }
+        }
+        fn step(&self, s: &mut ObservedState, r: &Reference, y: f64) -> f64 {
+            s.steps += 1;
+            s.seen = r.position;
+            self.limits.saturate(self.gain * (r.position - y))
+        }
+        fn terms(&self, s: &ObservedState) -> Terms {
+            Terms { disturbance: Some(s.d), ..Terms::default() }
+        }
+        fn limits(&self) -> &OutputLimits {
+            &self.limits
+        }
+    }
+
+    /// b = 0.005 rad/s² per Pa, U = 3e5 Pa, threshold 0.2: the limit is 300 rad/s²;
+    /// persistence 30 ms, 30 periods; baseline τ = 1 s.
+    fn monitor() -> ConsistencyConfig {
+        ConsistencyConfig { input_gain: 0.005, threshold: 0.2, persistence: 0.03, time_constant: 1.0 }
+    }
+
+    /// F̂ at -200 rad/s² (the load) for 100 periods, then -800 (600 beyond the baseline,
+    /// twice the limit, decaying by under 3 % over the persistence): the monitor's 30th
+    /// period beyond the limit is the step's 30th (period 129), and the supervisor enters
+    /// SafeStop (reason consistency) in the next one, 130; vent from then on.
+    #[test]
+    fn an_inconsistent_joint_stops_after_exactly_the_persistence() {
+        let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap();
+        let c = Observed { gain: 0.0, limits: OutputLimits::symmetric(3e5).unwrap() };
+        let mut s = p.initial_state([3e5, 3e5]);
+        let mut cs = c.initial_state(0.0);
+        for k in 0..200 {
+            cs.d = if k < 100 { -200.0 } else { -800.0 };
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, k as f64 * T, false);
+            let expected = if k <= 129 { Mode::Running } else { Mode::SafeStop };
+            assert_eq!(s.mode, expected, "period {k}");
+        }
+        let t = s.last_transition.unwrap();
+        assert_eq!((t.from, t.to, t.reason, t.time), (Mode::Running, Mode::SafeStop, Reason::Consistency, 130.0 * T));
+        assert_eq!(Reason::Consistency.name(), "consistency");
+        assert_eq!(Reason::Consistency.code(), 13);
+        // A reset forgets it: the soft start from the vented pressures, no stop.
+        p.reset(&mut s, 0.2);
+        assert_eq!(s.consistency, ConsistencyState::default());
+        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.201, false);
+        assert_eq!(s.mode, Mode::Starting);
+    }
+
+    /// The same step of F̂ below the limit (a residual of 290), or a controller without an
+    /// estimate (the probe: PID, PSMC), never stops the joint.
+    #[test]
+    fn a_consistent_joint_or_one_without_an_observer_runs_on() {
+        let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap();
+        let c = Observed { gain: 0.0, limits: OutputLimits::symmetric(3e5).unwrap() };
+        let mut s = p.initial_state([3e5, 3e5]);
+        let mut cs = c.initial_state(0.0);
+        for k in 0..2000 {
+            cs.d = if k < 100 { -200.0 } else { -490.0 };
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, k as f64 * T, false);
+        }
+        assert_eq!(s.mode, Mode::Running);
+        let (mut s, mut ps) = running(&p);
+        let out = run(&p, &mut s, &probe(1e5, 3e5), &mut ps, &Reference::hold(0.0), 2000, T, |_| 0.0);
+        assert_eq!((s.mode, out), (Mode::Running, ActuatorCommand::Pressures([3e5, 3e5])));
+    }
+
+    /// A controlled stop of 10 ms after an inconsistency: for 10 periods the controller runs
+    /// on the stop's angle (0.1 rad: the probe's command `1e5 · (0.1 - y)` reaches the pair,
+    /// here with y = 0.05: ΔP = 5e3 Pa), never on the true reference (0.3 rad); then the vent
+    /// (a ΔP of 5e3 Pa leaves at 100 Pa a period), the controller no longer stepped.
+    #[test]
+    fn a_controlled_stop_holds_the_angle_with_the_loop_then_vents() {
+        let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap().with_controlled_stop(0.01).unwrap();
+        assert_eq!(p.controlled_stop_periods(), 10);
+        let c = Observed { gain: 1e5, limits: OutputLimits::symmetric(3e5).unwrap() };
+        let mut s = p.initial_state([3e5, 3e5]);
+        let mut cs = c.initial_state(0.0);
+        let r = Reference::hold(0.3);
+        // Running at 0.1 rad with F̂ far beyond its baseline from period 1: stopped at 31.
+        for k in 0..=31 {
+            cs.d = if k == 0 { 0.0 } else { 1e4 };
+            p.step(&mut s, &c, &mut cs, &r, 0.1, k as f64 * T, false);
+        }
+        assert_eq!((s.mode, s.last_transition.unwrap().reason), (Mode::SafeStop, Reason::Consistency));
+        assert_eq!((s.stop_angle, cs.seen, s.command), (0.1, 0.1, 0.0));
+        let steps = cs.steps;
+        for k in 32..41 {
+            p.step(&mut s, &c, &mut cs, &r, 0.05, k as f64 * T, false);
+            assert_eq!((cs.seen, s.output), (0.1, [3.05e5, 2.95e5]), "period {k}");
+        }
+        assert_eq!(cs.steps, steps + 9);
+        p.step(&mut s, &c, &mut cs, &r, 0.05, 41.0 * T, false);
+        assert_eq!((cs.steps, s.output), (steps + 9, [3.049e5, 2.95e5]));
+        assert_eq!(s.mode, Mode::SafeStop);
+    }
+
+    /// A bad reading during the controlled stop ends it at once (the vent starts in that
+    /// period), and a stop the loop cannot be trusted for (the watchdog, the encoder) has no
+    /// controlled stop.
+    #[test]
+    fn a_controlled_stop_needs_a_trustworthy_loop() {
+        let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap().with_controlled_stop(0.05).unwrap();
+        let c = Observed { gain: 1e5, limits: OutputLimits::symmetric(3e5).unwrap() };
+        let r = Reference::hold(0.3);
+        // Commanded at 0.1 rad: controlled (ΔP = 1e5 · (0.1 - 0.05)), then a NaN: vent.
+        let mut s = p.initial_state([3e5, 3e5]);
+        let mut cs = c.initial_state(0.0);
+        p.step(&mut s, &c, &mut cs, &r, 0.1, 0.0, false);
+        p.request_stop(&mut s);
+        p.step(&mut s, &c, &mut cs, &r, 0.1, T, false);
+        assert_eq!((s.mode, s.stopping), (Mode::SafeStop, 49));
+        p.step(&mut s, &c, &mut cs, &r, 0.05, 2.0 * T, false);
+        assert_eq!(s.output, [3.05e5, 2.95e5]);
+        p.step(&mut s, &c, &mut cs, &r, f64::NAN, 3.0 * T, false);
+        assert_eq!((s.stopping, s.output), (0, [3.049e5, 2.95e5]));
+        // A late period: the vent at once, the controller not stepped.
+        let mut s = p.initial_state([3e5, 3e5]);
+        let mut cs = c.initial_state(0.0);
+        p.step(&mut s, &c, &mut cs, &r, 0.25, 0.0, false);
+        p.step(&mut s, &c, &mut cs, &r, 0.25, 0.1, false);
+        assert_eq!((s.mode, s.last_transition.unwrap().reason, s.stopping, cs.steps), (Mode::SafeStop, Reason::Watchdog, 0, 1));
+        assert_eq!(s.output, [3.049e5, 2.95e5]);
+        // Settings: a negative or over-long duration is refused with its name.
+        assert_eq!(sup(&config()).with_controlled_stop(-1.0).unwrap_err().name, "controlled_stop_time");
+        assert_eq!(sup(&config()).with_controlled_stop(3601.0).unwrap_err().name, "controlled_stop_time");
+        assert_eq!(sup(&config()).with_consistency_monitor(&ConsistencyConfig { threshold: 0.0, ..monitor() }).unwrap_err().name, "consistency_threshold");
+    }
+
+    proptest! {
+        /// Any readings with an NPSMC (its F̂ is what the monitor reads), a monitor tight
+        /// enough to trip and any controlled stop: every command stays finite, within the
+        /// pair's range and slew-limited, and SafeStop once entered stays.
+        #[test]
+        fn with_the_monitor_and_a_controlled_stop_commands_stay_bounded(
+            ys in prop::collection::vec(measurement(), 1..300),
+            stop in 0.0f64..0.2,
+            threshold in 1e-3f64..1.0,
+            vent in any::<bool>(),
+        ) {
+            use crate::control::npsmc::NpsmcParams;
+            use crate::control::observer::LesoParams;
+            let cfg = SafetyConfig { pressure_slew_rate: 1e8, action: if vent { SafeAction::Vent } else { SafeAction::Hold }, ..config() };
+            let m = ConsistencyConfig { threshold, persistence: 3.0 * T, ..monitor() };
+            let p = sup(&cfg).with_consistency_monitor(&m).unwrap().with_controlled_stop(stop).unwrap();
+            let limits = OutputLimits::symmetric(3e5).unwrap();
+            let npsmc = NpsmcParams::new(900.0, 60.0, 20.0, 20.0, LesoParams::new(300.0, 30.0, T).unwrap(), limits).unwrap();
+            let mut s = p.initial_state([3e5, 3e5]);
+            let mut cs = Controller::initial_state(&npsmc, 0.0);
+            let mut prev = s.output;
+            let mut stopped = false;
+            for (k, y) in ys.iter().enumerate() {
+                let out = p.step(&mut s, &npsmc, &mut cs, &Reference::hold(0.3), *y, k as f64 * T, false);
+                let ActuatorCommand::Pressures(v) = out else { panic!("a pair") };
+                for i in 0..2 {
+                    prop_assert!(v[i].is_finite() && v[i] >= 0.0 && v[i] <= 6e5);
+                    prop_assert!((v[i] - prev[i]).abs() <= 1e8 * T * (1.0 + 1e-12), "period {}: {:?} after {:?}", k, v, prev);
+                }
+                prop_assert!(!(stopped && s.mode != Mode::SafeStop));
+                stopped |= s.mode == Mode::SafeStop;
+                prev = v;
+            }
+        }
     }
 }
