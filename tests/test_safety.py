@@ -76,6 +76,11 @@ def test_the_description_types_the_safety_table(desc):
     ("safety.contact_lead=-0.1", "[safety] contact_lead"),
     ("safety.contact_rejoin_rate=0.0", "[safety] contact_rejoin_rate"),
     ("safety.contact_release_time=100.0", "[safety] contact_release_time"),
+    ("safety.consistency_monitor=1", "[safety] consistency_monitor"),
+    ("safety.consistency_threshold=0.0", "[safety] consistency_threshold"),
+    ("safety.consistency_persistence=1.0e-4", "[safety] consistency_persistence"),
+    ("safety.consistency_time_constant=4000.0", "[safety] consistency_time_constant"),
+    ("safety.controlled_stop_time=-1.0", "[safety] controlled_stop_time"),
 ])
 def test_bad_safety_settings_are_one_line_exit_2(override, message):
     p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "describe", "--set", override],

@@ -428,7 +428,20 @@ def supervisor(desc: Description, joint_name: str) -> Supervisor:
                           vent_rate=s.vent_rate, safe_pressure=s.safe_pressure, soft_start_time=s.soft_start_time,
                           jump_limit=s.jump_limit, frozen_periods=s.frozen_periods,
                           frozen_velocity=s.frozen_velocity, hold_periods=s.hold_periods,
-                          encoder_range=s.encoder_range, contact=contact_reaction(desc))
+                          encoder_range=s.encoder_range, contact=contact_reaction(desc),
+                          consistency=consistency_monitor(desc, joint_name), controlled_stop=s.controlled_stop_time)
+
+
+def consistency_monitor(desc: Description, joint_name: str) -> tuple[float, float, float, float] | None:
+    """``[safety] consistency_*`` as the core's monitor of joint ``joint_name`` (the model's
+    input gain b at the reference pose in the arm, :func:`nominal_input_gain`, rad/s² per Pa or
+    V; threshold, a fraction of b U; persistence s; baseline time constant s), or None when
+    off."""
+    s = desc.safety
+    if not s.consistency_monitor:
+        return None
+    return (float(nominal_input_gain(desc, joint_name, coupled=True)), s.consistency_threshold,
+            s.consistency_persistence, s.consistency_time_constant)
 
 
 def contact_reaction(desc: Description) -> tuple[float, float, float, float, float, float] | None:

@@ -88,13 +88,22 @@ def plant_spec(desc: Description, arm=None) -> list[dict]:
 
 def safety_spec(desc: Description) -> dict:
     """``[safety]`` as the core's ``SafetyConfig`` (the watchdog as a time), with ``contact``
-    (the contact reaction's settings) only when ``contact_reaction`` is on."""
+    (the contact reaction's settings) only when ``contact_reaction`` is on, ``consistency`` (the
+    monitor's, with each joint's model input gain) only when ``consistency_monitor`` is on."""
     s = desc.safety
+    monitors = [models.consistency_monitor(desc, name) for name in desc.names] if s.consistency_monitor else []
+    if monitors:
+        monitor = {"consistency": {"threshold": s.consistency_threshold, "persistence": s.consistency_persistence,
+                                           "time_constant": s.consistency_time_constant,
+                                           "input_gains": [m[0] for m in monitors]}}
+    else:
+        monitor = {}
     contact = {} if not s.contact_reaction else {"contact": {
         "error_threshold": s.contact_error_threshold, "persistence": s.contact_persistence,
         "still_band": s.contact_still_band, "lead": s.contact_lead, "rejoin_rate": s.contact_rejoin_rate,
         "release_time": s.contact_release_time}}
-    return {**contact, "velocity_limit": s.velocity_limit, "angle_margin": s.angle_margin,
+    return {**contact, **monitor, "controlled_stop_time": s.controlled_stop_time,
+            "velocity_limit": s.velocity_limit, "angle_margin": s.angle_margin,
             "pressure_slew_rate": s.pressure_slew_rate, "voltage_slew_rate": s.voltage_slew_rate,
             "watchdog_timeout": s.watchdog_factor * desc.control.period, "action": s.action,
             "vent_rate": s.vent_rate, "safe_pressure": s.safe_pressure, "soft_start_time": s.soft_start_time,

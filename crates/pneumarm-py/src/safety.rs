@@ -5,6 +5,7 @@ use crate::sim::{MotorJointPlant, PmaJointPlant};
 use crate::err;
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pneumarm_core::control::controller::{Controller, Reference};
+use pneumarm_core::safety::consistency::ConsistencyConfig;
 use pneumarm_core::safety::contact::ContactConfig;
 use pneumarm_core::safety::supervisor::{ActuatorCommand, SafeAction, SafetyConfig, SupervisorParams, Transition};
 use pneumarm_core::sim::arm::JointPlant;
@@ -38,7 +39,10 @@ pub(crate) fn joint_plant(joint: &Bound<'_, PyAny>) -> PyResult<JointPlant> {
 /// `docs/safety.md`. `valve_lag` (s, the valves' time constant): a stop starts from the
 /// pressures the valves have reached by that lag, not from the last command. `contact`: the
 /// contact reaction's (error_threshold rad, persistence s, still_band rad, lead rad,
-/// rejoin_rate rad/s, release_time s), see `safety/contact.rs`; None: no reaction. Give it to
+/// rejoin_rate rad/s, release_time s), see `safety/contact.rs`; None: no reaction.
+/// `consistency`: the model-consistency monitor's (input_gain b rad/s² per Pa or V, threshold
+/// (fraction of b U), persistence s, time_constant s), see `safety/consistency.rs`; None: no
+/// monitor. `controlled_stop` (s): the stop's controlled phase (0: none). Give it to
 /// `ArmLoop`, or `run` it against a controller.
 #[pyclass(frozen, module = "pneumarm._core")]
 pub(crate) struct Supervisor(pub(crate) SupervisorParams);
@@ -46,7 +50,7 @@ pub(crate) struct Supervisor(pub(crate) SupervisorParams);
 #[pymethods]
 impl Supervisor {
     #[new]
-    #[pyo3(signature = (joint, angle_limits, *, velocity_limit, angle_margin, pressure_slew_rate, voltage_slew_rate, watchdog_timeout, action, vent_rate, safe_pressure, soft_start_time, jump_limit, frozen_periods, frozen_velocity, hold_periods, encoder_range, valve_lag=None, contact=None))]
+    #[pyo3(signature = (joint, angle_limits, *, velocity_limit, angle_margin, pressure_slew_rate, voltage_slew_rate, watchdog_timeout, action, vent_rate, safe_pressure, soft_start_time, jump_limit, frozen_periods, frozen_velocity, hold_periods, encoder_range, valve_lag=None, contact=None, consistency=None, controlled_stop=0.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         joint: &Bound<'_, PyAny>,
@@ -67,6 +71,8 @@ impl Supervisor {
         encoder_range: (f64, f64),
         valve_lag: Option<f64>,
         contact: Option<(f64, f64, f64, f64, f64, f64)>,
+        consistency: Option<(f64, f64, f64, f64)>,
+        controlled_stop: f64,
     ) -> PyResult<Self> {
         let action = match action {
             "hold" => SafeAction::Hold,
@@ -94,13 +100,20 @@ impl Supervisor {
             Some(tau) => sup.with_valve_lag(tau).map_err(err)?,
             None => sup,
         };
-        match contact {
+        let sup = match contact {
             Some((error_threshold, persistence, still_band, lead, rejoin_rate, release_time)) => {
                 let c = ContactConfig { error_threshold, persistence, still_band, lead, rejoin_rate, release_time };
-                sup.with_contact_reaction(&c).map(Supervisor).map_err(err)
+                sup.with_contact_reaction(&c).map_err(err)?
             }
-            None => Ok(Supervisor(sup)),
-        }
+            None => sup,
+        };
+        let sup = match consistency {
+            Some((input_gain, threshold, persistence, time_constant)) => {
+                sup.with_consistency_monitor(&ConsistencyConfig { input_gain, threshold, persistence, time_constant }).map_err(err)?
+            }
+            None => sup,
+        };
+        sup.with_controlled_stop(controlled_stop).map(Supervisor).map_err(err)
     }
 
     /// Whether this supervises a muscle pair (else a motor).

@@ -22,6 +22,7 @@ use pneumarm_core::control::pid::PidParams;
 use pneumarm_core::control::psmc::PsmcParams;
 use pneumarm_core::sim::arm::{ArmPlant, JointPlant};
 use pneumarm_core::sim::plant::{MotorJointPlant, PmaJointPlant};
+use pneumarm_core::safety::consistency::ConsistencyConfig;
 use pneumarm_core::safety::contact::ContactConfig;
 use pneumarm_core::safety::supervisor::{SafeAction, SafetyConfig, SupervisorParams};
 use pneumarm_core::{ParamError, MAX_JOINTS};
@@ -116,6 +117,24 @@ pub struct SafetySpec {
     /// The contact reaction (`[safety] contact_*`), absent when off.
     #[serde(default)]
     pub contact: Option<ContactSpec>,
+    /// The model-consistency monitor (`[safety] consistency_*`), absent when off.
+    #[serde(default)]
+    pub consistency: Option<ConsistencySpec>,
+    /// The stop's controlled phase, s (`[safety] controlled_stop_time`; 0, the default: none).
+    #[serde(default)]
+    pub controlled_stop_time: f64,
+}
+
+/// The supervisor's model-consistency monitor (`pneumarm_core::safety::consistency::ConsistencyConfig`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ConsistencySpec {
+    pub threshold: f64,
+    pub persistence: f64,
+    pub time_constant: f64,
+    /// Each joint's model input gain b (rad/s² per Pa or V), in joint order.
+    pub input_gains: Vec<f64>,
 }
 
 /// The supervisor's contact reaction (`pneumarm_core::safety::contact::ContactConfig`).
@@ -416,6 +435,17 @@ impl Spec {
                 }),
                 None => sup,
             };
+            let sup = match &self.safety.consistency {
+                Some(c) => {
+                    let Some(&input_gain) = c.input_gains.get(i) else {
+                        return Err(SpecError(format!("safety.consistency.input_gains: {} values for {n} joints", c.input_gains.len())));
+                    };
+                    let config = ConsistencyConfig { input_gain, threshold: c.threshold, persistence: c.persistence, time_constant: c.time_constant };
+                    sup.and_then(|p| p.with_consistency_monitor(&config))
+                }
+                None => sup,
+            };
+            let sup = sup.and_then(|p| p.with_controlled_stop(self.safety.controlled_stop_time));
             sups.push(sup.map_err(at(format!("safety (joint {i})")))?);
             model.push(m);
         }

@@ -1,0 +1,97 @@
+"""The model-consistency monitor and the controlled stop (``[safety] consistency_*`` and
+``controlled_stop_time``; ``safety/consistency.rs``, ``docs/safety.md``): the settings reach the
+core and the runtime's spec, the scenarios the monitor fixes pass with NPSMC, and the paths
+it must never trip on (Table 2, the set-point steps, the 60° step, three times the payload)
+are exactly what they are without it."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from pneumarm import description, models, runtime
+from pneumarm.description import apply_overrides
+from pneumarm.experiments import safety, setpoint, tracking
+
+REFERENCE = Path(__file__).parent.parent / "results" / "reference"
+ON = ["safety.consistency_monitor=true"]
+
+
+def test_shipped_off_and_built_from_the_description():
+    desc = description.load()
+    assert not desc.safety.consistency_monitor and desc.safety.controlled_stop_time == 0.0
+    assert models.consistency_monitor(desc, "elbow") is None
+    spec = runtime.safety_spec(desc)
+    assert "consistency" not in spec and spec["controlled_stop_time"] == 0.0
+    on = description.load(overrides=ON + ["safety.consistency_threshold=0.5", "safety.controlled_stop_time=0.25"])
+    b, threshold, persistence, time_constant = models.consistency_monitor(on, "elbow")
+    assert (threshold, persistence, time_constant) == (0.5, 0.06, 3.0)
+    assert b == models.nominal_input_gain(on, "elbow", coupled=True) > 0.0
+    spec = runtime.safety_spec(on)
+    assert spec["controlled_stop_time"] == 0.25
+    assert spec["consistency"]["threshold"] == 0.5 and len(spec["consistency"]["input_gains"]) == len(on.names)
+    models.supervisors(on)   # the core accepts them for every joint, pair and motor
+
+
+def _npsmc(overrides: list[str], scenario: str) -> dict:
+    desc = description.load(overrides=overrides)
+    return safety.metrics(desc, scenario, safety.simulate(desc, scenario, "npsmc"))
+
+
+def test_half_the_supply_is_found_and_the_arm_stopped_within_the_thresholds():
+    """Without gauges nothing found the half supply and the shoulder sagged past 5°
+    (`contained` failed, results/reference/safety.json); the monitor finds it at the
+    shoulder (F̂ leaves its baseline by more than 0.35 b U for 60 ms) and the arm stops in
+    that period: every threshold of the scenario holds."""
+    m = _npsmc(ON, "supply-half")
+    assert m["detected"] == "shoulder: running -> safe_stop (consistency)"
+    assert 0.06 < m["detection_time"] < 0.5 and m["stop_delay"] == 0.0
+    assert m["passed"], m["checks"]
+
+
+def test_a_lost_supply_is_found_before_the_arm_leaves_its_reference():
+    m = _npsmc(ON, "supply-zero")
+    assert m["detected"].endswith("(consistency)") and m["detection_time"] < 0.5
+    assert m["checks"]["contained"]
+
+
+@pytest.mark.parametrize("scenario", ["step", "payload-x3"])
+def test_the_60_degree_step_and_three_times_the_payload_never_trip(scenario):
+    """Nothing detected, and every metric is the committed table's (the monitor only reads)."""
+    m = _npsmc(ON, scenario)
+    committed = json.loads((REFERENCE / "safety.json").read_text())["scenarios"][scenario]["controllers"]["npsmc"]
+    assert m["detected"] is None and not m["safe_stop"]
+    for key in ("peak_tool_speed", "limit_margin", "overshoot", "max_error", "recovery_time"):
+        if key in committed:
+            assert m[key] == pytest.approx(committed[key], rel=1e-9), key
+
+
+def test_table2_and_the_setpoint_steps_are_unchanged_with_the_monitor_on(tmp_path):
+    """NPSMC's Table 2 and both set-point steps (15° and the large one) with the monitor on
+    are the committed numbers: it never trips on the nominal path."""
+    desc = description.load(overrides=ON)
+    committed = json.loads((REFERENCE / "table2.json").read_text())["controllers"]["npsmc"]
+    now = tracking.run(desc, ["npsmc"], tmp_path, plant="mujoco", progress=False, render=False)["controllers"]["npsmc"]
+    for point in ("end_effector", "tool"):
+        assert now[point]["max_error_mm"] == pytest.approx(committed[point]["max_error_mm"], rel=1e-9)
+    for name, large in (("setpoint_metrics.json", False), ("setpoint_large_metrics.json", True)):
+        d = desc if not large else apply_overrides(desc, [f"experiments.setpoint.high={setpoint.large_high(desc)!r}"])
+        got = setpoint.run(d, ["npsmc"], tmp_path, progress=False)["controllers"]["npsmc"]
+        want = json.loads((REFERENCE / name).read_text())["controllers"]["npsmc"]
+        for key in ("overshoot_percent", "peak_velocity_deg_s", "settling_time_s"):
+            assert got[key] == pytest.approx(want[key], rel=1e-9), (name, key)
+        assert got["completed"]
+
+
+def test_with_gauges_the_controlled_stop_keeps_a_stuck_open_valve_off_its_stop():
+    """With gauges the pressure check finds the stuck-open valve within 20 ms; venting at once
+    lets the stuck muscle pull the elbow into its stop (`within_limits` fails); a controlled
+    stop of 0.5 s (the elbow's loop holding the stop's angle, then the vent) keeps it more than
+    `limit_margin` inside its limits."""
+    gauges = ["pressure_sensor.present=true"]
+    vent = _npsmc(gauges, "valve-open")
+    held = _npsmc(gauges + ["safety.controlled_stop_time=0.5"], "valve-open")
+    for m in (vent, held):
+        assert m["detected"] == "elbow: running -> safe_stop (pressure)" and m["detection_time"] < 0.02
+    assert not vent["checks"]["within_limits"]
+    assert held["checks"]["within_limits"] and held["limit_margin"] > 0.1
