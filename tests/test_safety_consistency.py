@@ -95,3 +95,14 @@ def test_with_gauges_the_controlled_stop_keeps_a_stuck_open_valve_off_its_stop()
         assert m["detected"] == "elbow: running -> safe_stop (pressure)" and m["detection_time"] < 0.02
     assert not vent["checks"]["within_limits"]
     assert held["checks"]["within_limits"] and held["limit_margin"] > 0.1
+
+
+def test_the_committed_pass_counts_are_the_tables():
+    """results/safety_pass_counts.json (quoted by docs/safety.md) counts each table's passes."""
+    root = Path(__file__).parent.parent / "results"
+    tables = json.loads((root / "safety_pass_counts.json").read_text())["tables"]
+    for name, by_kind in tables.items():
+        path = root / (name.replace("reference_", "reference/", 1) + ".json")
+        scenarios = json.loads(path.read_text())["scenarios"].values()
+        for kind, count in by_kind.items():
+            assert count == [e["controllers"][kind]["passed"] for e in scenarios].count(True), (name, kind)

@@ -255,7 +255,8 @@ def test_report_has_the_safety_table_with_every_scenario_and_controller():
 @pytest.mark.parametrize("name", ["reference/safety.json", "reference/safety_shoulder.json",
                                   "safety_hardware_elbow.json", "safety_hardware_shoulder.json",
                                   "safety_contact_elbow.json", "safety_contact_shoulder.json",
-                                  "safety_consistency_elbow.json", "safety_consistency_shoulder.json"])
+                                  "safety_consistency_elbow.json", "safety_consistency_shoulder.json",
+                                  "safety_gauges_elbow.json", "safety_controlled_stop_elbow.json"])
 def test_every_committed_verdict_follows_its_threshold(name):
     """Every scenario's every verdict in the committed tables (the elbow's and the
     shoulder's, shipped and with ``--config hardware``) is its threshold of docs/safety.md
