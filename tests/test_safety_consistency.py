@@ -7,11 +7,16 @@ are exactly what they are without it."""
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pneumarm import description, models, runtime
 from pneumarm.description import apply_overrides
+from pneumarm._core import Supervisor
 from pneumarm.experiments import safety, setpoint, tracking
+from test_safety import settings_of
 
 REFERENCE = Path(__file__).parent.parent / "results" / "reference"
 ON = ["safety.consistency_monitor=true"]
@@ -106,3 +111,27 @@ def test_the_committed_pass_counts_are_the_tables():
         scenarios = json.loads(path.read_text())["scenarios"].values()
         for kind, count in by_kind.items():
             assert count == [e["controllers"][kind]["passed"] for e in scenarios].count(True), (name, kind)
+
+
+@settings(deadline=None, max_examples=40)
+@given(st.lists(st.one_of(st.floats(-1.2, 1.2), st.just(float("nan")), st.just(float("inf")), st.just(0.0)),
+                min_size=1, max_size=400),
+       st.floats(-0.9, 0.9), st.floats(1e-3, 1.0), st.floats(0.0, 0.2))
+def test_any_readings_with_the_monitor_and_a_controlled_stop_keep_the_command_bounded(desc, ys, target, threshold, stop):
+    """Arbitrary readings (NaN, infinities, stuck, jumps) with NPSMC (its F̂ is what the
+    monitor reads), a monitor tight enough to trip after 3 ms and any controlled stop: every
+    output finite, within [0, 6 bar], never more than the slew step (1e8 Pa/s · T) from the
+    last."""
+    T = desc.control.period
+    n = len(ys)
+    r = np.zeros((n, 3))
+    r[:, 0] = target
+    sup = Supervisor(models.joint_plant(desc, "elbow", desc.model), (-1.0, 1.0),
+                     consistency=(0.005, threshold, 3 * T, 1.0), controlled_stop=stop,
+                     **settings_of(desc, pressure_slew_rate=1e8, vent_rate=1e5))
+    out = sup.run(models.controller(desc, "npsmc", "elbow", coupled=True), r, np.array(ys), np.arange(n) * T,
+                  initial_pressures=(3e5, 3e5))
+    p = out["output"]
+    assert np.isfinite(p).all() and (p >= 0).all() and (p <= 6e5).all()
+    steps = np.abs(np.diff(np.vstack([[3e5, 3e5], p]), axis=0))
+    assert (steps <= 1e8 * T * (1 + 1e-12)).all()

@@ -20,9 +20,12 @@
 //! - **SafeStop**: a limit was reached (the angle within `angle_margin` of the joint's
 //!   limits, so before a hard stop; the velocity), the encoder froze while the joint was
 //!   commanded to move, the control period ran late (watchdog), the measurement stayed
-//!   implausible, another joint of the arm stopped, or a stop was asked for. The safe action
-//!   ([`SafeAction`]) runs until a deliberate [`reset`](SupervisorParams::reset), which
-//!   soft-starts again.
+//!   implausible, another joint of the arm stopped, a stop was asked for, or (options) a
+//!   pressure gauge or the model-consistency monitor ([`crate::safety::consistency`]) found a
+//!   fault. The safe action ([`SafeAction`]) runs until a deliberate
+//!   [`reset`](SupervisorParams::reset), which soft-starts again; with a controlled stop
+//!   ([`with_controlled_stop`](SupervisorParams::with_controlled_stop)) the joint's own loop
+//!   first holds the stop's angle for a time.
 //!
 //! Every change of mode is a [`Transition`] with its [`Reason`] and time. At most one
 //! happens per [`step`](SupervisorParams::step), so a per-period log of the mode and the last
