@@ -569,11 +569,12 @@ mod tests {
             Reason::VelocityLimit,
             Reason::Watchdog,
             Reason::Pressure,
+            Reason::Consistency,
         ];
         for r in reasons {
             assert_eq!(name(pa_reason_name(r as u32)), r.name());
         }
         assert_eq!(name(pa_mode_name(4)), "unknown");
-        assert_eq!(name(pa_reason_name(13)), "unknown");
+        assert_eq!(name(pa_reason_name(14)), "unknown");
     }
 }

@@ -1594,22 +1594,30 @@ mod tests {
         ConsistencyConfig { input_gain: 0.005, threshold: 0.2, persistence: 0.03, time_constant: 1.0 }
     }
 
+    /// The monitored supervisor at rest at P0 under a controller whose F̂ is -200 rad/s² for
+    /// 100 periods, then `after`, for `n` periods in all; `each` sees every period's state.
+    fn with_estimates(after: f64, n: usize, mut each: impl FnMut(usize, &SupervisorState)) -> (SupervisorParams, SupervisorState, Observed, ObservedState) {
+        let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap();
+        let c = Observed { gain: 0.0, limits: OutputLimits::symmetric(3e5).unwrap() };
+        let mut s = p.initial_state([3e5, 3e5]);
+        let mut cs = c.initial_state(0.0);
+        for k in 0..n {
+            cs.d = if k < 100 { -200.0 } else { after };
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, k as f64 * T, false);
+            each(k, &s);
+        }
+        (p, s, c, cs)
+    }
+
     /// F̂ at -200 rad/s² (the load) for 100 periods, then -800 (600 beyond the baseline,
     /// twice the limit, decaying by under 3 % over the persistence): the monitor's 30th
     /// period beyond the limit is the step's 30th (period 129), and the supervisor enters
     /// SafeStop (reason consistency) in the next one, 130; vent from then on.
     #[test]
     fn an_inconsistent_joint_stops_after_exactly_the_persistence() {
-        let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap();
-        let c = Observed { gain: 0.0, limits: OutputLimits::symmetric(3e5).unwrap() };
-        let mut s = p.initial_state([3e5, 3e5]);
-        let mut cs = c.initial_state(0.0);
-        for k in 0..200 {
-            cs.d = if k < 100 { -200.0 } else { -800.0 };
-            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, k as f64 * T, false);
-            let expected = if k <= 129 { Mode::Running } else { Mode::SafeStop };
-            assert_eq!(s.mode, expected, "period {k}");
-        }
+        let (p, mut s, c, mut cs) = with_estimates(-800.0, 200, |k, s| {
+            assert_eq!(s.mode, if k <= 129 { Mode::Running } else { Mode::SafeStop }, "period {k}");
+        });
         let t = s.last_transition.unwrap();
         assert_eq!((t.from, t.to, t.reason, t.time), (Mode::Running, Mode::SafeStop, Reason::Consistency, 130.0 * T));
         assert_eq!(Reason::Consistency.name(), "consistency");
@@ -1625,14 +1633,7 @@ mod tests {
     /// estimate (the probe: PID, PSMC), never stops the joint.
     #[test]
     fn a_consistent_joint_or_one_without_an_observer_runs_on() {
-        let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap();
-        let c = Observed { gain: 0.0, limits: OutputLimits::symmetric(3e5).unwrap() };
-        let mut s = p.initial_state([3e5, 3e5]);
-        let mut cs = c.initial_state(0.0);
-        for k in 0..2000 {
-            cs.d = if k < 100 { -200.0 } else { -490.0 };
-            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, k as f64 * T, false);
-        }
+        let (p, s, _, _) = with_estimates(-490.0, 2000, |_, _| ());
         assert_eq!(s.mode, Mode::Running);
         let (mut s, mut ps) = running(&p);
         let out = run(&p, &mut s, &probe(1e5, 3e5), &mut ps, &Reference::hold(0.0), 2000, T, |_| 0.0);
