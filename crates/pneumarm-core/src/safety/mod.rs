@@ -5,3 +5,4 @@ mod tests_mutants;
 pub mod supervisor;
 pub mod pressure_check;
 pub mod contact;
+pub mod consistency;
