@@ -20,7 +20,9 @@
 //!
 //! The model's `exp(μ ε)` and `sin(θ_d + φ)` are the polynomial kernels of
 //! [`crate::control::exp`] and [`crate::kinematics::sincos`] (within 1e-15 of libm's, at a
-//! fraction of the cost); the reciprocal of the nominal torque gain is computed once.
+//! fraction of the cost); the reciprocal of the nominal torque gain is computed once, and the
+//! inversion tries the both-pull piece first (its quotient as a product with a reciprocal that
+//! needs only the `exp`, so it runs beside the reference torque's `sin`).
 //!
 //! Coulomb friction in the reference torque is smoothed, `τ_c clamp(θ̇_d / v_s, -1, 1)`, so
 //! that a reference passing through rest does not flip the feed-forward by `2 τ_c` in one
@@ -97,6 +99,18 @@ impl Laws {
         self.mr * (self.p0 - dp) + self.hr
     }
 
+    /// The pair's torque at ΔP where both muscles pull, N m.
+    #[inline]
+    fn torque_both(&self, dp: f64) -> f64 {
+        self.rl * self.left(dp) - self.rr * self.right(dp)
+    }
+
+    /// `1 / (∂τ/∂ΔP)` where both pull: `1 / (r_L m_L + r_R m_R)`.
+    #[inline]
+    fn inverse_slope(&self) -> f64 {
+        1.0 / (self.rl * self.ml + self.rr * self.mr)
+    }
+
     /// The pair's torque at ΔP (pressures inside their caps), N m.
     #[inline]
     fn torque(&self, dp: f64) -> f64 {
@@ -159,6 +173,16 @@ impl PairModel {
     pub fn pressure_difference(&self, angle: f64, torque: f64) -> f64 {
         let w = self.laws(angle);
         let (lo, hi) = self.joint.pressure_difference_range();
+        // Both pull: τ = r_L (m_L (P0 + ΔP) + h_L) - r_R (m_R (P0 - ΔP) + h_R), solved as
+        // `(τ - τ(0)) · (1 / slope)`: the quotient waits only for the model's exp, so it runs
+        // beside the wanted torque's chain (the reference's sin) instead of after it. The
+        // common case first: where both pull at that solution, strictly inside the range, the
+        // (non-decreasing) torque is `torque` there, so the range's torques bound it and the
+        // case analysis below would return it too.
+        let both = (torque - w.torque_both(0.0)) * w.inverse_slope();
+        if w.ml > 0.0 && w.mr > 0.0 && both > lo && both < hi && w.left(both) >= 0.0 && w.right(both) >= 0.0 {
+            return both;
+        }
         let (t_lo, t_hi) = (w.torque(lo), w.torque(hi));
         if !(w.ml > 0.0 && w.mr > 0.0) {
             return if (torque - t_lo).abs() <= (torque - t_hi).abs() { lo } else { hi };
@@ -169,8 +193,6 @@ impl PairModel {
         if !(torque < t_hi) {
             return hi;
         }
-        // Both pull: τ = r_L (m_L (P0 + ΔP) + h_L) - r_R (m_R (P0 - ΔP) + h_R).
-        let both = (torque - w.rl * w.left(0.0) + w.rr * w.right(0.0)) / (w.rl * w.ml + w.rr * w.mr);
         let dp = if w.left(both) >= 0.0 && w.right(both) >= 0.0 {
             both
         } else if w.left(both) < 0.0 {
