@@ -49,17 +49,19 @@ def test_a_dask_worker_killed_mid_sweep_loses_no_result(desc, tmp_path):
                         victim.send_signal(signal.SIGKILL)
                         killed["busy"] = True
                         return
-                    time.sleep(0.05)
+                    time.sleep(0.01)
 
         thread = threading.Thread(target=kill_when_busy)
         thread.start()
         assert watching.wait(120)
-        summary = robustness.run(desc, ["npsmc"], 4, 0.2, tmp_path, plant="mujoco", scheduler=cluster.address,
+        # Eight samples of about half a second each: with four, a quiet machine's sweep once ended
+        # before the 50 ms poll saw worker-0 busy (a fresh-clone CI run).
+        summary = robustness.run(desc, ["npsmc"], 8, 0.2, tmp_path, plant="mujoco", scheduler=cluster.address,
                                  progress=False)
         thread.join()
     assert killed == {"busy": True} and victim.wait(timeout=10) == -signal.SIGKILL
-    assert summary["samples_finished"] == 4 and not summary["interrupted"]
-    assert sorted(_table(tmp_path)["sample"]) == list(range(4))
+    assert summary["samples_finished"] == 8 and not summary["interrupted"]
+    assert sorted(_table(tmp_path)["sample"]) == list(range(8))
 
 
 def test_an_unreachable_scheduler_is_one_clear_error(desc, tmp_path, monkeypatch):
