@@ -61,7 +61,8 @@ def test_score_adds_saturation_and_chattering_to_the_error_as_documented():
     assert got[0] == pytest.approx(0.3 + 5.0 * tuning.APPROACH_WEIGHT + 0.25 * tuning.SATURATION_WEIGHT
                                    + chatter0 * tuning.CHATTER_WEIGHT)
     assert got[1] == pytest.approx(0.2 + chatter1 * tuning.CHATTER_WEIGHT)
-    assert list(tuning.joint_scores(run, ref, limits, t, abort_error=np.radians(4))) == [tuning.UNSTABLE_SCORE, got[1]]
+    # Joint 0 passes a 4 deg abort error at sample 100 of 1000: 1000 x (2 - 0.1).
+    assert list(tuning.joint_scores(run, ref, limits, t, abort_error=np.radians(4))) == [1900.0, got[1]]
     # A run that did not finish: the joint that ended it takes the whole score, the other a tenth.
     bystander = tuning.UNSTABLE_SCORE * tuning.BYSTANDER_FRACTION
     unfinished = {**run, "stable": False, "completed": k}
@@ -69,7 +70,21 @@ def test_score_adds_saturation_and_chattering_to_the_error_as_documented():
         "no fault named: the largest error (joint 0's 5 deg) ended it"
     stopped = {**unfinished, "safety": {"first_fault": {"joint": "b", "reason": "velocity_limit"}}}
     assert list(tuning.joint_scores(stopped, ref, limits, t, 1.0, ["a", "b"])) == [bystander, tuning.UNSTABLE_SCORE]
+    # Stopped a quarter of the way: 1000 x 1.75, the bystander 175.
+    early = {**stopped, "completed": k // 4}
+    assert list(tuning.joint_scores(early, ref, limits, t, 1.0, ["a", "b"])) == [175.0, 1750.0]
     assert tuning.BYSTANDER_FRACTION < 1
+
+
+def test_a_gain_sets_score_is_its_worst_finished_case_plus_every_failure_at_full_weight():
+    """Three cases of two joints, weights 1, 1 and 0.02: joint 0 finishes two (3 and 7 deg) and
+    fails the light one late (1100); joint 1 finishes all three (the light one's 40 deg counts
+    0.8) and is the bystander of none."""
+    cases = [tuning.Case(str(i), "decoupled", None, None, w, i) for i, w in enumerate((1.0, 1.0, 0.02))]
+    table = np.array([[3.0, 2.0], [7.0, 5.0], [1100.0, 40.0]])
+    assert list(tuning.worst(cases, table)) == [7.0 + 1100.0, 5.0]
+    twice = np.array([[3.0, 2.0], [1500.0, 150.0], [1100.0, 40.0]])
+    assert list(tuning.worst(cases, twice)) == [3.0 + 1500.0 + 1100.0, 2.0 + 150.0], "each failure adds"
 
 
 def test_validation_cases_share_no_path_plant_or_seed_with_training(desc):

@@ -13,11 +13,14 @@ along the path (Table 2's measure), plus :data:`APPROACH_WEIGHT` times the large
 approach from rest (the joint-space move every run begins with, which Table 2 leaves out), plus
 :data:`SATURATION_WEIGHT` deg per unit of the fraction of time the command sits at a limit,
 plus :data:`CHATTER_WEIGHT` deg per unit of the command's total variation per second over its
-range (valve chattering wears valves and excites the arm); a run that passes
+range (valve chattering wears valves and excites the arm); a joint that passes
 ``experiments.tracking.abort_error`` or ends the run (its supervisor's fault, or the largest
-error of a run that went non-finite) scores :data:`UNSTABLE_SCORE`, the other joints of a run
-that did not finish :data:`BYSTANDER_FRACTION` of it. A gain
-set's score for a joint over a set of cases is the largest weighted case score.
+error of a run that went non-finite) scores :data:`UNSTABLE_SCORE` times ``2 - f``, ``f`` the
+fraction of the run before it failed, the other joints of a run that did not finish
+:data:`BYSTANDER_FRACTION` of that (:func:`unstable_scores`). A gain set's score for a joint
+over a set of cases (:func:`worst`) is the largest weighted score of the cases it finished plus
+the sum of its unstable scores, at full weight: fewer failures and later ones score lower, so a
+study whose every trial fails somewhere still learns which way is better.
 
 **Training** (:func:`training_set`): the description's path on the nominal decoupled plant,
 slow valves (lag and delay × 1.5), heavy (payload × 2.5, friction and hysteresis × 1.5) and
@@ -239,7 +242,6 @@ BATTERY_VALIDATION_SEEDS = (2000, 2001)
 #: earlier gains, would otherwise decide every joint's gains over the path's tenths).
 BATTERY_STEP = 60.0
 STEP_WEIGHT = 0.02
-#: Validation axes: inside the training ranges, at values the training never ran.
 #: Validation axes per path: inside the training ranges, at values the training never ran.
 BATTERY_VALIDATION_AXES: dict[str, dict[str, dict[str, float]]] = {
     "lemniscate": {"lag ×0.7": {"valves.*.time_constant": 0.7}, "payload ×2": {"payload.mass": 2.0},
@@ -302,21 +304,29 @@ def battery_validation_set(desc: Description) -> tuple[list[Case], list[str]]:
     return cases, skipped
 
 
+def failure_score(completed: float) -> float:
+    """:data:`UNSTABLE_SCORE` of a joint that failed after the fraction ``completed`` of its run:
+    from 1x (at the end) to 2x (at the start), so a study learns that failing later is better."""
+    return UNSTABLE_SCORE * (2.0 - min(max(completed, 0.0), 1.0))
+
+
 def unstable_scores(run: dict, names: list[str] | None, n: int) -> np.ndarray:
-    """The scores of a run that did not finish: :data:`UNSTABLE_SCORE` for the joint that ended
-    it (its supervisor's first fault, else the largest error before the end), the
-    :data:`BYSTANDER_FRACTION` of it for the others."""
-    out = np.full(n, UNSTABLE_SCORE * BYSTANDER_FRACTION)
+    """The scores of a run that did not finish: :func:`failure_score` of the fraction completed
+    for the joint that ended it (its supervisor's first fault, else the largest error before the
+    end), the :data:`BYSTANDER_FRACTION` of it for the others."""
+    completed = run.get("completed")
+    failed = failure_score(completed / len(run["reference"])) if completed is not None else 2 * UNSTABLE_SCORE
+    out = np.full(n, failed * BYSTANDER_FRACTION)
     fault = (run.get("safety") or {}).get("first_fault")
     if fault and names and fault.get("joint") in names:
-        out[names.index(fault["joint"])] = UNSTABLE_SCORE
+        out[names.index(fault["joint"])] = failed
         return out
-    error = np.abs(np.asarray(run["angle"])[:run.get("completed")] - np.asarray(run["reference"])[:run.get("completed")])
+    error = np.abs(np.asarray(run["angle"])[:completed] - np.asarray(run["reference"])[:completed])
     error = np.where(np.isfinite(error), error, np.inf)
     if len(error):
-        out[int(np.argmax(error.max(axis=0)))] = UNSTABLE_SCORE
+        out[int(np.argmax(error.max(axis=0)))] = failed
     else:
-        out[:] = UNSTABLE_SCORE
+        out[:] = failed
     return out
 
 
@@ -336,7 +346,9 @@ def joint_scores(run: dict, reference: trajectory.JointReference, limits: np.nda
     approach = error[:reference.path_start].max(axis=0) if reference.path_start > 0 else np.zeros(len(limits))
     score = (np.degrees(error[reference.path_start:].max(axis=0)) + APPROACH_WEIGHT * np.degrees(approach)
              + SATURATION_WEIGHT * at_limit.mean(axis=0) + CHATTER_WEIGHT * variation)
-    return np.where(error.max(axis=0) > abort_error, UNSTABLE_SCORE, score)
+    beyond = error > abort_error
+    first = np.where(beyond.any(axis=0), beyond.argmax(axis=0), len(error))
+    return np.where(beyond.any(axis=0), [failure_score(f / len(error)) for f in first], score)
 
 
 def case_scores(case: Case, kind: str, gains: dict | None = None) -> np.ndarray:
@@ -356,8 +368,13 @@ def scores(cases: list[Case], kind: str, gains: dict[str, dict] | None = None) -
 
 
 def worst(cases: list[Case], table: np.ndarray) -> np.ndarray:
-    """Per joint, the largest weighted score over ``cases``."""
-    return (np.array([c.weight for c in cases])[:, None] * table).max(axis=0)
+    """Per joint, the largest weighted score of the ``cases`` it finished plus the sum of its
+    unstable scores (at least the bystanders' :data:`BYSTANDER_FRACTION` of
+    :data:`UNSTABLE_SCORE`, which no finished case reaches: its error is within the abort
+    error), those at full weight."""
+    unstable = table >= UNSTABLE_SCORE * BYSTANDER_FRACTION
+    weighted = np.array([c.weight for c in cases])[:, None] * table
+    return np.where(unstable, 0.0, weighted).max(axis=0) + np.where(unstable, table, 0.0).sum(axis=0)
 
 
 # -- studies ---------------------------------------------------------------------------------
@@ -591,7 +608,9 @@ def select(desc: Description, kind: str, storage, progress: bool = True, combine
         "unfinished_trials": running, "failed_trials": failed,
         "score": "per joint: max |error| along the path (deg) + "
                  f"{SATURATION_WEIGHT} deg x saturated fraction + {CHATTER_WEIGHT} deg s x command variation per "
-                 "second over its range; the largest weighted value over the cases; 1000 if unstable",
+                 "second over its range; the largest weighted value over the finished cases plus, at full weight, "
+                 f"{UNSTABLE_SCORE:g} x (2 - fraction completed) for each case the joint failed "
+                 f"({BYSTANDER_FRACTION:g} of it for the joints of a run another joint ended)",
         "training": [{"label": c.label, "plant": c.plant, "seed": c.seed, "weight": c.weight} for c in training],
         "validation": [{"label": c.label, "plant": c.plant, "seed": c.seed, "weight": c.weight} for c in validation],
         "validation_paths_left_out": skipped,
