@@ -45,6 +45,9 @@ OPTION_VARIANTS = {
     "none": [],
     "valve_preview": ["controllers.options.valve_preview=true"],
     "feedforward_preview": ["controllers.options.feedforward=true", "controllers.options.valve_preview=true"],
+    # Not an option of [controllers.options] but the LESO's spring term (docs/tuning.md, "Spring
+    # compensation on an uneven plant"): 0.8 helped on the scorecard, so it is chosen here instead.
+    "spring_compensation_0.8": ["controllers.spring_compensation_scale=0.8"],
 }
 LESO = ("npsmc", "adrc")
 ARM = ROOT / "python" / "pneumarm" / "data" / "reference_arm.toml"
@@ -191,6 +194,38 @@ def ship_one(kind: str, args: argparse.Namespace, command: list[str], progress: 
     return r
 
 
+def watch_progress(pending: dict, args: argparse.Namespace, poll: float = 10.0) -> None:
+    """One progress bar per controller tuned in another process (those run without their own):
+    the finished trials of its first joint's study, read from its journal every ``poll`` s,
+    until every job has ended."""
+    import optuna
+    from tqdm import tqdm
+
+    from pneumarm import description, tuning
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    first = description.load().names[0]
+    bars = {kind: tqdm(total=args.trials, desc=f"tuning {kind}", unit="trial", position=i)
+            for i, kind in enumerate(pending)}
+    while True:
+        for kind, bar in bars.items():
+            log = args.out / kind / "study.log"
+            if log.exists():
+                try:
+                    storage = tuning.open_storage(str(log), None)
+                    study = optuna.load_study(study_name=tuning.study_name(kind, first), storage=storage)
+                    bar.n = min(args.trials, len(tuning._finished(study)))
+                except KeyError:
+                    pass
+            bar.set_postfix(state="done" if pending[kind].ready() else "running")
+            bar.refresh()
+        if all(job.ready() for job in pending.values()):
+            break
+        next(iter(p for p in pending.values() if not p.ready())).wait(poll)
+    for bar in bars.values():
+        bar.close()
+
+
 def _git_commit() -> str:
     try:
         return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
@@ -263,6 +298,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             pool = multiprocessing.get_context("spawn").Pool(min(args.jobs, len(kinds)))
             pending = {kind: pool.apply_async(ship_one, (kind, args, command, False)) for kind in kinds}
+            watch_progress(pending, args)
             done = ((kind, job.get()) for kind, job in pending.items())
         for kind, r in done:
             shipped[kind] = r
