@@ -70,9 +70,10 @@ PAPER_P95_MM, NOMINAL_MM, NOMINAL_JOINT_DEG = 8.68, 2.0, 0.15
 #: that of the gains shipped before this procedure (the comparison the docs quote).
 SCORECARD = ROOT / "results" / "reference" / "evaluate.json"
 FORMER_SCORECARD = ROOT / "results" / "reference" / "evaluate_former_gains.json"
-#: The preset's scorecard on the cases that decide issue 10's targets (``pneumarm evaluate
-#: --config battery --cases 'default/*' --cases nominal``, its evaluate.json kept under this name).
-PRESET_SCORECARD = ROOT / "results" / "reference" / "evaluate_battery.json"
+def preset_scorecard(preset: str | None) -> Path:
+    """A preset's scorecard (``pneumarm evaluate --config NAME``, its evaluate.json kept under
+    this name); the reference arm's summary quotes the preset ``battery``'s."""
+    return ROOT / "results" / "reference" / f"evaluate_{preset or 'battery'}.json"
 
 
 def scorecard_digest(card: dict) -> dict:
@@ -114,7 +115,7 @@ PRESET_HEADER = """# Preset `{name}`: the gains of `python scripts/ship_gains.py
 """
 
 
-def summary(provenance: dict) -> dict:
+def summary(provenance: dict, preset: str | None = None) -> dict:
     """Per controller: budget, trials, seed, the choice and its training (in-sample) and
     validation (held-out) totals, the description's former gains' totals, the option variants'
     validation totals and the winner."""
@@ -138,10 +139,10 @@ def summary(provenance: dict) -> dict:
 
         now, former = (scorecard_digest(json.loads(p.read_text())) for p in (SCORECARD, FORMER_SCORECARD))
         out["scorecard"], out["former_scorecard"], out["targets"] = now, former, targets(now, former)
-    if PRESET_SCORECARD.exists():
+    if preset_scorecard(preset).exists():
         import json
 
-        out["preset_scorecard"] = scorecard_digest(json.loads(PRESET_SCORECARD.read_text()))
+        out["preset_scorecard"] = scorecard_digest(json.loads(preset_scorecard(preset).read_text()))
     return out
 
 
@@ -274,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
 
         from pneumarm import results
         source = PROVENANCE if args.preset is None else PROVENANCE.with_name(f"gains_{args.preset}.json")
-        results.write_json(summary_file(args.preset), summary(json.loads(source.read_text())))
+        results.write_json(summary_file(args.preset), summary(json.loads(source.read_text()), args.preset))
         return 0
 
     import json
@@ -330,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
     old.update({kind: {**r, "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
                 for kind, r in shipped.items()})
     results.write_json(provenance, old)
-    results.write_json(summary_file(args.preset), summary(old))
+    results.write_json(summary_file(args.preset), summary(old, args.preset))
     print(f"gains written into {target.relative_to(ROOT)}, provenance into {provenance.relative_to(ROOT)}")
     return 0
 
