@@ -130,7 +130,8 @@ def summary(provenance: dict, preset: str | None = None) -> dict:
                      "former_training_total_deg": former["training_total_deg"] if former else None,
                      "former_validation_total_deg": former["validation_total_deg"] if former else None,
                      "training_cases": len(r["training"]), "validation_cases": len(r["validation"]),
-                     "command": " ".join(r["provenance"]["command"]), "date": r.get("date")}
+                     "command": " ".join(r["provenance"]["command"]), "date": r.get("date"),
+                     "gains": {n: j["gains"] for n, j in r["joints"].items()}}
         if "options_validation_deg" in r:
             out[kind]["options_validation_deg"] = r["options_validation_deg"]
             out[kind]["options_winner"] = r["options_winner"]
@@ -143,6 +144,8 @@ def summary(provenance: dict, preset: str | None = None) -> dict:
         import json
 
         out["preset_scorecard"] = scorecard_digest(json.loads(preset_scorecard(preset).read_text()))
+        if "former_scorecard" in out:
+            out["preset_targets"] = targets(out["preset_scorecard"], out["former_scorecard"])
     return out
 
 
@@ -242,9 +245,9 @@ def _terminate(signum, frame):
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, default=Path("out/ship"), help="output folder (studies, tuning.json)")
-    p.add_argument("--trials", type=int, default=16, help="trials per joint and controller (the budget)")
+    p.add_argument("--trials", type=int, default=150, help="trials per joint and controller (the budget)")
     p.add_argument("--seed", type=int, default=0, help="TPE seed")
-    p.add_argument("--around", type=float, default=4.0, help="search within this factor of the shipped gains")
+    p.add_argument("--around", type=float, default=10.0, help="search within this factor of the shipped gains")
     p.add_argument("--combine", type=int, default=2, help="candidates per joint in the coupled stage")
     p.add_argument("--workers", type=int, default=1, help="processes per study (this one and tune-workers)")
     p.add_argument("--jobs", type=int, default=1, help="controllers tuned at once, each in its own process")
