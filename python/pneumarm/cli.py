@@ -31,8 +31,9 @@ class RuntimeFailure(Exception):
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", action="append", default=[],
                    help="robot description (TOML; repeatable, applied in order): with [kinematics] and [joints] an arm of its "
-                        "own, else an overlay on the reference arm; or a shipped preset: accurate (gains tuned "
-                        "on the nominal plants only)")
+                        "own, else an overlay on the reference arm; or a shipped preset: battery (gains tuned on the "
+                        "scorecard's plant axes, chosen on held-out cases: the start for a real arm), robust, "
+                        "accurate (gains tuned on the nominal plants only), hardware")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="overrides",
                    help="override one parameter of the model (and so of the plant), e.g. --set "
                         "valve.transport_delay=0.008; plant.KEY=VALUE changes only the simulated truth "
