@@ -47,7 +47,7 @@ OPTION_VARIANTS = {
     "feedforward_preview": ["controllers.options.feedforward=true", "controllers.options.valve_preview=true"],
     # Not an option of [controllers.options] but the LESO's spring term (docs/tuning.md, "Spring
     # compensation on an uneven plant"): 0.8 helped on the scorecard, so it is chosen here instead.
-    "spring_compensation_0.8": ["controllers.spring_compensation_scale=0.8"],
+    "spring_compensation_0_8": ["controllers.spring_compensation_scale=0.8"],
 }
 LESO = ("npsmc", "adrc")
 ARM = ROOT / "python" / "pneumarm" / "data" / "reference_arm.toml"
