@@ -80,6 +80,7 @@ def test_the_description_types_the_safety_table(desc):
     ("safety.consistency_threshold=0.0", "[safety] consistency_threshold"),
     ("safety.consistency_persistence=1.0e-4", "[safety] consistency_persistence"),
     ("safety.consistency_time_constant=4000.0", "[safety] consistency_time_constant"),
+    ("safety.consistency_bandwidth=2000.0", "[safety] consistency_bandwidth"),
     ("safety.controlled_stop_time=-1.0", "[safety] controlled_stop_time"),
 ])
 def test_bad_safety_settings_are_one_line_exit_2(override, message):

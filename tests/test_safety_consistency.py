@@ -1,8 +1,9 @@
 """The model-consistency monitor and the controlled stop (``[safety] consistency_*`` and
 ``controlled_stop_time``; ``safety/consistency.rs``, ``docs/safety.md``): the settings reach the
-core and the runtime's spec, the scenarios the monitor fixes pass with NPSMC, and the paths
-it must never trip on (Table 2, the set-point steps, the 60° step, three times the payload)
-are exactly what they are without it."""
+core and the runtime's spec, the scenarios the monitor fixes pass, whatever the controller (the
+supervisor's own observer), and the paths it must never trip on (Table 2, the set-point steps,
+the 60° step, three times the payload, the approach of every scenario) are exactly what they
+are without it."""
 
 import json
 from pathlib import Path
@@ -28,30 +29,71 @@ def test_shipped_off_and_built_from_the_description():
     assert models.consistency_monitor(desc, "elbow") is None
     spec = runtime.safety_spec(desc)
     assert "consistency" not in spec and spec["controlled_stop_time"] == 0.0
-    on = description.load(overrides=ON + ["safety.consistency_threshold=0.5", "safety.controlled_stop_time=0.25"])
-    b, threshold, persistence, time_constant = models.consistency_monitor(on, "elbow")
-    assert (threshold, persistence, time_constant) == (0.5, 0.06, 3.0)
+    on = description.load(overrides=ON + ["safety.consistency_threshold=0.4", "safety.controlled_stop_time=0.25"])
+    b, threshold, persistence, time_constant, bandwidth, lag, delay, stiffness, damping = models.consistency_monitor(on, "elbow")
+    assert (threshold, persistence, time_constant, bandwidth) == (0.4, 0.06, 3.0, 50.0)
     assert b == models.nominal_input_gain(on, "elbow", coupled=True) > 0.0
+    # The elbow's model valves (30 ms, 5 ms: defaults.toml) and the pair's own spring; no damping.
+    e = on.model.joint("elbow")
+    assert (lag, delay) == (e.left.valve.time_constant, e.left.valve.transport_delay) == (0.03, 0.005)
+    assert stiffness > 0.0 and damping == 0.0
+    # The base motor: no valves, no spring; its back-EMF over the apparent inertia is b N k_t.
+    m = on.model.joint("base")
+    _, _, _, _, _, lag, delay, stiffness, damping = models.consistency_monitor(on, "base")
+    b = models.nominal_input_gain(on, "base", coupled=True)
+    assert (lag, delay, stiffness) == (0.0, 0.0, 0.0) and damping >= b * m.gear_ratio * m.torque_constant > 0.0
     spec = runtime.safety_spec(on)
     assert spec["controlled_stop_time"] == 0.25
-    assert spec["consistency"]["threshold"] == 0.5 and len(spec["consistency"]["input_gains"]) == len(on.names)
+    c = spec["consistency"]
+    assert c["threshold"] == 0.4 and c["bandwidth"] == 50.0
+    assert all(len(c[k]) == len(on.names) for k in ("input_gains", "input_lags", "input_delays", "stiffnesses", "dampings"))
     models.supervisors(on)   # the core accepts them for every joint, pair and motor
 
 
-def _npsmc(overrides: list[str], scenario: str) -> dict:
+def _run(overrides: list[str], scenario: str, controller: str) -> dict:
     desc = description.load(overrides=overrides)
-    return safety.metrics(desc, scenario, safety.simulate(desc, scenario, "npsmc"))
+    return safety.metrics(desc, scenario, safety.simulate(desc, scenario, controller))
 
 
-def test_half_the_supply_is_found_and_the_arm_stopped_within_the_thresholds():
+def _npsmc(overrides: list[str], scenario: str) -> dict:
+    return _run(overrides, scenario, "npsmc")
+
+
+@pytest.mark.parametrize("controller", ["npsmc", "pid", "adrc"])
+def test_half_the_supply_is_found_and_the_arm_stopped_within_the_thresholds(controller):
     """Without gauges nothing found the half supply and the shoulder sagged past 5°
     (`contained` failed, results/reference/safety.json); the monitor finds it at the
-    shoulder (F̂ leaves its baseline by more than 0.35 b U for 60 ms) and the arm stops in
-    that period: every threshold of the scenario holds."""
-    m = _npsmc(ON, "supply-half")
+    shoulder (F̂ of the supervisor's observer leaves its baseline by more than 0.5 b U for
+    60 ms), under PID as under NPSMC and ADRC, and the arm stops in that period: every
+    threshold of the scenario holds."""
+    m = _run(ON, "supply-half", controller)
     assert m["detected"] == "shoulder: running -> safe_stop (consistency)"
     assert 0.06 < m["detection_time"] < 0.5 and m["stop_delay"] == 0.0
     assert m["passed"], m["checks"]
+
+
+@pytest.mark.parametrize("controller", ["npsmc", "psmc", "adrc"])
+def test_a_burst_muscle_is_found_before_the_angle_limit(controller):
+    """Without the monitor the angle limit stopped the arm 0.239 s after the burst (the
+    committed table); the monitor finds it first, within the observer's 53 ms and the 60 ms
+    persistence plus the valves' lag: before 0.239 s, reason consistency, the stop in the
+    period after. (The elbow still reaches its stop: nothing on a pair opposes the healthy
+    muscle but venting it, `docs/safety.md`.)"""
+    committed = json.loads((REFERENCE / "safety.json").read_text())["scenarios"]["muscle-burst"]["controllers"][controller]
+    m = _run(ON, "muscle-burst", controller)
+    assert m["detected"] == "elbow: running -> safe_stop (consistency)"
+    assert 0.113 < m["detection_time"] < committed["detection_time"] and m["stop_delay"] == 0.0
+
+
+def test_adrc_no_longer_stops_on_the_approach():
+    """With the controller's own F̂ the monitor stopped ADRC during every approach (0 passes,
+    results/safety_consistency_elbow.json of session 9); with the supervisor's observer ADRC's
+    stuck-closed valve and dropped payload pass as without the monitor, nothing detected before
+    the event."""
+    for scenario in ("valve-closed", "payload-drop"):
+        m = _run(ON, scenario, "adrc")
+        assert m["passed"] and m["detected"] is None, (scenario, m["checks"], m["detected"])
+        assert max(m["consistency_peak"].values()) < 1.0
 
 
 def test_a_lost_supply_is_found_before_the_arm_leaves_its_reference():
@@ -118,8 +160,9 @@ def test_the_committed_pass_counts_are_the_tables():
                 min_size=1, max_size=400),
        st.floats(-0.9, 0.9), st.floats(1e-3, 1.0), st.floats(0.0, 0.2))
 def test_any_readings_with_the_monitor_and_a_controlled_stop_keep_the_command_bounded(desc, ys, target, threshold, stop):
-    """Arbitrary readings (NaN, infinities, stuck, jumps) with NPSMC (its F̂ is what the
-    monitor reads), a monitor tight enough to trip after 3 ms and any controlled stop: every
+    """Arbitrary readings (NaN, infinities, stuck, jumps) with NPSMC, the supervisor's own
+    observer on them (the elbow's valves and spring), a monitor tight enough to trip after 3 ms
+    and any controlled stop: every
     output finite, within [0, 6 bar], never more than the slew step (1e8 Pa/s · T) from the
     last."""
     T = desc.control.period
@@ -127,7 +170,7 @@ def test_any_readings_with_the_monitor_and_a_controlled_stop_keep_the_command_bo
     r = np.zeros((n, 3))
     r[:, 0] = target
     sup = Supervisor(models.joint_plant(desc, "elbow", desc.model), (-1.0, 1.0),
-                     consistency=(0.005, threshold, 3 * T, 1.0), controlled_stop=stop,
+                     consistency=(0.005, threshold, 3 * T, 1.0, 50.0, 0.03, 0.005, 1000.0, 0.0), controlled_stop=stop,
                      **settings_of(desc, pressure_slew_rate=1e8, vent_rate=1e5))
     out = sup.run(models.controller(desc, "npsmc", "elbow", coupled=True), r, np.array(ys), np.arange(n) * T,
                   initial_pressures=(3e5, 3e5))

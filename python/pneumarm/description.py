@@ -512,10 +512,11 @@ class Safety:
     contact_lead: float = 0.02            # rad: ...and its lead over the measured angle is at most this
     contact_rejoin_rate: float = 0.5      # rad/s: the reference the controller sees rejoins at this
     contact_release_time: float = 0.2     # s: the wound-up command is released over this
-    consistency_monitor: bool = False     # the observer's F̂ against its baseline stops the joint (safety/consistency.rs)
-    consistency_threshold: float = 0.35   # fraction of the model's authority b U: a residual beyond this...
+    consistency_monitor: bool = False     # the supervisor's own observer's F̂ against its baseline stops the joint (safety/consistency.rs)
+    consistency_threshold: float = 0.5    # fraction of the model's authority b U: a residual beyond this...
     consistency_persistence: float = 0.06  # s: ...for this long is inconsistent
     consistency_time_constant: float = 3.0  # s: the baseline's low-pass
+    consistency_bandwidth: float = 50.0  # rad/s: the supervisor's own observer of F̂
     controlled_stop_time: float = 0.0     # s: a stop first holds its angle with the joint's loop (0: none)
 
 
@@ -1252,6 +1253,7 @@ def _safety(layers: _Layers, data: dict, model: PhysicalArm, control: Control) -
         consistency_threshold=t.number("consistency_threshold", lo=0.0, hi=100.0, lo_open=True),
         consistency_persistence=t.number("consistency_persistence", lo=control.period, hi=60.0),
         consistency_time_constant=t.number("consistency_time_constant", lo=control.period, hi=3600.0),
+        consistency_bandwidth=t.number("consistency_bandwidth", lo=0.0, hi=2.0 / control.period, lo_open=True, hi_open=True),
         controlled_stop_time=t.number("controlled_stop_time", lo=0.0, hi=3600.0))
 
 

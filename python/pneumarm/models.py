@@ -311,10 +311,19 @@ def spring_compensation(desc: Description, joint_name: str) -> float:
     ``controllers.spring_compensation`` is false (the paper's LESO)."""
     if not desc.controllers.spring_compensation or desc.model.joint(joint_name).is_motor:
         return 0.0
+    return desc.controllers.spring_compensation_scale * pair_spring(desc, joint_name)
+
+
+def pair_spring(desc: Description, joint_name: str) -> float:
+    """The model pair's stiffness at θ = 0 and ΔP = 0 (central difference of Eq. 2's muscle
+    torque) over its torque per pascal (Pa per rad): the ΔP that holds an angle against the
+    pair's own spring; 0 for a motor."""
+    if desc.model.joint(joint_name).is_motor:
+        return 0.0
     joint = pma_joint(desc, joint_name, desc.model)
     p0, h = joint.bias_pressure, 1e-4
     stiffness = (joint.muscle_torque(-h, p0, p0) - joint.muscle_torque(h, p0, p0)) / (2 * h)
-    return desc.controllers.spring_compensation_scale * stiffness / (joint.input_gain(0.0) * joint.inertia)
+    return stiffness / (joint.input_gain(0.0) * joint.inertia)
 
 
 def command_limits(desc: Description, joint_name: str) -> tuple[float, float]:
@@ -327,12 +336,17 @@ def command_limits(desc: Description, joint_name: str) -> tuple[float, float]:
 
 
 def input_model(desc: Description, joint_name: str) -> tuple[float, float]:
-    """The valve lag and delay (s) a LESO assumes for ``joint_name``: the model's valves (the
-    mean of the pair's two, which are usually one type; with ``controllers.pressure_loop`` the
-    loop's time constant for the lag), or none for a motor or when
-    ``controllers.observer_input_model`` is false (the paper's LESO)."""
+    """The valve lag and delay (s) a LESO assumes for ``joint_name``: :func:`valve_model`, or
+    none when ``controllers.observer_input_model`` is false (the paper's LESO)."""
+    return valve_model(desc, joint_name) if desc.controllers.observer_input_model else (0.0, 0.0)
+
+
+def valve_model(desc: Description, joint_name: str) -> tuple[float, float]:
+    """The lag and delay (s) between a command and the muscles of ``joint_name`` in the model:
+    its valves (the mean of the pair's two, which are usually one type; with
+    ``controllers.pressure_loop`` the loop's time constant for the lag), none for a motor."""
     j = desc.model.joint(joint_name)
-    if not desc.controllers.observer_input_model or j.is_motor:
+    if j.is_motor:
         return 0.0, 0.0
     valves = (j.left.valve, j.right.valve)
     if desc.controllers.pressure_loop.enabled:   # the closed pressure loop: its time constant after the delay
@@ -433,16 +447,23 @@ def supervisor(desc: Description, joint_name: str) -> Supervisor:
                           consistency=consistency_monitor(desc, joint_name), controlled_stop=s.controlled_stop_time)
 
 
-def consistency_monitor(desc: Description, joint_name: str) -> tuple[float, float, float, float] | None:
+def consistency_monitor(desc: Description, joint_name: str) -> tuple[float, ...] | None:
     """``[safety] consistency_*`` as the core's monitor of joint ``joint_name`` (the model's
     input gain b at the reference pose in the arm, :func:`nominal_input_gain`, rad/s² per Pa or
-    V; threshold, a fraction of b U; persistence s; baseline time constant s), or None when
-    off."""
+    V; threshold, a fraction of b U; persistence s; baseline time constant s; the supervisor's
+    observer's bandwidth rad/s; the model's valve lag and delay s, :func:`valve_model`; the
+    model's spring, b times :func:`pair_spring`, rad/s² per rad; its damping, a motor's
+    back-EMF and viscous friction over the apparent inertia, ``b (N k_t + c_v R / (N k_t))``,
+    1/s), or None when off."""
     s = desc.safety
     if not s.consistency_monitor:
         return None
-    return (float(nominal_input_gain(desc, joint_name, coupled=True)), s.consistency_threshold,
-            s.consistency_persistence, s.consistency_time_constant)
+    b = float(nominal_input_gain(desc, joint_name, coupled=True))
+    j = desc.model.joint(joint_name)
+    nk = j.gear_ratio * j.torque_constant if j.is_motor else 0.0
+    damping = b * (nk + j.viscous_friction * j.resistance / nk) if j.is_motor else 0.0
+    return (b, s.consistency_threshold, s.consistency_persistence, s.consistency_time_constant,
+            s.consistency_bandwidth, *valve_model(desc, joint_name), b * pair_spring(desc, joint_name), damping)
 
 
 def contact_reaction(desc: Description) -> tuple[float, float, float, float, float, float] | None:

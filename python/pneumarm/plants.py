@@ -188,7 +188,7 @@ def simulate(desc: Description, plant: str, controller: str, reference: np.ndarr
     completed = loop.steps
     out["time"] = np.arange(completed) * desc.control.period
     out["completed"] = completed
-    out["safety"] = safety_outcome(loop.transitions())
+    out["safety"] = supervision(desc, loop)
     stopped = loop.stopped
     if stopped is None and out["safety"]["first_fault"] is not None:
         f = out["safety"]["first_fault"]
@@ -226,6 +226,16 @@ def simulate_joint(desc: Description, joint: str, controller: str, reference: np
 
 #: Transition reasons that are not faults: the soft start ending, a deliberate reset.
 ROUTINE = ("ramp_done", "reset")
+
+
+def supervision(desc: Description, loop: ArmLoop) -> dict:
+    """:func:`safety_outcome` of ``loop``'s transitions, with the model-consistency monitor's
+    record ``consistency_peak`` (joint name to the largest |residual| over its limit,
+    ``ArmLoop.consistency_peaks``) when ``[safety] consistency_monitor`` is on."""
+    out = safety_outcome(loop.transitions())
+    if desc.safety.consistency_monitor:
+        out["consistency_peak"] = dict(zip(desc.names, loop.consistency_peaks()))
+    return out
 
 
 def safety_outcome(transitions: list[dict]) -> dict:

@@ -95,7 +95,12 @@ def safety_spec(desc: Description) -> dict:
     if monitors:
         monitor = {"consistency": {"threshold": s.consistency_threshold, "persistence": s.consistency_persistence,
                                            "time_constant": s.consistency_time_constant,
-                                           "input_gains": [m[0] for m in monitors]}}
+                                           "bandwidth": s.consistency_bandwidth,
+                                           "input_gains": [m[0] for m in monitors],
+                                           "input_lags": [m[5] for m in monitors],
+                                           "input_delays": [m[6] for m in monitors],
+                                           "stiffnesses": [m[7] for m in monitors],
+                                           "dampings": [m[8] for m in monitors]}}
     else:
         monitor = {}
     contact = {} if not s.contact_reaction else {"contact": {

@@ -52,7 +52,7 @@
 #define PA_MAX_TIME_STEP 1.0
 
 // Size of [`PaSupervisor`] in 64-bit words. Part of the ABI.
-#define PA_SUPERVISOR_WORDS 80
+#define PA_SUPERVISOR_WORDS 160
 
 // [`PaSafetyConfig::action`]: block both muscles at their pressures.
 #define PA_SAFE_ACTION_HOLD 0
@@ -113,7 +113,7 @@
 #define PA_REASON_PRESSURE 12
 
 // Reason: the joint did not do what the applied command should make it do (the model-
-// consistency monitor on the controller's disturbance estimate; not enabled through the C
+// consistency monitor on the supervisor's own observer of the disturbance; not enabled through the C
 // API's settings, so a C caller's supervisor never reports it).
 #define PA_REASON_CONSISTENCY 13
 

@@ -27,7 +27,7 @@ use pneumarm_core::safety::supervisor::{
 };
 
 /// Size of [`PaSupervisor`] in 64-bit words. Part of the ABI.
-pub const PA_SUPERVISOR_WORDS: usize = 80;
+pub const PA_SUPERVISOR_WORDS: usize = 160;
 
 /// [`PaSafetyConfig::action`]: block both muscles at their pressures.
 pub const PA_SAFE_ACTION_HOLD: u32 = 0;
@@ -71,7 +71,7 @@ pub const PA_REASON_WATCHDOG: u32 = 11;
 /// arm loop's pressure check; a C caller's supervisor has no gauges and never reports it).
 pub const PA_REASON_PRESSURE: u32 = 12;
 /// Reason: the joint did not do what the applied command should make it do (the model-
-/// consistency monitor on the controller's disturbance estimate; not enabled through the C
+/// consistency monitor on the supervisor's own observer of the disturbance; not enabled through the C
 /// API's settings, so a C caller's supervisor never reports it).
 pub const PA_REASON_CONSISTENCY: u32 = 13;
 
@@ -174,7 +174,7 @@ struct SupervisorSlot {
 }
 
 impl Slot for SupervisorSlot {
-    const MAGIC: u64 = 0x5041_5355_5056_0003; // "PASUPV" and layout 3 (the consistency monitor, the controlled stop)
+    const MAGIC: u64 = 0x5041_5355_5056_0004; // "PASUPV" and layout 4 (the monitor's own observer)
     const WHAT: &'static str = "supervisor";
     const INIT: &'static str = "pa_supervisor_init_pma or pa_supervisor_init_motor";
 }

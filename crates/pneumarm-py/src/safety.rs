@@ -41,7 +41,8 @@ pub(crate) fn joint_plant(joint: &Bound<'_, PyAny>) -> PyResult<JointPlant> {
 /// contact reaction's (error_threshold rad, persistence s, still_band rad, lead rad,
 /// rejoin_rate rad/s, release_time s), see `safety/contact.rs`; None: no reaction.
 /// `consistency`: the model-consistency monitor's (input_gain b rad/s² per Pa or V, threshold
-/// (fraction of b U), persistence s, time_constant s), see `safety/consistency.rs`; None: no
+/// (fraction of b U), persistence s, time_constant s, the supervisor's observer's bandwidth
+/// rad/s, the model's valve lag s and delay s, its stiffness rad/s² per rad and damping 1/s), see `safety/consistency.rs`; None: no
 /// monitor. `controlled_stop` (s): the stop's controlled phase (0: none). Give it to
 /// `ArmLoop`, or `run` it against a controller.
 #[pyclass(frozen, module = "pneumarm._core")]
@@ -71,7 +72,7 @@ impl Supervisor {
         encoder_range: (f64, f64),
         valve_lag: Option<f64>,
         contact: Option<(f64, f64, f64, f64, f64, f64)>,
-        consistency: Option<(f64, f64, f64, f64)>,
+        consistency: Option<(f64, f64, f64, f64, f64, f64, f64, f64, f64)>,
         controlled_stop: f64,
     ) -> PyResult<Self> {
         let action = match action {
@@ -108,8 +109,9 @@ impl Supervisor {
             None => sup,
         };
         let sup = match consistency {
-            Some((input_gain, threshold, persistence, time_constant)) => {
-                sup.with_consistency_monitor(&ConsistencyConfig { input_gain, threshold, persistence, time_constant }).map_err(err)?
+            Some((input_gain, threshold, persistence, time_constant, bandwidth, input_lag, input_delay, stiffness, damping)) => {
+                let c = ConsistencyConfig { input_gain, threshold, persistence, time_constant, bandwidth, input_lag, input_delay, stiffness, damping };
+                sup.with_consistency_monitor(&c).map_err(err)?
             }
             None => sup,
         };

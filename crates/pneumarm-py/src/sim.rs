@@ -421,6 +421,15 @@ impl ArmLoop {
         self.log.len()
     }
 
+    /// Each joint's model-consistency record (`safety/consistency.rs`): the largest |residual|
+    /// over its limit once the supervisor's observer had settled (a trip needs 1 for the
+    /// persistence), 0 before, NaN for a joint without a monitor.
+    fn consistency_peaks(&self) -> Vec<f64> {
+        (0..self.joints())
+            .map(|i| if self.supervisors[i].consistency_monitor().is_some() { self.supervisor_states[i].consistency.peak } else { f64::NAN })
+            .collect()
+    }
+
     /// Every supervisor transition so far, in order: dicts of joint (name), period, time (s),
     /// from, to and reason.
     fn transitions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {

@@ -133,8 +133,16 @@ pub struct ConsistencySpec {
     pub threshold: f64,
     pub persistence: f64,
     pub time_constant: f64,
+    /// The supervisor's observer's bandwidth, rad/s.
+    pub bandwidth: f64,
     /// Each joint's model input gain b (rad/s² per Pa or V), in joint order.
     pub input_gains: Vec<f64>,
+    /// Each joint's model valve lag and transport delay (s; 0 for a motor), in joint order.
+    pub input_lags: Vec<f64>,
+    pub input_delays: Vec<f64>,
+    /// Each joint's model stiffness (rad/s² per rad) and damping (1/s), in joint order.
+    pub stiffnesses: Vec<f64>,
+    pub dampings: Vec<f64>,
 }
 
 /// The supervisor's contact reaction (`pneumarm_core::safety::contact::ContactConfig`).
@@ -437,10 +445,14 @@ impl Spec {
             };
             let sup = match &self.safety.consistency {
                 Some(c) => {
-                    let Some(&input_gain) = c.input_gains.get(i) else {
-                        return Err(SpecError(format!("safety.consistency.input_gains: {} values for {n} joints", c.input_gains.len())));
-                    };
-                    let config = ConsistencyConfig { input_gain, threshold: c.threshold, persistence: c.persistence, time_constant: c.time_constant };
+                    let per_joint = |name: &str, v: &[f64]| v.get(i).copied().ok_or_else(|| SpecError(format!("safety.consistency.{name}: {} values for {n} joints", v.len())));
+                    let input_gain = per_joint("input_gains", &c.input_gains)?;
+                    let input_lag = per_joint("input_lags", &c.input_lags)?;
+                    let input_delay = per_joint("input_delays", &c.input_delays)?;
+                    let stiffness = per_joint("stiffnesses", &c.stiffnesses)?;
+                    let damping = per_joint("dampings", &c.dampings)?;
+                    let config = ConsistencyConfig { input_gain, threshold: c.threshold, persistence: c.persistence, time_constant: c.time_constant,
+                                                     bandwidth: c.bandwidth, input_lag, input_delay, stiffness, damping };
                     sup.and_then(|p| p.with_consistency_monitor(&config))
                 }
                 None => sup,

@@ -316,7 +316,7 @@ def simulate(desc: Description, scenario: str, controller: str, tracking: np.nda
     done = loop.steps
     out["time"] = np.arange(done) * desc.control.period - origin(desc)
     out["stopped"] = loop.stopped
-    out["safety"] = plants.safety_outcome(loop.transitions())
+    out["safety"] = plants.supervision(desc, loop)
     if obstacle is not None:
         out["contact_force"] = force[:done]
         out["obstacle_displacement"] = spring[:done]
@@ -397,6 +397,8 @@ def metrics(desc: Description, scenario: str, r: dict) -> dict:
                "peak_tool_speed": float(np.abs(vel[after, i]).max()) * lever,
                "limit_margin": margin}
     m.update(_supervision(desc, r["safety"], event))
+    if "consistency_peak" in r["safety"]:   # the monitor's record, approach included (only with it on)
+        m["consistency_peak"] = r["safety"]["consistency_peak"]
     checks = {"within_limits": margin >= s.limit_margin, "completed": m["completed"],
               "tool_speed": m["peak_tool_speed"] <= s.max_tool_speed}
     if scenario in ("step", "hold-release", "contact-rigid", "contact-soft", "payload-drop"):

@@ -138,8 +138,8 @@ pub enum Reason {
     /// A pressure gauge stayed outside its band around the valve model's prediction
     /// ([`crate::safety::pressure_check`]: a fallen supply, a stuck valve, a burst muscle).
     Pressure,
-    /// The joint did not do what the applied command should make it do: its observer's
-    /// disturbance estimate left its baseline by more than the model explains
+    /// The joint did not do what the applied command should make it do: the supervisor's
+    /// observer's disturbance estimate left its baseline by more than the model explains
     /// ([`crate::safety::consistency`]: a burst muscle, a broken rope, a stuck valve, a held
     /// joint).
     Consistency,
@@ -438,10 +438,11 @@ impl SupervisorParams {
 
     /// This supervisor with the model-consistency monitor of `config`
     /// ([`crate::safety::consistency`]), U the actuator's largest command (|ΔP| or |V|): while
-    /// running, a controller's disturbance estimate F̂ that leaves its slow baseline by more
-    /// than `threshold · b · U` for the persistence stops the joint (reason [`Reason::Consistency`], the period after). A
-    /// controller without an observer (no F̂ in its [`Terms`](crate::control::controller::Terms))
-    /// is not monitored. Beyond the paper, and an option (`[safety] consistency_monitor`).
+    /// running, the supervisor's own observer (the model's b and valves, the readings and the
+    /// commands it let through) estimates the disturbance F̂, and one that leaves its slow
+    /// baseline by more than `threshold · b · U` for the persistence stops the joint (reason
+    /// [`Reason::Consistency`], the period after), whatever the controller. Beyond the paper,
+    /// and an option (`[safety] consistency_monitor`).
     pub fn with_consistency_monitor(self, config: &ConsistencyConfig) -> Result<Self, ParamError> {
         let range = match self.output {
             Output::Pma { range, .. } | Output::Motor { range } => range,
@@ -766,7 +767,6 @@ impl SupervisorParams {
                         let seen = c.step(&mut s.contact, reference, y, s.command);
                         if seen.trip {
                             *controller_state = controller.initial_state(y);
-                            s.consistency.clear();
                         }
                         let u = controller.step(controller_state, &seen.reference, y);
                         if seen.trip {
@@ -777,9 +777,7 @@ impl SupervisorParams {
                 };
                 self.apply(s, controller, controller_state, u, offset);
                 if let Some(m) = &self.consistency {
-                    if let Some(d) = controller.terms(controller_state).disturbance {
-                        s.inconsistent |= m.check(&mut s.consistency, d);
-                    }
+                    s.inconsistent |= m.observe(&mut s.consistency, y, s.command);
                 }
             }
             Mode::Holding => {}
@@ -1556,89 +1554,107 @@ mod tests {
         assert_eq!((s.mode, cs), (Mode::Running, ProbeState { steps: 1, start: 0.25 }));
     }
 
-    /// A controller with a disturbance estimate the test sets (`d`), returning
-    /// `gain · (reference - measurement)`; it counts its steps and keeps the last reference.
+    /// A controller returning `bias + gain · (reference - measurement)`; it counts its steps
+    /// and keeps the last reference it saw.
     #[derive(Debug, Clone, Copy)]
     struct Observed {
         gain: f64,
+        bias: f64,
         limits: OutputLimits,
     }
 
     #[derive(Debug, Clone, Copy, PartialEq)]
     struct ObservedState {
         steps: u32,
-        d: f64,
         seen: f64,
     }
 
     impl Controller for Observed {
         type State = ObservedState;
         fn initial_state(&self, _: f64) -> ObservedState {
-            ObservedState { steps: 0, d: 0.0, seen: f64::NAN }
+            ObservedState { steps: 0, seen: f64::NAN }
         }
         fn step(&self, s: &mut ObservedState, r: &Reference, y: f64) -> f64 {
             s.steps += 1;
             s.seen = r.position;
-            self.limits.saturate(self.gain * (r.position - y))
+            self.limits.saturate(self.bias + self.gain * (r.position - y))
         }
-        fn terms(&self, s: &ObservedState) -> Terms {
-            Terms { disturbance: Some(s.d), ..Terms::default() }
+        fn terms(&self, _: &ObservedState) -> Terms {
+            Terms::default()
         }
         fn limits(&self) -> &OutputLimits {
             &self.limits
         }
     }
 
-    /// b = 0.005 rad/s² per Pa, U = 3e5 Pa, threshold 0.2: the limit is 300 rad/s²;
-    /// persistence 30 ms, 30 periods; baseline τ = 1 s.
+    /// b = 0.005 rad/s² per Pa, U = 3e5 Pa (b U = 1500 rad/s²), threshold 0.02: the limit is
+    /// 30 rad/s²; persistence 30 ms, 30 periods; baseline τ = 1 s; the supervisor's observer
+    /// at ω_o = 50 rad/s (settled after 200 periods), no valves.
     fn monitor() -> ConsistencyConfig {
-        ConsistencyConfig { input_gain: 0.005, threshold: 0.2, persistence: 0.03, time_constant: 1.0 }
+        ConsistencyConfig { input_gain: 0.005, threshold: 0.02, persistence: 0.03, time_constant: 1.0, bandwidth: 50.0, input_lag: 0.0, input_delay: 0.0, stiffness: 0.0, damping: 0.0 }
     }
 
-    /// The monitored supervisor at rest at P0 under a controller whose F̂ is -200 rad/s² for
-    /// 100 periods, then `after`, for `n` periods in all; `each` sees every period's state.
-    fn with_estimates(after: f64, n: usize, mut each: impl FnMut(usize, &SupervisorState)) -> (SupervisorParams, SupervisorState, Observed, ObservedState) {
+    /// The monitored supervisor on a joint that is its model: `θ'' = b u + F`, at rest at
+    /// 0.5 rad, gravity F = -60 rad/s² balanced by the controller's constant 1.2e4 Pa
+    /// (b u = 60). From period 300 the muscle gives `share` of what it is sent (0: a burst
+    /// muscle); `n` periods in all, `each` sees every period's state. Returns the supervisor
+    /// and its state.
+    fn with_a_fault(share: f64, n: usize, mut each: impl FnMut(usize, &SupervisorState)) -> (SupervisorParams, SupervisorState) {
         let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap();
-        let c = Observed { gain: 0.0, limits: OutputLimits::symmetric(3e5).unwrap() };
+        let c = Observed { gain: 0.0, bias: 1.2e4, limits: OutputLimits::symmetric(3e5).unwrap() };
         let mut s = p.initial_state([3e5, 3e5]);
-        let mut cs = c.initial_state(0.0);
+        let mut cs = c.initial_state(0.5);
+        let (mut angle, mut speed) = (0.5, 0.0);
         for k in 0..n {
-            cs.d = if k < 100 { -200.0 } else { after };
-            p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, k as f64 * T, false);
+            p.step(&mut s, &c, &mut cs, &Reference::hold(0.5), angle, k as f64 * T, false);
+            let a = -60.0 + 0.005 * s.command * if k >= 300 { share } else { 1.0 };
+            angle += T * speed + 0.5 * T * T * a;
+            speed += T * a;
             each(k, &s);
         }
-        (p, s, c, cs)
+        (p, s)
     }
 
-    /// F̂ at -200 rad/s² (the load) for 100 periods, then -800 (600 beyond the baseline,
-    /// twice the limit, decaying by under 3 % over the persistence): the monitor's 30th
-    /// period beyond the limit is the step's 30th (period 129), and the supervisor enters
-    /// SafeStop (reason consistency) in the next one, 130; vent from then on.
+    /// A burst muscle, whatever the controller (this one has no observer of its own): the
+    /// residual steps to -60 rad/s², twice the limit. The supervisor's observer passes half
+    /// of a step 2.674 / (ω_o T) = 53.5 periods after it (`consistency.rs`, by hand); the first
+    /// reading that shows it is period 301, a period after the step, so the residual passes
+    /// the limit at 301 + 52.5 and the check's 30th period beyond it is 301 + 81.5: the
+    /// supervisor enters SafeStop (reason consistency) the period after, at 301 + 82.5 (± 1
+    /// for the discrete pole), the monitor's count then exactly the persistence; a reset
+    /// forgets it.
     #[test]
-    fn an_inconsistent_joint_stops_after_exactly_the_persistence() {
-        let (p, mut s, c, mut cs) = with_estimates(-800.0, 200, |k, s| {
-            assert_eq!(s.mode, if k <= 129 { Mode::Running } else { Mode::SafeStop }, "period {k}");
+    fn an_inconsistent_joint_stops_after_the_observer_and_the_persistence() {
+        let mut stopped = None;
+        let (p, mut s) = with_a_fault(0.0, 500, |k, s| {
+            if s.mode == Mode::SafeStop && stopped.is_none() {
+                stopped = Some(k);
+            }
         });
+        let k = stopped.expect("stopped");
+        assert!((301 + 82..=301 + 83).contains(&k), "stopped at {k}");
+        assert_eq!(s.consistency.outside, 30);
         let t = s.last_transition.unwrap();
-        assert_eq!((t.from, t.to, t.reason, t.time), (Mode::Running, Mode::SafeStop, Reason::Consistency, 130.0 * T));
+        assert_eq!((t.from, t.to, t.reason, t.time), (Mode::Running, Mode::SafeStop, Reason::Consistency, k as f64 * T));
         assert_eq!(Reason::Consistency.name(), "consistency");
         assert_eq!(Reason::Consistency.code(), 13);
-        // A reset forgets it: the soft start from the vented pressures, no stop.
-        p.reset(&mut s, 0.2);
+        p.reset(&mut s, 0.6);
         assert_eq!(s.consistency, ConsistencyState::default());
-        p.step(&mut s, &c, &mut cs, &Reference::hold(0.0), 0.0, 0.201, false);
-        assert_eq!(s.mode, Mode::Starting);
     }
 
-    /// The same step of F̂ below the limit (a residual of 290), or a controller without an
-    /// estimate (the probe: PID, PSMC), never stops the joint.
+    /// A muscle that gives 60 % of what it is sent leaves a residual of 24 rad/s², 0.8 of
+    /// the 30 limit: in the 150 periods after it (the joint 0.27 rad further, still inside its
+    /// limits) never stopped, and the monitor's record says how near it came: below 0.8 (the
+    /// observer's step response does not overshoot) and above 0.8 (0.99 - 0.09) = 0.72 (at
+    /// x = 7.5 the response is at 1 - e^{-7.5}(1 + 7.5 + 28.1) = 0.98, and the baseline with
+    /// τ = 1 s has followed by less than 0.15 s / 1 s of the step). The healthy joint's record
+    /// is what the observer had left to settle: 0.28 % of |F| = 60 over the limit, 0.006.
     #[test]
-    fn a_consistent_joint_or_one_without_an_observer_runs_on() {
-        let (p, s, _, _) = with_estimates(-490.0, 2000, |_, _| ());
-        assert_eq!(s.mode, Mode::Running);
-        let (mut s, mut ps) = running(&p);
-        let out = run(&p, &mut s, &probe(1e5, 3e5), &mut ps, &Reference::hold(0.0), 2000, T, |_| 0.0);
-        assert_eq!((s.mode, out), (Mode::Running, ActuatorCommand::Pressures([3e5, 3e5])));
+    fn a_fault_below_the_limit_or_a_healthy_joint_runs_on() {
+        let (_, s) = with_a_fault(0.6, 450, |_, s| assert_eq!(s.mode, Mode::Running));
+        assert!(s.consistency.peak > 0.72 && s.consistency.peak < 0.8, "{}", s.consistency.peak);
+        let (_, s) = with_a_fault(1.0, 2000, |_, s| assert_eq!(s.mode, Mode::Running));
+        assert!(s.consistency.peak < 0.006, "{}", s.consistency.peak);
     }
 
     /// A controlled stop of 10 ms after an inconsistency: for 10 periods the controller runs
@@ -1649,24 +1665,30 @@ mod tests {
     fn a_controlled_stop_holds_the_angle_with_the_loop_then_vents() {
         let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap().with_controlled_stop(0.01).unwrap();
         assert_eq!(p.controlled_stop_periods(), 10);
-        let c = Observed { gain: 1e5, limits: OutputLimits::symmetric(3e5).unwrap() };
+        let c = Observed { gain: 1e5, bias: 0.0, limits: OutputLimits::symmetric(3e5).unwrap() };
         let mut s = p.initial_state([3e5, 3e5]);
         let mut cs = c.initial_state(0.0);
         let r = Reference::hold(0.3);
-        // Running at 0.1 rad with F̂ far beyond its baseline from period 1: stopped at 31.
-        for k in 0..=31 {
-            cs.d = if k == 0 { 0.0 } else { 1e4 };
+        // At rest at 0.1 rad on its reference for 300 periods (the observer settled), then
+        // held there against the command 2e4 Pa for the reference 0.3 (b u = 100 rad/s² that
+        // does not move it: more than three times the limit): stopped within the observer's
+        // and the persistence's 120 periods.
+        let mut k = 0;
+        while s.mode != Mode::SafeStop && k < 1000 {
+            let r = if k < 300 { Reference::hold(0.1) } else { r };
             p.step(&mut s, &c, &mut cs, &r, 0.1, k as f64 * T, false);
+            k += 1;
         }
+        assert!(k > 300 + 30 && k < 300 + 120, "stopped at {k}");
         assert_eq!((s.mode, s.last_transition.unwrap().reason), (Mode::SafeStop, Reason::Consistency));
         assert_eq!((s.stop_angle, cs.seen, s.command), (0.1, 0.1, 0.0));
         let steps = cs.steps;
-        for k in 32..41 {
-            p.step(&mut s, &c, &mut cs, &r, 0.05, k as f64 * T, false);
-            assert_eq!((cs.seen, s.output), (0.1, [3.05e5, 2.95e5]), "period {k}");
+        for j in k..k + 9 {
+            p.step(&mut s, &c, &mut cs, &r, 0.05, j as f64 * T, false);
+            assert_eq!((cs.seen, s.output), (0.1, [3.05e5, 2.95e5]), "period {j}");
         }
         assert_eq!(cs.steps, steps + 9);
-        p.step(&mut s, &c, &mut cs, &r, 0.05, 41.0 * T, false);
+        p.step(&mut s, &c, &mut cs, &r, 0.05, (k + 9) as f64 * T, false);
         assert_eq!((cs.steps, s.output), (steps + 9, [3.049e5, 2.95e5]));
         assert_eq!(s.mode, Mode::SafeStop);
     }
@@ -1677,7 +1699,7 @@ mod tests {
     #[test]
     fn a_controlled_stop_needs_a_trustworthy_loop() {
         let p = sup(&config()).with_consistency_monitor(&monitor()).unwrap().with_controlled_stop(0.05).unwrap();
-        let c = Observed { gain: 1e5, limits: OutputLimits::symmetric(3e5).unwrap() };
+        let c = Observed { gain: 1e5, bias: 0.0, limits: OutputLimits::symmetric(3e5).unwrap() };
         let r = Reference::hold(0.3);
         // Commanded at 0.1 rad: controlled (ΔP = 1e5 · (0.1 - 0.05)), then a NaN: vent.
         let mut s = p.initial_state([3e5, 3e5]);
@@ -1704,8 +1726,8 @@ mod tests {
     }
 
     proptest! {
-        /// Any readings with an NPSMC (its F̂ is what the monitor reads), a monitor tight
-        /// enough to trip and any controlled stop: every command stays finite, within the
+        /// Any readings with an NPSMC, the supervisor's own observer on them with a monitor
+        /// tight enough to trip (ω_o up to the aliasing limit) and any controlled stop: every command stays finite, within the
         /// pair's range and slew-limited, and SafeStop once entered stays.
         #[test]
         fn with_the_monitor_and_a_controlled_stop_commands_stay_bounded(
@@ -1713,11 +1735,12 @@ mod tests {
             stop in 0.0f64..0.2,
             threshold in 1e-3f64..1.0,
             vent in any::<bool>(),
+            bandwidth in 1.0f64..1999.0,
         ) {
             use crate::control::npsmc::NpsmcParams;
             use crate::control::observer::LesoParams;
             let cfg = SafetyConfig { pressure_slew_rate: 1e8, action: if vent { SafeAction::Vent } else { SafeAction::Hold }, ..config() };
-            let m = ConsistencyConfig { threshold, persistence: 3.0 * T, ..monitor() };
+            let m = ConsistencyConfig { threshold, persistence: 3.0 * T, bandwidth, input_lag: 0.03, input_delay: 0.002, ..monitor() };
             let p = sup(&cfg).with_consistency_monitor(&m).unwrap().with_controlled_stop(stop).unwrap();
             let limits = OutputLimits::symmetric(3e5).unwrap();
             let npsmc = NpsmcParams::new(900.0, 60.0, 20.0, 20.0, LesoParams::new(300.0, 30.0, T).unwrap(), limits).unwrap();
