@@ -19,7 +19,8 @@ from sections import ROOT, arguments, criterion, publish
 
 STEPS = 1000
 TARGET_NS = 20.0
-BENCHES = ("supervisor_1000_steps", "npsmc_1000_steps", "supervised_npsmc_1000_steps")
+BENCHES = ("supervisor_1000_steps", "npsmc_1000_steps", "supervised_npsmc_1000_steps",
+           "supervised_npsmc_monitor_1000_steps")
 
 
 def median_ns(name: str) -> float:
@@ -34,15 +35,19 @@ def main() -> None:
     per_step = {name: median_ns(name) / STEPS for name in BENCHES}
     alone = per_step["supervisor_1000_steps"]
     added = per_step["supervised_npsmc_1000_steps"] - per_step["npsmc_1000_steps"]
+    monitor = per_step["supervised_npsmc_monitor_1000_steps"] - per_step["supervised_npsmc_1000_steps"]
     rows = [{"bench": name, "ns_per_step": ns} for name, ns in per_step.items()]
     results = {"rows": rows, "load_average_1min": load, "supervisor_alone_ns": alone, "added_to_npsmc_ns": added, "target_ns": TARGET_NS,
-               "met": bool(added <= TARGET_NS)}
+               "met": bool(added <= TARGET_NS), "monitor_added_ns": monitor,
+               "monitor_ratio": per_step["supervised_npsmc_monitor_1000_steps"] / per_step["supervised_npsmc_1000_steps"]}
     lines = ["| criterion bench (1000 periods) | ns per joint step |", "|---|---|"]
     lines += [f"| `safety/{r['bench']}` | {r['ns_per_step']:.1f} |" for r in rows]
     lines += ["", f"What the supervisor adds to an NPSMC step: {added:.1f} ns per joint step (target ≤ {TARGET_NS:.0f} ns: "
               f"{'met' if results['met'] else 'not met'}); around a controller that costs nothing, with the loop's own "
               f"overhead: {alone:.1f} ns, "
-              f"{alone / per_step['npsmc_1000_steps']:.2f} of an NPSMC step. Load average while measuring: "
+              f"{alone / per_step['npsmc_1000_steps']:.2f} of an NPSMC step. The model-consistency monitor (off by "
+              f"default; its own LESO with the valves' lag and delay) adds {monitor:.1f} ns to the supervised step "
+              f"(× {results['monitor_ratio']:.2f}), measured side by side in the same run. Load average while measuring: "
               f"{load:.1f} on this machine's cores (shared: absolute times swell with it, ratios less)."]
     publish("safety_supervisor", results, "\n".join(lines),
             "`python benchmarks/safety_supervisor.py --markdown` (criterion medians, one `cargo bench` run)", args.markdown,

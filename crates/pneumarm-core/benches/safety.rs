@@ -1,5 +1,6 @@
 //! Cost of the safety supervisor per joint step: the supervisor alone (around a controller
-//! that costs nothing), a LESO-NPSMC step alone, and the NPSMC behind its supervisor, each
+//! that costs nothing), a LESO-NPSMC step alone, and the NPSMC behind its supervisor without
+//! and with the model-consistency monitor (its own LESO with the valves' lag and delay), each
 //! over 1000 periods of a moving measurement. `benchmarks/safety_supervisor.py` reads the
 //! medians and writes BENCHMARKS.md's section. Run: `cargo bench -p pneumarm-core --bench safety`.
 
@@ -9,6 +10,7 @@ use pneumarm_core::actuation::muscle::MuscleParams;
 use pneumarm_core::control::controller::{Controller, OutputLimits, Reference, Terms};
 use pneumarm_core::control::npsmc::NpsmcParams;
 use pneumarm_core::control::observer::LesoParams;
+use pneumarm_core::safety::consistency::ConsistencyConfig;
 use pneumarm_core::safety::supervisor::{ActuatorCommand, SafetyConfig, SupervisorParams};
 use std::hint::black_box;
 
@@ -47,6 +49,10 @@ fn bench(c: &mut Criterion) {
     // The NPSMC of `benches/joint.rs`'s `npsmc_leso_step`, so the two figures compare.
     let leso = LesoParams::new(60.0, 2.0e-3, T).unwrap();
     let npsmc = NpsmcParams::new(400.0, 40.0, 8.0, 60.0, leso, limits).unwrap();
+    // The elbow's shipped monitor: b the NPSMC's, the valves' 30 ms lag and 5 ms delay, a spring.
+    let monitor = ConsistencyConfig { input_gain: 2.0e-3, threshold: 0.5, persistence: 0.06, time_constant: 3.0, bandwidth: 50.0,
+                                      input_lag: 0.03, input_delay: 0.005, stiffness: 1000.0, damping: 0.0 };
+    let monitored = sup.with_consistency_monitor(&monitor).unwrap();
     let (refs, ys) = inputs();
     let mut g = c.benchmark_group("safety");
     g.throughput(Throughput::Elements(STEPS as u64));
@@ -78,6 +84,17 @@ fn bench(c: &mut Criterion) {
             let mut last = ActuatorCommand::Voltage(0.0);
             for k in 0..STEPS {
                 last = sup.step(&mut s, &npsmc, &mut cs, &refs[k], black_box(ys[k]), k as f64 * T, false);
+            }
+            black_box(last)
+        })
+    });
+    g.bench_function("supervised_npsmc_monitor_1000_steps", |b| {
+        b.iter(|| {
+            let mut s = monitored.initial_state([3e5, 3e5]);
+            let mut cs = npsmc.initial_state(0.0);
+            let mut last = ActuatorCommand::Voltage(0.0);
+            for k in 0..STEPS {
+                last = monitored.step(&mut s, &npsmc, &mut cs, &refs[k], black_box(ys[k]), k as f64 * T, false);
             }
             black_box(last)
         })
