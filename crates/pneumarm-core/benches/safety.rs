@@ -77,28 +77,19 @@ fn bench(c: &mut Criterion) {
             black_box(last)
         })
     });
-    g.bench_function("supervised_npsmc_1000_steps", |b| {
-        b.iter(|| {
-            let mut s = sup.initial_state([3e5, 3e5]);
-            let mut cs = npsmc.initial_state(0.0);
-            let mut last = ActuatorCommand::Voltage(0.0);
-            for k in 0..STEPS {
-                last = sup.step(&mut s, &npsmc, &mut cs, &refs[k], black_box(ys[k]), k as f64 * T, false);
-            }
-            black_box(last)
-        })
-    });
-    g.bench_function("supervised_npsmc_monitor_1000_steps", |b| {
-        b.iter(|| {
-            let mut s = monitored.initial_state([3e5, 3e5]);
-            let mut cs = npsmc.initial_state(0.0);
-            let mut last = ActuatorCommand::Voltage(0.0);
-            for k in 0..STEPS {
-                last = monitored.step(&mut s, &npsmc, &mut cs, &refs[k], black_box(ys[k]), k as f64 * T, false);
-            }
-            black_box(last)
-        })
-    });
+    for (name, sup) in [("supervised_npsmc_1000_steps", &sup), ("supervised_npsmc_monitor_1000_steps", &monitored)] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut s = sup.initial_state([3e5, 3e5]);
+                let mut cs = npsmc.initial_state(0.0);
+                let mut last = ActuatorCommand::Voltage(0.0);
+                for k in 0..STEPS {
+                    last = sup.step(&mut s, &npsmc, &mut cs, &refs[k], black_box(ys[k]), k as f64 * T, false);
+                }
+                black_box(last)
+            })
+        });
+    }
     g.finish();
 }
 
