@@ -5,9 +5,10 @@
 //! `θ'' = F + b u` (Eq. 13), and runs its *own* extended state observer (Eq. 14-16,
 //! [`LesoParams`]) on the measured angle and the command it let through, with the model's
 //! input gain b (`input_gain`) and the model's valves as the input model (`input_lag`,
-//! `input_delay`: the command as the muscles receive it). Its estimate `F̂` is the part of the
-//! joint's acceleration the applied command does not explain: gravity, friction, the arm's
-//! coupling, the error of b, and a fault. Gravity and the load change slowly with the pose; a
+//! `input_delay`: the command as the muscles receive it). Its estimate `F̂`, less the model's
+//! own spring and damping (`stiffness · θ̂ + damping · θ̂'` added back), is the part of the
+//! joint's acceleration the applied command and the model do not explain: gravity, friction,
+//! the arm's coupling, the error of b, and a fault. Gravity and the load change slowly with the pose; a
 //! burst muscle, a broken rope, a valve stuck open or a lost supply change `F̂` within the
 //! valves' lag, by a good part of what the whole actuator can give. So the residual is `F̂`
 //! against its own slow baseline `F̄` (a first-order low-pass of `F̂` with `time_constant`):
@@ -50,8 +51,8 @@ pub struct ConsistencyConfig {
     pub time_constant: f64,
     /// The supervisor's observer's bandwidth ω_o, rad/s, in (0, 2/T).
     pub bandwidth: f64,
-    /// The model's valve lag the observer puts the applied command through, s, ≥ 0 (0: none,
-    /// a motor).
+    /// The model's valve lag the observer puts the applied command through, s, in [0, 3600]
+    /// (0: none, a motor).
     pub input_lag: f64,
     /// The model's valve transport delay, s, in [0, 31.5 T].
     pub input_delay: f64,
