@@ -1,6 +1,7 @@
 """The motor's torque constant and resistance from its armature current, on a hidden motor.
 
-    python scripts/identify_current.py     # writes results/identify/current.json (a few minutes)
+    python scripts/identify_current.py            # writes results/identify/current.json (a few minutes)
+    python scripts/identify_current.py --runtime  # results/identify/current_runtime.json (12 s in real time)
 
 A base motor whose torque constant, resistance and Coulomb friction and the arm's payload
 are not the datasheet's (:data:`HIDDEN`), with the reference encoder and the reference
@@ -9,7 +10,10 @@ does (60 s, one log per excitation seed), and each log is identified twice: with
 (``pneumarm identify joint``, the stall gain from the log) and without (the datasheet's). The
 truth is the plant the description builds with :data:`HIDDEN` (its torque constant and
 resistance, the inertia MuJoCo computes for its arm plus the reflected rotor), never a fit.
-docs/identification.md quotes it.
+``--runtime``: the same motor's excitation run through the real-time runtime instead
+(``pneumarm identify excite --joint base --io sim``, 12 s, its amplitude scaled to half the
+voltage limit: ``loop.runtime_excitation``), identified from the runtime's ``log.mcap``.
+docs/identification.md quotes both.
 """
 
 from __future__ import annotations
@@ -96,5 +100,36 @@ def main() -> int:
     return 0
 
 
+#: The runtime excitation's length, s (in real time).
+RUNTIME_DURATION = 12.0
+
+
+def runtime_main() -> int:
+    """The hidden motor identified from the runtime's MCAP log (``--runtime``)."""
+    desc = description.load(None, [f"plant.{k}=" + ("true" if v is True else repr(v)) for k, v in HIDDEN.items()])
+    true = truth(desc)
+    with tempfile.TemporaryDirectory() as tmp:
+        log = loop.excite_runtime(desc, "base", Path(tmp) / "run", "sim", RUNTIME_DURATION, seed=0)
+        r = ij.run(log, desc, "base", Path(tmp) / "fit")
+    e, ident = r["electrical"], r["identified"]
+    found = {"torque_constant": e["torque_constant_nm_per_a"]["value"], "resistance": e["resistance_ohm"]["value"],
+             "stall_gain": e["stall_gain_nm_per_v"]["value"],
+             **{k: ident[k]["value"] for k in ("inertia", "input_gain", "coulomb_friction")}}
+    errors = _errors(found, true)
+    full, scaled = (np.abs(x[:, 0] - x[0, 0]).max() for x in (ij.excitation(desc, "base", RUNTIME_DURATION),
+                                                             loop.runtime_excitation(desc, "base", RUNTIME_DURATION)))
+    write_json(ROOT / "results" / "identify" / "current_runtime.json", {
+        "experiment": "the hidden base motor's torque constant and resistance from the runtime's log (pneumarm-rt, "
+                      "in-process simulated arm, current sensor on the plant)",
+        "hidden_plant": HIDDEN, "truth": true, "duration_s": RUNTIME_DURATION, "samples": r["samples"],
+        "amplitude_deg": float(np.degrees(scaled)), "default_amplitude_deg": float(np.degrees(full)),
+        "identified": found, "error_percent": errors,
+        "constants_worst_error_percent": max(abs(errors[k]) for k in CONSTANTS),
+        "electrical_condition_number": e["condition_number"], "rms_voltage_residual_v": e["rms_voltage_residual_v"],
+        "in_sample": "no: the fit is on a runtime log of the hidden plant, the truth is the plant's description"})
+    print(", ".join(f"{k} {v:+.3f} %" for k, v in errors.items()))
+    return 0
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(runtime_main() if sys.argv[1:] == ["--runtime"] else main())

@@ -90,6 +90,9 @@ def test_bad_runtime_logs_one_line_exit_2(run_folder, tmp_path):
         (["identify", "joint", str(run_folder), "--joint", "knee"], "unknown joint 'knee'"),
         # The base held still while the elbow was excited: nothing to identify from.
         (["identify", "joint", str(run_folder), "--joint", "base"], "not excited"),
+        # The model's motors have a current sensor, the log (run without one) no current.
+        (["identify", "joint", str(run_folder), "--joint", "base", "--set", "current_sensor.present=true"],
+         "no armature current in the log"),
         (["identify", "valve", str(run_folder / "log.mcap")], "name the pair with --joint"),
         (["identify", "valve", str(run_folder), "--joint", "base"], "is not a finite number"),
         (["identify", "excite", "--muscle", "mas20_300", "--io", "sim"], "only for --joint"),

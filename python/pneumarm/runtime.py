@@ -10,6 +10,7 @@ validates every value again with the core's constructors). ``controllers`` come 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -28,7 +29,7 @@ SPEC_VERSION = 1
 CYCLE_TOPIC, EVENT_TOPIC = "/pneumarm/cycle", "/pneumarm/event"
 #: Per-joint columns of a cycle message, as the simulation's.
 JOINT_COLUMNS = ("reference", "reference_velocity", "reference_acceleration", "measured", "pressure_left",
-                 "pressure_right", "command", "pressure_command_left", "pressure_command_right", "voltage_left", "voltage_right", "proxy", "disturbance",
+                 "pressure_right", "current", "command", "pressure_command_left", "pressure_command_right", "voltage_left", "voltage_right", "proxy", "disturbance",
                  "velocity_estimate", "sliding", "coupling")
 
 
@@ -68,7 +69,7 @@ def _side(side) -> dict:
 
 def plant_spec(desc: Description, arm=None) -> list[dict]:
     """Each joint of ``arm`` (default: the plant, the simulated truth) as the core's
-    constructor arguments."""
+    constructor arguments (a motor's with ``current_sensor`` when the arm has one)."""
     arm = arm or desc.plant
     loads = models.joint_loads(desc, arm)
     e = arm.encoder
@@ -78,7 +79,8 @@ def plant_spec(desc: Description, arm=None) -> list[dict]:
         if j.is_motor:
             out.append({"kind": "motor", "load": _load(load, j), "gear_ratio": j.gear_ratio,
                         "torque_constant": j.torque_constant, "resistance": j.resistance,
-                        "rotor_inertia": j.rotor_inertia, "voltage_limit": j.voltage_limit, **enc})
+                        "rotor_inertia": j.rotor_inertia, "voltage_limit": j.voltage_limit, **enc,
+                        **({} if arm.current_sensor is None else {"current_sensor": dataclasses.asdict(arm.current_sensor)})})
         else:
             out.append({"kind": "pma", "left": _side(j.left), "right": _side(j.right),
                         "bias_pressure": arm.pneumatics.bias_pressure, "supply_pressure": arm.pneumatics.supply_pressure,
@@ -254,8 +256,9 @@ def read_log(path: str | Path) -> dict:
         except (McapError, EOFError, ValueError, OSError):
             pass   # a crash cut the file: keep every whole record before the cut
     out: dict = {"metadata": meta, "events": events, "cycles": len(cycles)}
-    for c in JOINT_COLUMNS:
-        out[c] = np.array([[np.nan if v is None else v for v in m[c]] for m in cycles], dtype=float)
+    for c in JOINT_COLUMNS:   # a column an older runtime did not log (current) reads NaN
+        out[c] = np.array([[np.nan if v is None else v for v in m.get(c) or [None] * len(m["measured"])]
+                           for m in cycles], dtype=float)
     for c in ("t", "wake_error_ns", "compute_ns"):
         out["time" if c == "t" else c] = np.array([m[c] for m in cycles], dtype=float)
     out["log_time_ns"] = np.array([m["log_time"] for m in cycles], dtype=np.int64)

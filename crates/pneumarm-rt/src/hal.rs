@@ -20,6 +20,10 @@ pub struct Inputs {
     pub counts: [i64; MAX_JOINTS],
     /// Muscle gauge pressures (left, right) per joint, Pa; NaN where there is no sensor.
     pub pressures: [[f64; 2]; MAX_JOINTS],
+    /// Armature current per motor joint, A: the current sensor's reading of the mean over
+    /// the period just ended (the last `write`'s); NaN where there is no sensor (a pair, a
+    /// motor without `[current_sensor]`, a backend whose link does not carry it).
+    pub currents: [f64; MAX_JOINTS],
     /// Whether this is a new reading (false: the link brought nothing new; the values are
     /// the last good ones).
     pub fresh: bool,
@@ -29,7 +33,7 @@ pub struct Inputs {
 
 impl Default for Inputs {
     fn default() -> Self {
-        Inputs { counts: [0; MAX_JOINTS], pressures: [[f64::NAN; 2]; MAX_JOINTS], fresh: false, io_safe: false }
+        Inputs { counts: [0; MAX_JOINTS], pressures: [[f64::NAN; 2]; MAX_JOINTS], currents: [f64::NAN; MAX_JOINTS], fresh: false, io_safe: false }
     }
 }
 
@@ -116,18 +120,21 @@ pub fn counts_of(encoder: &EncoderParams, angle: f64) -> i64 {
 }
 
 /// What a board reads of the simulated arm `plant` in `state`: every encoder (advancing its
-/// noise) and every pair's pressure gauges (the plant's where it has them: lag, noise,
-/// resolution, range; else ideal ones, its valves' pressures); NaN pressures for a motor.
+/// noise), every pair's pressure gauges (the plant's where it has them: lag, noise,
+/// resolution, range; else ideal ones, its valves' pressures; NaN for a motor) and every
+/// motor's current sensor (the last period's mean current; NaN without one, and for a pair).
 pub fn sense_arm(plant: &ArmPlant, state: &mut ArmState, inputs: &mut Inputs) {
     for i in 0..plant.joints() {
         match (plant.joint(i), &mut state.joints[i]) {
             (JointPlant::Pma(p), JointPlantState::Pma(s)) => {
                 inputs.counts[i] = counts_of(p.encoder(), p.measure(s));
                 inputs.pressures[i] = if p.pressure_sensors().is_some() { p.measure_pressures(s) } else { [s.left.pressure, s.right.pressure] };
+                inputs.currents[i] = f64::NAN;
             }
             (JointPlant::Motor(p), JointPlantState::Motor(s)) => {
                 inputs.counts[i] = counts_of(p.encoder(), p.measure(s));
                 inputs.pressures[i] = [f64::NAN; 2];
+                inputs.currents[i] = p.measure_current(s);
             }
             _ => {}
         }

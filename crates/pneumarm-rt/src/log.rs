@@ -4,7 +4,9 @@
 //! Topics, JSON messages (`message_encoding` "json", a JSON Schema each):
 //! - `/pneumarm/cycle`: one message per cycle, per-joint arrays named as the simulation's
 //!   columns (`reference`, `measured`, `command`, `voltage_left`, `proxy`, ...), each
-//!   joint's supervisor mode and the pressures it sent, the runtime's mode,
+//!   joint's supervisor mode and the pressures it sent, each motor's measured armature
+//!   `current` (A, the mean over the previous period: cycle k's is period k-1's; null without
+//!   a current sensor), the runtime's mode,
 //!   the period error and computation time, and the link counters;
 //! - `/pneumarm/event`: state changes (running, safe stop and its reason, completion).
 //!
@@ -27,7 +29,7 @@ pub const FLUSH_CYCLES: u64 = 50;
 /// Records the channel holds before the cycle starts dropping them (counted).
 pub const CHANNEL_CAPACITY: usize = 8192;
 
-const CYCLE_SCHEMA: &str = r#"{"title":"pneumarm cycle","type":"object","properties":{"k":{"type":"integer"},"t":{"type":"number","description":"s since the first deadline"},"mode":{"type":"string"},"fresh":{"type":"boolean"},"reference":{"type":"array","description":"rad"},"reference_velocity":{"type":"array"},"reference_acceleration":{"type":"array"},"measured":{"type":"array","description":"rad"},"pressure_left":{"type":"array","description":"Pa"},"pressure_right":{"type":"array"},"command":{"type":"array","description":"Pa (dP) or V, after the supervisor"},"pressure_command_left":{"type":"array","description":"Pa the supervisor sent (V for a motor)"},"pressure_command_right":{"type":"array"},"supervisor":{"type":"array","description":"each joint's supervisor mode"},"voltage_left":{"type":"array","description":"V"},"voltage_right":{"type":"array"},"proxy":{"type":"array"},"disturbance":{"type":"array"},"velocity_estimate":{"type":"array"},"sliding":{"type":"array"},"coupling":{"type":"array"},"wake_error_ns":{"type":"integer"},"compute_ns":{"type":"integer"},"link":{"type":"object"}}}"#;
+const CYCLE_SCHEMA: &str = r#"{"title":"pneumarm cycle","type":"object","properties":{"k":{"type":"integer"},"t":{"type":"number","description":"s since the first deadline"},"mode":{"type":"string"},"fresh":{"type":"boolean"},"reference":{"type":"array","description":"rad"},"reference_velocity":{"type":"array"},"reference_acceleration":{"type":"array"},"measured":{"type":"array","description":"rad"},"pressure_left":{"type":"array","description":"Pa"},"pressure_right":{"type":"array"},"current":{"type":"array","description":"A, mean over the previous period"},"command":{"type":"array","description":"Pa (dP) or V, after the supervisor"},"pressure_command_left":{"type":"array","description":"Pa the supervisor sent (V for a motor)"},"pressure_command_right":{"type":"array"},"supervisor":{"type":"array","description":"each joint's supervisor mode"},"voltage_left":{"type":"array","description":"V"},"voltage_right":{"type":"array"},"proxy":{"type":"array"},"disturbance":{"type":"array"},"velocity_estimate":{"type":"array"},"sliding":{"type":"array"},"coupling":{"type":"array"},"wake_error_ns":{"type":"integer"},"compute_ns":{"type":"integer"},"link":{"type":"object"}}}"#;
 const EVENT_SCHEMA: &str = r#"{"title":"pneumarm event","type":"object","properties":{"k":{"type":"integer"},"t":{"type":"number"},"text":{"type":"string"}}}"#;
 
 #[derive(Serialize)]
@@ -42,6 +44,7 @@ struct CycleMsg<'a> {
     measured: &'a [f64],
     pressure_left: Vec<f64>,
     pressure_right: Vec<f64>,
+    current: &'a [f64],
     command: &'a [f64],
     pressure_command_left: Vec<f64>,
     pressure_command_right: Vec<f64>,
@@ -70,6 +73,7 @@ fn cycle_json(r: &Record, n: usize, out: &mut Vec<u8>) {
         measured: &r.measured[..n],
         pressure_left: r.pressures[..n].iter().map(|p| p[0]).collect(),
         pressure_right: r.pressures[..n].iter().map(|p| p[1]).collect(),
+        current: &r.currents[..n],
         command: &r.command[..n],
         pressure_command_left: r.output[..n].iter().map(|p| p[0]).collect(),
         pressure_command_right: r.output[..n].iter().map(|p| p[1]).collect(),

@@ -104,6 +104,8 @@ pub struct Record {
     pub measured: [f64; MAX_JOINTS],
     /// Measured pressures, Pa (NaN without sensors).
     pub pressures: [[f64; 2]; MAX_JOINTS],
+    /// Measured armature currents, A: the mean over the previous period (NaN without sensors).
+    pub currents: [f64; MAX_JOINTS],
     /// Supervised commands (ΔP in Pa, or V).
     pub command: [f64; MAX_JOINTS],
     /// What the supervisors sent: muscle pressures (left, right), Pa, or (V, 0).
@@ -376,7 +378,7 @@ pub fn run(arm: &Arm, hw: &mut dyn Hardware, opts: &Options, log: Option<SyncSen
         histogram[bin.min(last_bin)] += 1;
         if let Some(l) = &log {
             let r = Record {
-                k, t_ns: wake.saturating_sub(t0), wake_ns: wake, mode, reference: *reference, measured: y, pressures: inputs.pressures,
+                k, t_ns: wake.saturating_sub(t0), wake_ns: wake, mode, reference: *reference, measured: y, pressures: inputs.pressures, currents: inputs.currents,
                 command: core::array::from_fn(|i| sup[i].command), output: core::array::from_fn(|i| sup[i].output),
                 supervisor: core::array::from_fn(|i| sup[i].mode), voltages: out.voltages,
                 terms: core::array::from_fn(|i| arm.controllers[i].terms(&states[i])), fresh: inputs.fresh,

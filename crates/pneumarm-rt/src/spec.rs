@@ -7,6 +7,7 @@
 //! would duplicate all of it and could drift; the spec instead holds exactly the arguments of
 //! the core's constructors, which validate them again here (a bad value names its field).
 
+use pneumarm_core::actuation::current_sensor::CurrentSensorParams;
 use pneumarm_core::actuation::encoder::EncoderParams;
 use pneumarm_core::actuation::hysteresis::MaxwellSlipParams;
 use pneumarm_core::actuation::joint::{AntagonisticJointParams, JointLoad, PairSide};
@@ -258,7 +259,20 @@ pub enum PlantSpec {
     Motor {
         load: LoadSpec, gear_ratio: f64, torque_constant: f64, resistance: f64, rotor_inertia: f64,
         voltage_limit: f64, counts_per_revolution: u32, noise_std: f64,
+        /// The armature current sensor (`[current_sensor]`), absent when there is none.
+        #[serde(default)]
+        current_sensor: Option<CurrentSensorSpec>,
     },
+}
+
+/// `[current_sensor]`: a motor's armature current sensor (`CurrentSensorParams`), A.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct CurrentSensorSpec {
+    pub range: f64,
+    pub noise_std: f64,
+    pub resolution: f64,
 }
 
 /// A spec that failed: where (a JSON path) and why.
@@ -338,9 +352,15 @@ impl PlantSpec {
                 let enc = EncoderParams::new(*counts_per_revolution, *noise_std)?;
                 JointPlant::Pma(PmaJointPlant::with_valves(pair, valves[0].build()?, valves[1].build()?, enc, period, substeps)?)
             }
-            PlantSpec::Motor { load, gear_ratio, torque_constant, resistance, rotor_inertia, voltage_limit, counts_per_revolution, noise_std } => {
+            PlantSpec::Motor {
+                load, gear_ratio, torque_constant, resistance, rotor_inertia, voltage_limit, counts_per_revolution, noise_std, current_sensor,
+            } => {
                 let m = MotorJointParams::new(load.build()?, *gear_ratio, *torque_constant, *resistance, *rotor_inertia, *voltage_limit)?;
-                JointPlant::Motor(MotorJointPlant::new(m, EncoderParams::new(*counts_per_revolution, *noise_std)?, period, substeps)?)
+                let plant = MotorJointPlant::new(m, EncoderParams::new(*counts_per_revolution, *noise_std)?, period, substeps)?;
+                JointPlant::Motor(match current_sensor {
+                    Some(c) => plant.with_current_sensor(CurrentSensorParams::new(c.range, c.noise_std, c.resolution)?),
+                    None => plant,
+                })
             }
         })
     }

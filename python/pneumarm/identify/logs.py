@@ -9,6 +9,11 @@ joint's), the angle the encoder reading, the pressures the sensors' readings tha
 a motor's voltage the one applied (``voltage_left``, after the supervisor's saturation and
 slew limit) and a valve's command the pressure the supervisor sent. These are the columns
 ``pneumarm log export RUN --joint NAME`` writes, so both routes give the same fit.
+
+A motor's armature current (``current_a``, where the runtime's arm has a ``[current_sensor]``)
+is the sensor's reading of the mean current over the period just ended, so cycle k logs
+period k-1's: row k of ``current_a`` is cycle k+1's reading, beside period k's voltage as in
+the simulated CSV logs, and the log's last cycle (whose period no reading follows) is left out.
 """
 
 from __future__ import annotations
@@ -32,7 +37,8 @@ def is_mcap(path: str | Path) -> bool:
 def mcap_columns(path: str | Path, joint_name: str) -> tuple[str, dict[str, np.ndarray]]:
     """``joint_name``'s columns in the runtime log ``path`` (a ``.mcap`` file or a run folder),
     named as the CSV logs' (``time_s``, ``angle_rad``, ``pressure_left_pa``, ``pressure_right_pa``,
-    ``voltage_v``, ``command_left_pa``, ``command_right_pa``), and where they came from (for
+    ``voltage_v``, ``command_left_pa``, ``command_right_pa``; ``current_a`` where the log has the
+    joint's current, aligned as the module doc says), and where they came from (for
     messages). Refuses a file that holds no cycle, a joint the log does not have and a log
     with stale cycles (a lossy link repeats old readings)."""
     from pneumarm import runtime
@@ -57,10 +63,14 @@ def mcap_columns(path: str | Path, joint_name: str) -> tuple[str, dict[str, np.n
     except (KeyError, ValueError):
         raise ValueError(f"{path}: its metadata has no control period: not a log written by pneumarm run") from None
     where = f"{path} (joint {joint_name})"
-    return where, {"time_s": log["k"] * period, "angle_rad": log["measured"][:, i],
-                   "pressure_left_pa": log["pressure_left"][:, i], "pressure_right_pa": log["pressure_right"][:, i],
-                   "voltage_v": log["voltage_left"][:, i], "command_left_pa": log["pressure_command_left"][:, i],
-                   "command_right_pa": log["pressure_command_right"][:, i]}
+    cols = {"time_s": log["k"] * period, "angle_rad": log["measured"][:, i],
+            "pressure_left_pa": log["pressure_left"][:, i], "pressure_right_pa": log["pressure_right"][:, i],
+            "voltage_v": log["voltage_left"][:, i], "command_left_pa": log["pressure_command_left"][:, i],
+            "command_right_pa": log["pressure_command_right"][:, i]}
+    current = log["current"][:, i]
+    if np.isnan(current).all():
+        return where, cols
+    return where, {**{k: v[:-1] for k, v in cols.items()}, im.CURRENT: current[1:]}
 
 
 def _finite(where: str, cols: dict[str, np.ndarray], names: tuple[str, ...]) -> None:
@@ -83,7 +93,11 @@ def read_joint(path: str | Path, desc: Description, joint_name: str) -> ij.Joint
                 else ij.read_joint_csv(path, min_range))
     where, cols = mcap_columns(path, joint_name)
     if motor:
-        _finite(where, cols, ("angle_rad", "voltage_v"))
+        if desc.model.current_sensor is not None and im.CURRENT not in cols:
+            raise ValueError(f"{where}: no armature current in the log while the description's motors have a "
+                             f"[current_sensor]: run it with the sensor (or drop [current_sensor] to fit from the "
+                             f"voltage alone)")
+        _finite(where, cols, ("angle_rad", "voltage_v", *((im.CURRENT,) if im.CURRENT in cols else ())))
         return im.motor_log(where, cols, min_range)
     _finite(where, cols, ("angle_rad", "pressure_left_pa", "pressure_right_pa"))
     im.check_log(where, cols["time_s"], cols["angle_rad"], min_range)

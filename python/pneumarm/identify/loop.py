@@ -46,17 +46,51 @@ def excite_joint(desc: Description, joint_name: str, out: Path, duration: float 
     return paths
 
 
+#: Through the runtime a joint error past ``[runtime] abort_error`` stops the run, so a motor's
+#: excitation there is scaled until the model's armature voltage for it stays within this
+#: fraction of the voltage limit: the rest is the margin for the plant the model does not know
+#: (at the default amplitude the base needs more than its 24 V and falls 30 degrees behind).
+RUNTIME_VOLTAGE_MARGIN = 0.5
+
+
+def runtime_excitation(desc: Description, joint_name: str, duration: float = 60.0, seed: int = 0) -> np.ndarray:
+    """The joint's designed excitation (:func:`pneumarm.identify.joint.excitation`) as the
+    runtime runs it: a pair's as it is; a motor's with its amplitude lowered, where needed, so
+    that the model's voltage ``(J θ'' + (b + N² k_t² / R) θ' + τ_c + G) R / (N k_t)`` (the
+    inertia with the reflected rotor's, the friction and gravity at their largest) peaks at
+    :data:`RUNTIME_VOLTAGE_MARGIN` of the voltage limit."""
+    excitation = joint_id.excitation(desc, joint_name, duration, seed=seed)
+    j = desc.model.joint(joint_name)
+    if not j.is_motor:
+        return excitation
+    load = models.joint_loads(desc, desc.model)[desc.model.names.index(joint_name)]
+    gain = j.gear_ratio * j.torque_constant / j.resistance   # N m per V at stall
+    inertia = load.inertia + j.gear_ratio ** 2 * j.rotor_inertia
+    damping = j.viscous_friction + j.gear_ratio * j.torque_constant * gain
+    moving = np.abs(inertia * excitation[:, 2] + damping * excitation[:, 1]).max() / gain   # V, linear in the amplitude
+    budget = RUNTIME_VOLTAGE_MARGIN * j.voltage_limit - (j.coulomb_friction + load.gravity_torque) / gain
+    if budget <= 0:
+        raise ValueError(f"joint {joint_name!r}: friction and gravity alone need more than "
+                         f"{RUNTIME_VOLTAGE_MARGIN:.0%} of its {j.voltage_limit:g} V: it cannot be excited safely")
+    if moving <= budget:
+        return excitation
+    amplitude = np.abs(excitation[:, 0] - excitation[0, 0]).max()   # it starts at rest at the centre
+    return joint_id.excitation(desc, joint_name, duration, amplitude=amplitude * budget / moving, seed=seed)
+
+
 def excite_runtime(desc: Description, joint_name: str, out: Path, io: str = "sim", duration: float = 60.0,
                    seed: int = 0) -> Path:
-    """Runs the joint's designed excitation through the real-time runtime (``pneumarm-rt``
-    on ``io``: ``sim``, the simulated arm in-process, or ``udp://HOST:PORT``, an I/O server or
-    a rig), every other joint holding its operating angle; the runtime writes ``log.mcap``
-    (with ``spec.json`` and ``timing.json``) into ``out``. Returns the log's path; an
-    excitation the runtime stopped is refused."""
+    """Runs the joint's designed excitation (:func:`runtime_excitation`) through the real-time
+    runtime (``pneumarm-rt`` on ``io``: ``sim``, the simulated arm in-process, or
+    ``udp://HOST:PORT``, an I/O server or a rig), every other joint holding its operating
+    angle; the runtime writes ``log.mcap`` (with ``spec.json`` and ``timing.json``) into
+    ``out``, with each motor's armature current where the arm has a ``[current_sensor]``
+    (the in-process arm's sensor). Returns the log's path; an excitation the runtime stopped
+    is refused."""
     from pneumarm import results, runtime
     if not (io == "sim" or io.startswith("udp://")):
         raise ValueError(f"--io {io}: unknown I/O; expected sim or udp://HOST:PORT")
-    excitation = joint_id.excitation(desc, joint_name, duration, seed=seed)
+    excitation = runtime_excitation(desc, joint_name, duration, seed=seed)
     hold = models.operating_angles(desc, desc.model)
     reference = np.zeros((len(excitation), len(desc.names), 3))
     reference[:, :, 0] = hold

@@ -7,3 +7,4 @@ pub mod joint;
 pub mod motor;
 pub mod encoder;
 pub mod pressure_sensor;
+pub mod current_sensor;

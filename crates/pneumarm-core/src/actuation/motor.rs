@@ -101,6 +101,14 @@ impl MotorJointParams {
         self.gear_ratio * self.torque_constant * self.saturate(voltage) / self.resistance
     }
 
+    /// Armature current `(V - N k_t θ') / R` (A) at `voltage` (saturated) and joint
+    /// `velocity` (rad/s), inductance neglected as in the module's model; with a period's mean
+    /// velocity (its angle increment over T) and the voltage held over it, the period's mean current.
+    #[inline]
+    pub fn armature_current(&self, voltage: f64, velocity: f64) -> f64 {
+        (self.saturate(voltage) - self.gear_ratio * self.torque_constant * velocity) / self.resistance
+    }
+
     /// Input gain `N k_t / (R J)`, rad/s² per V: the true value of a LESO's `b0`.
     pub fn input_gain(&self) -> f64 {
         self.gear_ratio * self.torque_constant / (self.resistance * self.load.inertia())

@@ -5,6 +5,7 @@
 //! only that reading; the true state stays in the plant's data.
 
 use crate::control::controller::{Controller, OutputLimits, Reference, Terms};
+use crate::actuation::current_sensor::CurrentSensorParams;
 use crate::actuation::encoder::{EncoderParams, SensorRng};
 use crate::error::{check, positive, ParamError};
 use crate::actuation::joint::{AntagonisticJointParams, JointState, PairHysteresis};
@@ -16,6 +17,9 @@ use rand_core::SeedableRng;
 /// Added to a plant's seed for its pressure gauges' noise, so that adding gauges leaves the
 /// encoder's noise sequence as it was.
 const GAUGE_SEED: u64 = 0x9e37_79b9_7f4a_7c15;
+/// Added to a motor plant's seed for its current sensor's noise (the encoder's sequence
+/// stays as it was without the sensor and with it).
+const CURRENT_SEED: u64 = 0xc2b2_ae3d_27d4_eb4f;
 
 /// What the actuator received during one period.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -313,6 +317,7 @@ pub struct MotorJointPlant {
     period: f64,
     substeps: u32,
     limits: OutputLimits,
+    current_sensor: Option<CurrentSensorParams>,
 }
 
 /// Data of a [`MotorJointPlant`].
@@ -324,6 +329,12 @@ pub struct MotorJointPlantState {
     pub voltage: f64,
     /// Sensor noise source.
     pub rng: SensorRng,
+    /// Mean armature current over the last period the plant integrated ([`Plant::actuate`]),
+    /// A: 0 at rest before the first; NaN after a period under external dynamics (the plant
+    /// did not integrate the motor, so it does not know the angle's increment).
+    pub current: f64,
+    /// The current sensor's noise source.
+    pub current_rng: SensorRng,
 }
 
 impl MotorJointPlant {
@@ -331,7 +342,27 @@ impl MotorJointPlant {
     pub fn new(motor: MotorJointParams, encoder: EncoderParams, period: f64, substeps: u32) -> Result<Self, ParamError> {
         check_timing(period, substeps)?;
         let limits = OutputLimits::symmetric(motor.voltage_limit())?;
-        Ok(MotorJointPlant { motor, encoder, period, substeps, limits })
+        Ok(MotorJointPlant { motor, encoder, period, substeps, limits, current_sensor: None })
+    }
+
+    /// The plant with an armature current sensor (`[current_sensor]`): [`Self::measure_current`]
+    /// reads it.
+    pub fn with_current_sensor(self, sensor: CurrentSensorParams) -> Self {
+        MotorJointPlant { current_sensor: Some(sensor), ..self }
+    }
+
+    /// The current sensor, if the plant has one.
+    pub fn current_sensor(&self) -> Option<&CurrentSensorParams> {
+        self.current_sensor.as_ref()
+    }
+
+    /// The current sensor's reading of the last period's mean armature current
+    /// ([`MotorJointPlantState::current`]), A; NaN without a sensor.
+    pub fn measure_current(&self, s: &mut MotorJointPlantState) -> f64 {
+        match &self.current_sensor {
+            Some(sensor) => sensor.read(s.current, &mut s.current_rng),
+            None => f64::NAN,
+        }
     }
 
     /// The motor's parameters.
@@ -346,7 +377,13 @@ impl MotorJointPlant {
 
     /// A motor joint at rest at `angle`, noise seeded by `seed`.
     pub fn initial_state(&self, angle: f64, seed: u64) -> MotorJointPlantState {
-        MotorJointPlantState { joint: JointState { angle, velocity: 0.0 }, voltage: 0.0, rng: SensorRng::seed_from_u64(seed) }
+        MotorJointPlantState {
+            joint: JointState { angle, velocity: 0.0 },
+            voltage: 0.0,
+            rng: SensorRng::seed_from_u64(seed),
+            current: 0.0,
+            current_rng: SensorRng::seed_from_u64(seed.wrapping_add(CURRENT_SEED)),
+        }
     }
 }
 
@@ -368,9 +405,11 @@ impl Plant for MotorJointPlant {
     fn actuate(&self, s: &mut MotorJointPlantState, command: f64, external_torque: f64) -> Actuation {
         let v = self.limits.saturate(command);
         let h = self.period / self.substeps as f64;
+        let start = s.joint.angle;
         for _ in 0..self.substeps {
             self.motor.step(&mut s.joint, v, external_torque, h);
         }
+        s.current = self.motor.armature_current(v, (s.joint.angle - start) / self.period);
         Actuation { voltages: [v, 0.0], pressures: [0.0, 0.0] }
     }
 
@@ -384,6 +423,7 @@ impl Plant for MotorJointPlant {
 
     fn command_actuator(&self, s: &mut MotorJointPlantState, command: f64) -> Actuation {
         s.voltage = self.limits.saturate(command);
+        s.current = f64::NAN;
         Actuation { voltages: [s.voltage, 0.0], pressures: [0.0, 0.0] }
     }
 
@@ -584,6 +624,47 @@ mod tests {
         // External dynamics: the latched voltage drives `torque(V, v)`.
         assert_eq!(plant.command_actuator(&mut s, -30.0).voltages, [-24.0, 0.0]);
         assert!((plant.actuator_substep(&mut s) - (-18.0 - 1.125 * v)).abs() < 1e-12);
+    }
+
+    /// The motor's mean armature current over a period, `(V - N k_t Δθ / T) / R` (N k_t =
+    /// 1.5, R = 2 Ω): the first period at 24 V from rest, with the angle integrated by hand as
+    /// above; at the steady speed against a 0.1 N m s/rad viscous friction, where
+    /// `N k_t (24 - N k_t v) / R = 0.1 v` gives v = 18 / 1.225 rad/s, the current holding the
+    /// friction, 0.1 v / (N k_t). A noiseless 10 mA sensor reads it to the step; no sensor
+    /// reads NaN, and neither changes the encoder's noise; under external dynamics NaN.
+    #[test]
+    fn motor_plant_mean_current() {
+        let enc = EncoderParams::new(10_000, 1e-4).unwrap();
+        let free = MotorJointParams::new(JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.0).unwrap(), 50.0, 0.03, 2.0, 1e-6, 24.0).unwrap();
+        let plant = MotorJointPlant::new(free, enc, 1e-3, 4).unwrap();
+        let mut s = plant.initial_state(0.0, 1);
+        assert_eq!(s.current, 0.0);
+        plant.actuate(&mut s, 24.0, 0.0);
+        let (h, j) = (0.25e-3, 0.0525);
+        let (mut v, mut q) = (0.0, 0.0);
+        for _ in 0..4 {
+            v = (v + h * 18.0 / j) / (1.0 + h * 1.125 / j);
+            q += h * v;
+        }
+        assert!((s.current - (24.0 - 1.5 * q / 1e-3) / 2.0).abs() < 1e-9, "{}", s.current);
+        assert!(plant.measure_current(&mut s).is_nan() && plant.current_sensor().is_none());
+
+        let load = JointLoad::new(0.05, 0.0, 0.0, 0.0, 0.1).unwrap();
+        let m = MotorJointParams::new(load, 50.0, 0.03, 2.0, 1e-6, 24.0).unwrap();
+        let bare = MotorJointPlant::new(m, enc, 1e-3, 4).unwrap();
+        let sensed = bare.with_current_sensor(CurrentSensorParams::new(20.0, 0.0, 0.01).unwrap());
+        let (mut a, mut b) = (bare.initial_state(0.0, 3), sensed.initial_state(0.0, 3));
+        for _ in 0..1000 {
+            bare.actuate(&mut a, 24.0, 0.0);
+            sensed.actuate(&mut b, 24.0, 0.0);
+            assert_eq!(bare.measure(&mut a), sensed.measure(&mut b));
+            sensed.measure_current(&mut b);
+        }
+        let steady = 0.1 * (18.0 / 1.225) / 1.5;
+        assert!((b.current - steady).abs() < 1e-6, "{} vs {steady}", b.current);
+        assert!((sensed.measure_current(&mut b) - libm::round(steady / 0.01) * 0.01).abs() < 1e-12);
+        sensed.command_actuator(&mut b, 12.0);
+        assert!(b.current.is_nan() && sensed.measure_current(&mut b).is_nan());
     }
 
     /// Period and sub-step count are validated by both plants (the motor plant has no valve
