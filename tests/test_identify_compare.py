@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from pneumarm import cli, description
+from pneumarm import cli, description, models
 from pneumarm.identify import compare
 
 
@@ -303,3 +303,46 @@ def test_shared_gains_differ_only_in_the_model(tmp_path, monkeypatch, shared):
                                                                                          "datasheet_with")}
     assert set(summary["ablation"]["pooled"]) == names
     assert (tmp_path / "out" / "compare_ablation.png").is_file()
+
+
+def test_b0_margin_scales_lab_bs_leso_b0_and_nothing_else(tmp_path, monkeypatch):
+    """``compare(gains="shipped", b0_margin=1.24)``: lab B's descriptions get the margin layer
+    after its model, so its NPSMC and ADRC b0 (pairs and the motor) are 1.24 × those of the
+    same model without it, as ``input_gain_scale`` 0.8 × 1.24 = 0.992 says, while PID's
+    arguments, the gains, the plant and lab A are as without it; the scorecards of lab B go to
+    folders of their own, and the JSON records the margin and each lab's b0."""
+    def identify(work, hidden):
+        path = work / "identified" / "model.toml"
+        path.parent.mkdir(parents=True)
+        path.write_text(LAYER)
+        return path
+
+    seen, score = _recorder()
+    monkeypatch.setattr(compare, "identify", identify)
+    monkeypatch.setattr(compare, "_score", score)
+    summary = compare.compare([0], ["npsmc"], ["default/nominal"], 3, tmp_path / "out" / "compare.json", jobs=1,
+                              work=tmp_path / "work", progress=False, gains="shipped", b0_margin=1.24)
+    assert set(seen) == {"evaluate_datasheet_0", "evaluate_identified_b0x1.24_0"} and summary["b0_margin"] == 1.24
+    b = seen["evaluate_identified_b0x1.24_0"]
+    plain = description.load([tmp_path / "work" / "plant_0" / "identified" / "model.toml"], compare._sets(None))
+    assert (b.controllers.npsmc_input_gain_scale, b.controllers.motor_input_gain_scale) == (0.8 * 1.24, 0.8 * 1.24)
+    for joint in ("elbow", "base"):
+        for kind in ("npsmc", "adrc"):
+            with_margin = models.controller_args(b, kind, joint, coupled=True)["input_gain"]
+            assert with_margin == pytest.approx(1.24 * models.controller_args(plain, kind, joint, coupled=True)[
+                "input_gain"], rel=1e-12), (joint, kind)
+        assert models.controller_args(b, "pid", joint) == models.controller_args(plain, "pid", joint)
+    assert b.controllers.gains == plain.controllers.gains and b.plant.canonical == plain.plant.canonical
+    a = seen["evaluate_datasheet_0"]
+    assert a.controllers.npsmc_input_gain_scale == 0.8
+    assert summary["b0_input_gain"]["0"]["identified"]["elbow"] == pytest.approx(
+        1.24 * models.controller_args(plain, "npsmc", "elbow", coupled=True)["input_gain"], rel=1e-12)
+
+
+@pytest.mark.parametrize("argv, names", [
+    (["--b0-margin", "0"], "--b0-margin 0: must be in [0.1, 10]"),
+    (["--b0-margin", "1.24"], "--b0-margin 1.24: only with shared gains"),
+    (["--b0-margin", "1.24", "--gains", "shipped", "--ablate"], "without --ablate"),
+])
+def test_bad_b0_margin_is_one_line_and_exit_2(tmp_path, argv, names):
+    test_bad_input_is_one_line_and_exit_2(tmp_path, argv, names)

@@ -326,6 +326,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="own: each lab tunes on its own model (default); shipped: both labs the description's "
                          "gains; third: both labs the gains tuned once on a third model; a gains.toml (pneumarm "
                          "tune's): both labs those, so only the model differs")
+    ic.add_argument("--b0-margin", type=_number, default=1.0, metavar="M",
+                    help="with shared gains: lab B's LESO b0 (NPSMC, ADRC) M x the identified one, a margin like "
+                         "the datasheet's (default: 1, none)")
     ic.add_argument("--jobs", type=_count(1, 64), default=2, help="processes (default: 2)")
     ic.add_argument("--smoke", action="store_true", help="one plant, NPSMC, 2 trials, default/nominal")
     ic.add_argument("--work", type=Path, help="keep the logs, models, tunings and scorecards here; a rerun resumes "
@@ -557,8 +560,10 @@ def _identify_compare(args: argparse.Namespace) -> None:
              else _shared_gains_file(Path(args.gains), controllers))
     out = args.out / "compare.json"
     try:
+        if not 0.1 <= args.b0_margin <= 10.0:
+            raise ValueError(f"--b0-margin {args.b0_margin:g}: must be in [0.1, 10]")
         summary = compare.compare(seeds, controllers, cases, trials, out, jobs=args.jobs, work=args.work,
-                                  progress=not args.quiet, ablate=args.ablate, gains=gains)
+                                  progress=not args.quiet, ablate=args.ablate, gains=gains, b0_margin=args.b0_margin)
     except RuntimeError as exc:
         raise RuntimeFailure(str(exc)) from None
     for kind in controllers:

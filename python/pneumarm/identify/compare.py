@@ -4,8 +4,8 @@ from the model it identified on the plant's own logs, both scored by the scoreca
 hidden plant.
 
 Run: ``pneumarm identify compare [--seeds 0 1 2] [--trials N] [--cases PATTERN ...]
-[--controller KIND ...] [--gains own|shipped|third|GAINS.toml] [--ablate] [--jobs 2] [--smoke] [--work DIR]
-[--out DIR]`` (the command line is in :mod:`pneumarm.cli`).
+[--controller KIND ...] [--gains own|shipped|third|GAINS.toml] [--b0-margin M] [--ablate] [--jobs 2] [--smoke]
+[--work DIR] [--out DIR]`` (the command line is in :mod:`pneumarm.cli`).
 
 For every hidden plant P (:func:`hidden_plant`; seed 0 is the hand-written :data:`HIDDEN`,
 the others are drawn from :data:`RANGES`):
@@ -21,7 +21,11 @@ the others are drawn from :data:`RANGES`):
    budget and seed, on :func:`third_model`, which neither lab has; or a ``gains.toml``)
    neither lab tunes: both build their controllers from their own model (b0, the LESO's
    input model, feed-forward, saturation limits) with the same gains, so that the model is
-   the only difference;
+   the only difference; ``b0_margin`` M (shared gains only) gives lab B a b0 margin in its
+   design: every LESO ``input_gain_scale`` of the description (``[controllers.npsmc]``,
+   ``[controllers.adrc]``, ``[controllers.motor]``) times M (:func:`b0_margin_layer`), so that
+   its b0 is M × the identified one, as the datasheet's is above a heavier plant's (PID and
+   PSMC have no b0: their gains are normalised by the nominal gain alone, so M leaves them be);
 3. **score**: ``pneumarm evaluate`` of both labs' descriptions (model + tuned gains) with P as
    the plant, over ``--cases`` (default: the default path on every plant axis of the
    scorecard, ``default/*``, 14 cases; the scorecard's plant cases change P, the controllers
@@ -116,6 +120,19 @@ def third_model() -> dict[str, float]:
     neither the datasheet nor any hidden plant."""
     mid = {k: round((lo + hi) / 2, 4) for k, (lo, hi) in RANGES.items()}
     return {**mid, "joints.elbow.viscous_friction": 0.05, "joints.base.viscous_friction": 0.05}
+
+
+def b0_margin_layer(work: Path, margin: float) -> Path:
+    """A description layer (in ``work``) that multiplies every LESO-based controller's
+    ``input_gain_scale`` (NPSMC's, ADRC's and the motors') by ``margin``: b0 = margin ×
+    the description's scale × the model's nominal input gain."""
+    c = description.load().controllers
+    scales = {"npsmc": c.npsmc_input_gain_scale, "adrc": c.adrc_input_gain_scale, "motor": c.motor_input_gain_scale}
+    path = work / f"b0_margin_{margin:g}.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"# identify compare --b0-margin {margin:g}: lab B's b0 = {margin:g} x the identified one\n"
+                    + "".join(f"[controllers.{k}]\ninput_gain_scale = {margin * v!r}\n" for k, v in scales.items()))
+    return path
 
 
 def _sets(hidden: dict[str, float] | None = None) -> list[str]:
@@ -276,7 +293,7 @@ def figure(per_case: dict, controllers: list[str], path: Path,
 def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: int, out: Path,
             jobs: int = 2, tune_seed: int = 0, hidden: dict[int, dict[str, float]] | None = None,
             work: Path | None = None, progress: bool = True, ablate: bool = False,
-            gains: str | Path = "own") -> dict:
+            gains: str | Path = "own", b0_margin: float = 1.0) -> dict:
     """The whole comparison (see the module doc); ``hidden`` replaces :func:`hidden_plant`
     for the seeds it names; ``gains``: ``"own"`` (each lab tunes on its own model),
     ``"shipped"`` (both labs the description's gains), ``"third"`` (both labs the gains tuned
@@ -284,7 +301,11 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
     Writes ``out`` (JSON) and the figure beside it; returns the summary.
     ``work`` keeps the logs, models, tunings and scorecards (default: a temporary folder) and
     lets an interrupted run resume: a step whose output is there is not run again (clear the
-    folder after changing the code, the budget or the cases). ``ablate`` adds step 4."""
+    folder after changing the code, the budget or the cases). ``ablate`` adds step 4.
+    ``b0_margin``: lab B's b0 margin (step 2 of the module doc; shared gains, no ablation)."""
+    if b0_margin != 1.0 and (gains == "own" or ablate):
+        raise ValueError(f"--b0-margin {b0_margin:g}: only with shared gains (--gains shipped, third or a file) "
+                         "and without --ablate")
     hidden = {s: (hidden or {}).get(s) or hidden_plant(s) for s in seeds}
     with tempfile.TemporaryDirectory() if work is None else contextlib.nullcontext(work) as tmp:
         work = Path(tmp)
@@ -309,12 +330,18 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
             shared = [] if gains == "shipped" else [Path(gains)]
             tuning = {"shared": {k: {"gains": _shared_gains(shared, k)} for k in controllers}}
             configs = {s: {"datasheet": shared, "identified": [model[s], *shared]} for s in seeds}
+        margin = "" if b0_margin == 1.0 else f"_b0x{b0_margin:g}"
+        if margin:
+            layer = b0_margin_layer(work, b0_margin)
+            for s in seeds:
+                configs[s]["identified"].insert(1, layer)   # after the model, before the gains
         per_case = {}
         for s in seeds:
             per_case[str(s)] = {k: {} for k in controllers}
             for lab in LABS:
+                folder = work / f"evaluate_{lab}{margin if lab == 'identified' else ''}_{s}"
                 for kind, rows in _score(configs[s][lab], _sets(hidden[s]), controllers, cases,
-                                         work / f"evaluate_{lab}_{s}", jobs, progress).items():
+                                         folder, jobs, progress).items():
                     per_case[str(s)][kind][lab] = rows
         truth = {str(s): _truth_table(model[s], hidden[s]) for s in seeds}
         ablation = (_ablation(seeds, configs, hidden, controllers, cases, work, jobs, progress,
@@ -326,7 +353,9 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
                               "issue 13: two labs on hidden plants, each building its controllers from its own model "
                               "(A: the datasheet, B: identified on the plant's logs) with the same gains "
                               f"({shared_name}), scored on the plant"),
-               "gains": shared_name,
+               "gains": shared_name, "b0_margin": b0_margin,
+               "b0_input_gain": {str(s): {lab: {j: d["input_gain"] for j, d in design(
+                   description.load(configs[s][lab], _sets(hidden[s]))).items()} for lab in LABS} for s in seeds},
                "hidden_plants": {str(s): hidden[s] for s in seeds}, "cases": cases, "controllers": controllers,
                "tuning": tuning, "identified_vs_truth": truth,
                "identification_worst_error_percent": {s: _worst_error(t) for s, t in truth.items()}, "per_case": per_case, "per_plant": {},
@@ -355,7 +384,8 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
         summary["ablation"] = ablation
     write_json(out, summary)
     figure(per_case, controllers, out.with_suffix(".png"),
-           "each lab tuned on its own model" if gains == "own" else f"both labs the {shared_name} gains")
+           "each lab tuned on its own model" if gains == "own" else f"both labs the {shared_name} gains"
+           + ("" if b0_margin == 1.0 else f", lab B's b0 x {b0_margin:g}"))
     if ablation is not None:
         ablation_figure(ablation, controllers, out.with_name(out.stem + "_ablation.png"))
     return summary
