@@ -24,13 +24,18 @@ HIDDEN = ["plant.joints.elbow.coulomb_friction=0.45", "plant.payload.mass=0.35",
 SETS = [a for s in HIDDEN for a in ("--set", s)]
 
 
-@pytest.fixture(scope="module")
-def run_folder(tmp_path_factory):
-    out = tmp_path_factory.mktemp("excite_rt")
-    assert main(["identify", "excite", "--joint", "elbow", "--duration", "12", "--io", "sim", "--out", str(out),
-                 "--quiet", *SETS]) == 0
+def excite_through_runtime(out, joint: str, hidden: list[str]):
+    """``pneumarm identify excite --joint JOINT --io sim`` for 12 s on the plant ``hidden``
+    overrides into ``out``; returns ``out``, which holds its log and spec."""
+    assert main(["identify", "excite", "--joint", joint, "--duration", "12", "--io", "sim", "--out", str(out),
+                 "--quiet", *[a for s in hidden for a in ("--set", s)]]) == 0
     assert (out / "log.mcap").is_file() and (out / "spec.json").is_file()
     return out
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    return excite_through_runtime(tmp_path_factory.mktemp("excite_rt"), "elbow", HIDDEN)
 
 
 def _truth() -> dict[str, float]:

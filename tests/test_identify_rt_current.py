@@ -10,8 +10,6 @@ The truth is what the plant was built with (the overrides, by hand: N k_t = 50 Ã
 """
 
 import json
-import subprocess
-import sys
 
 import pytest
 from mcap.writer import CompressionType, Writer
@@ -19,6 +17,7 @@ from mcap.writer import CompressionType, Writer
 from pneumarm import description, models, runtime
 from pneumarm.cli import main
 from pneumarm.identify import loop
+from test_identify_mcap import _cli, excite_through_runtime
 
 HIDDEN = ["plant.joints.base.torque_constant=0.033", "plant.joints.base.resistance=2.3",
           "plant.joints.base.coulomb_friction=0.2", "plant.joints.base.viscous_friction=0.05",
@@ -28,10 +27,7 @@ SETS = [a for s in HIDDEN for a in ("--set", s)]
 
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory):
-    out = tmp_path_factory.mktemp("excite_rt_base")
-    assert main(["identify", "excite", "--joint", "base", "--duration", "12", "--io", "sim", "--out", str(out),
-                 "--quiet", *SETS]) == 0
-    return out
+    return excite_through_runtime(tmp_path_factory.mktemp("excite_rt_base"), "base", HIDDEN)
 
 
 def test_the_runtime_logs_the_current(run_folder):
@@ -105,10 +101,6 @@ def _with_null_current(source, target, cycle: int) -> None:
             w.add_message(channels[channel.id], message.log_time, data, message.publish_time)
         w.add_metadata("pneumarm", log["metadata"])
         w.finish()
-
-
-def _cli(*argv: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pneumarm.cli", *argv, "--quiet"], capture_output=True, text=True)
 
 
 def test_bad_current_logs_one_line_exit_2(run_folder, tmp_path):
