@@ -344,6 +344,8 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
                                          folder, jobs, progress).items():
                     per_case[str(s)][kind][lab] = rows
         truth = {str(s): _truth_table(model[s], hidden[s]) for s in seeds}
+        b0 = {str(s): {lab: {j: d["input_gain"] for j, d in design(description.load(configs[s][lab], _sets(hidden[s]))).items()}
+                       for lab in LABS} for s in seeds}   # NPSMC's, per joint (while the work folder is there)
         ablation = (_ablation(seeds, configs, hidden, controllers, cases, work, jobs, progress,
                               swap_gains=gains == "own") if ablate else None)
     shared_name = gains if gains in ("own", "shipped", "third") else str(gains)
@@ -354,8 +356,7 @@ def compare(seeds: list[int], controllers: list[str], cases: list[str], trials: 
                               "(A: the datasheet, B: identified on the plant's logs) with the same gains "
                               f"({shared_name}), scored on the plant"),
                "gains": shared_name, "b0_margin": b0_margin,
-               "b0_input_gain": {str(s): {lab: {j: d["input_gain"] for j, d in design(
-                   description.load(configs[s][lab], _sets(hidden[s]))).items()} for lab in LABS} for s in seeds},
+               "b0_input_gain": b0,
                "hidden_plants": {str(s): hidden[s] for s in seeds}, "cases": cases, "controllers": controllers,
                "tuning": tuning, "identified_vs_truth": truth,
                "identification_worst_error_percent": {s: _worst_error(t) for s, t in truth.items()}, "per_case": per_case, "per_plant": {},
