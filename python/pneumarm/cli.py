@@ -10,6 +10,7 @@ simulated truth, not what the controllers believe). Bad input exits with code 2 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import re
@@ -20,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pneumarm import description, models, results
+from pneumarm import description, figures, models, results
 from pneumarm.results import write_text
 
 
@@ -658,7 +659,8 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "out", None) is not None:
             args.out = _out(args.out)
             results.start_run(args.out, ["pneumarm", *args.argv])
-        _run(args, desc)
+        with figures.background() if args.command in ("reproduce", "track") else contextlib.nullcontext():
+            _run(args, desc)
         results.finish_run("complete")
     except KeyboardInterrupt as exc:
         results.finish_run("interrupted")
@@ -688,7 +690,7 @@ def _run(args: argparse.Namespace, desc: description.Description) -> None:
         _print_setpoint(summary)
         print(f"results in {args.out}")
     elif args.command == "reproduce":
-        from pneumarm import report
+        from pneumarm import kinematics, report, trajectory
         from pneumarm.experiments import robustness, tracking, workspace
         ws = workspace.run(desc, args.out / "workspace")
         summary = setpoint.run(desc, list(models.CONTROLLERS), args.out / "setpoint", progress=not args.quiet)
@@ -697,17 +699,18 @@ def _run(args: argparse.Namespace, desc: description.Description) -> None:
             desc, [f"experiments.setpoint.high={setpoint.large_high(desc)!r}"]),
             list(models.CONTROLLERS), args.out / "setpoint_large", progress=not args.quiet)
         _print_setpoint(large)
+        path = trajectory.from_description(desc, kinematics.tracked(desc))   # tracking's, robustness's, safety's
         tr = tracking.run(desc, list(models.CONTROLLERS), args.out / "tracking", plant=args.plant,
-                          progress=not args.quiet, render=True)
+                          progress=not args.quiet, render=True, ref=path)
         print(tracking.table_markdown(tr["controllers"], tr["paper_table2"] is not None))
         rs = desc.experiments.robustness
         rb = robustness.run(desc, list(models.CONTROLLERS), rs.samples, rs.spread,
                             args.out / "robustness", plant=args.plant, seed=rs.seed,
-                            progress=not args.quiet)
+                            progress=not args.quiet, ref=path)
         print(robustness.table_markdown(rb))
         from pneumarm.experiments import safety
         sf = safety.run(desc, list(safety.SCENARIOS), list(models.CONTROLLERS), args.out / "safety",
-                        progress=not args.quiet) if desc.experiments.safety.joint is not None else None
+                        progress=not args.quiet, tracking=path.reference) if desc.experiments.safety.joint is not None else None
         if sf is not None:
             print(safety.table_markdown(sf))
         card = None
@@ -715,6 +718,7 @@ def _run(args: argparse.Namespace, desc: description.Description) -> None:
             from pneumarm.experiments import evaluate
             card = evaluate.run(desc, list(models.CONTROLLERS), args.out / "evaluate", progress=not args.quiet)
             print(evaluate.markdown(card))
+        figures.wait()   # the report lists the figures
         print(f"report: {report.write(args.out, desc, ws, summary, tr, rb, scorecard=card, setpoint_large=large, safety=sf)}")
     elif args.command == "track":
         from pneumarm.experiments import tracking

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pneumarm import kinematics, plants, plots, sweep, trajectory
+from pneumarm import figures, kinematics, plants, plots, sweep, trajectory
 from pneumarm.description import Description, perturbed, physical_parameters
 from pneumarm.experiments import tracking
 from pneumarm.results import write_json, write_table
@@ -74,9 +74,10 @@ def summarise(rows: list[dict], controllers: list[str], joints: tuple[str, ...])
 
 def run(desc: Description, controllers: list[str], samples: int, spread: float, out: Path,
         plant: str = "mujoco", seed: int = 100, workers: int | None = None, progress: bool = True,
-        scheduler: str | None = None) -> dict:
+        scheduler: str | None = None, ref: trajectory.JointReference | None = None) -> dict:
     """Runs the sweep (see the module doc) in ``workers`` local processes or on the Dask
-    cluster at ``scheduler`` (``tcp://HOST:PORT``) and writes its files into ``out``."""
+    cluster at ``scheduler`` (``tcp://HOST:PORT``) and writes its files into ``out``.
+    ``ref``: the path's joint reference of ``desc`` if already built."""
     if samples < 1:
         raise ValueError(f"samples = {samples}: must be >= 1")
     if not 0.0 <= spread < 1.0:
@@ -85,7 +86,8 @@ def run(desc: Description, controllers: list[str], samples: int, spread: float, 
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(plants.PLANTS)}")
     # The path's IK, once: it refuses a bad path before any worker starts, and every worker
     # receives it (with the description) once, instead of rebuilding it per sample.
-    ref = trajectory.from_description(desc, kinematics.tracked(desc))
+    if ref is None:
+        ref = trajectory.from_description(desc, kinematics.tracked(desc))
     rows: list[dict] = []
     interrupted = sweep.run(_sample, (desc, ref, plant, controllers, spread, seed), range(samples), rows.extend,
                             workers=workers, scheduler=scheduler, label=f"robustness ({plant})", unit="plant",
@@ -112,7 +114,7 @@ def _write(desc: Description, rows: list[dict], controllers: list[str], samples:
                "spread": spread, "seed": seed, "joints": list(desc.names),
                "parameters": physical_parameters(desc), "controllers": summarise(rows, controllers, desc.names)}
     write_json(out / "robustness.json", summary)
-    plots.robustness_figure(rows, controllers, list(desc.names), out / "robustness.png")
+    figures.draw(plots.robustness_figure, rows, controllers, list(desc.names), out / "robustness.png")
 
 
 def table_markdown(summary: dict) -> str:

@@ -372,10 +372,11 @@ def _recovery(t: np.ndarray, err: np.ndarray, start: float, band: float) -> floa
     return float(t[outside[-1] + 1] - start)
 
 
-def metrics(desc: Description, scenario: str, r: dict) -> dict:
+def metrics(desc: Description, scenario: str, r: dict, contact: Contact | None = None) -> dict:
     """The scenario's metrics (SI: rad, rad/s, s, N) from its t = 0 on (the approach is the
     tracking experiment's), each threshold's verdict, and ``passed`` (every verdict true).
-    Angles are the true ones (MuJoCo's), not the encoder's."""
+    Angles are the true ones (MuJoCo's), not the encoder's. ``contact``: the description's
+    :func:`contact_geometry` if already built (it compiles a MuJoCo model)."""
     s = desc.experiments.safety
     i = desc.names.index(s.joint)
     keep = r["time"] >= 0
@@ -390,7 +391,8 @@ def metrics(desc: Description, scenario: str, r: dict) -> dict:
     goal = target(desc, scenario)
     way = direction(desc)
     after = t >= event
-    lever = contact_geometry(desc).lever
+    c = contact_geometry(desc) if contact is None else contact
+    lever = c.lever
     m: dict = {"completed": len(t) == int(round(s.duration / desc.control.period)) and r["stopped"] is None,
                "stopped": r["stopped"],
                "peak_velocity": float(np.abs(vel[after, i]).max()),
@@ -433,7 +435,6 @@ def metrics(desc: Description, scenario: str, r: dict) -> dict:
     if group == "contact":
         f = r["contact_force"]
         touching = (t < event)
-        c = contact_geometry(desc)
         window = (t >= event - 0.25) & (t < event)
         m["peak_contact_force"] = float(f[touching].max())
         m["sustained_contact_force"] = float(f[window].mean())
@@ -456,23 +457,25 @@ def metrics(desc: Description, scenario: str, r: dict) -> dict:
 
 
 def run(desc: Description, scenarios: list[str], controllers: list[str], out: Path,
-        progress: bool = True) -> dict:
+        progress: bool = True, tracking: np.ndarray | None = None) -> dict:
     """Runs every scenario with every controller; writes ``safety.json`` (metrics, verdicts,
     thresholds), ``safety.parquet`` (every run's columns) and one PNG per scenario into
-    ``out``; returns the summary."""
-    from pneumarm import plots
+    ``out``; returns the summary. ``tracking``: :func:`tracking_reference` if already built."""
+    from pneumarm import figures, plots
     check(desc)
     s = desc.experiments.safety
     results: dict[str, dict] = {}
     jobs = [(sc, kind) for sc in scenarios for kind in controllers]
     runs: dict[str, dict[str, dict]] = {}
     i = desc.names.index(s.joint)
-    tracking = tracking_reference(desc) if "tracking-fault" in scenarios else None
+    if tracking is None and "tracking-fault" in scenarios:
+        tracking = tracking_reference(desc)
     done = _simulate_all(desc, jobs, tracking, progress)
+    contact = contact_geometry(desc)
     for sc, kind in jobs:   # in the jobs' order, whichever finished first
         r = done[sc, kind]
         runs.setdefault(sc, {})[kind] = r
-        results.setdefault(sc, {})[kind] = metrics(desc, sc, r)
+        results.setdefault(sc, {})[kind] = metrics(desc, sc, r, contact)
     logged = [runs[sc][kind] for sc, kind in jobs]
     columns: dict[str, np.ndarray] = {
         "scenario": np.concatenate([np.full(len(r["time"]), sc) for (sc, _), r in zip(jobs, logged)]),
@@ -484,7 +487,9 @@ def run(desc: Description, scenarios: list[str], controllers: list[str], out: Pa
         columns[name] = np.concatenate([r[name] if name in r else np.full(len(r["time"]), np.nan) for r in logged])
     write_table(out / "safety.parquet", columns)
     for sc, by_kind in runs.items():
-        plots.safety_figure(by_kind, s.joint, i, sc, SCENARIOS[sc], s.event_time, out / f"safety_{sc}.png")
+        plotted = figures.columns(by_kind, ("time", "reference", "angle", "velocity", "measured", "pressure_left",
+                                            "pressure_right", "contact_force"))
+        figures.draw(plots.safety_figure, plotted, s.joint, i, sc, SCENARIOS[sc], s.event_time, out / f"safety_{sc}.png")
     shown = desc.as_dict()
     summary = {
         "experiment": "safety scenarios (issue 11; docs/safety.md)",

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from pneumarm import models, plants, plots
+from pneumarm import figures, models, plants, plots
 from pneumarm.description import Description
 from pneumarm.results import write_json, write_table
 
@@ -207,5 +207,7 @@ def run(desc: Description, controllers: list[str], out: Path, progress: bool = T
                        "setpoint": shown["experiments"]["setpoint"]},
     }
     write_json(out / "setpoint_metrics.json", summary)
-    plots.setpoint_figure(runs, out / "fig11_setpoint.png", title=f"Set-point compliance test, {joint} joint")
+    figures.draw(plots.setpoint_figure, figures.columns(runs, (
+        "time", "reference", "angle", "velocity", "voltage_left", "voltage_right", "external_torque")),
+        out / "fig11_setpoint.png", title=f"Set-point compliance test, {joint} joint")
     return summary

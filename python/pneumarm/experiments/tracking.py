@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from pneumarm import kinematics, plants, plots, trajectory
+from pneumarm import figures, kinematics, plants, plots, trajectory
 from pneumarm.description import Description
 from pneumarm.experiments.threads import run_cancellable
 from pneumarm.results import write_json, write_table, write_text
@@ -105,14 +105,17 @@ def simulate_all(desc: Description, plant: str, controllers: list[str], referenc
 
 
 def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujoco",
-        progress: bool = True, render: bool = False, workers: int | None = None) -> dict:
+        progress: bool = True, render: bool = False, workers: int | None = None,
+        ref: trajectory.JointReference | None = None) -> dict:
     """Tracks the description's path with each controller on ``plant`` (the controllers in
     parallel, :func:`simulate_all`); writes ``tracking.parquet``, ``table2.json``,
     ``table2.md``, Figs. 13-17 and (``render``) a MuJoCo frame strip and GIF of the first
-    controller's run into ``out``."""
+    controller's run into ``out``. ``ref``: the path's joint reference of ``desc`` if already
+    built (``reproduce`` builds it once for tracking, robustness and safety)."""
     if plant not in plants.PLANTS:
         raise ValueError(f"unknown plant {plant!r}: expected one of {', '.join(plants.PLANTS)}")
-    ref = trajectory.from_description(desc, kinematics.tracked(desc))
+    if ref is None:
+        ref = trajectory.from_description(desc, kinematics.tracked(desc))
     seed = desc.experiments.tracking.seed
     names = desc.names
     runs = simulate_all(desc, plant, controllers, ref.reference, seed, workers, progress)
@@ -130,16 +133,17 @@ def run(desc: Description, controllers: list[str], out: Path, plant: str = "mujo
                "path": desc.as_dict()["experiments"]["tracking"], "controllers": results,
                "paper_table2": PAPER_TABLE2 if kinematics.table1_lengths(desc.model) else None,
                "units": {"joint errors": "deg, deg^2", "end effector": "mm, mm^2"}}
-    figures = [(n, j) for n, j in ((13, "shoulder"), (14, "elbow"), (15, "wrist")) if j in names]
-    figures = figures or [(13 + i, j) for i, j in enumerate(names[:3])]
-    for number, joint in figures:
-        plots.joint_tracking_figure(runs, names.index(joint), ref.path_start,
-                                    out / f"fig{number}_{joint}.png", f"{joint} joint")
+    shown = [(n, j) for n, j in ((13, "shoulder"), (14, "elbow"), (15, "wrist")) if j in names]
+    shown = shown or [(13 + i, j) for i, j in enumerate(names[:3])]
+    plotted = figures.columns(runs, ("time", "reference", "angle", "disturbance", "voltage_left"))
+    for number, joint in shown:
+        figures.draw(plots.joint_tracking_figure, plotted, names.index(joint), ref.path_start,
+                     out / f"fig{number}_{joint}.png", f"{joint} joint")
     tip = kinematics.tracked(desc, desc.plant)
     traces = {k: tip.forward_batch(np.ascontiguousarray(r["angle"]))[:, :3, 3] for k, r in runs.items()}
     tools = {k: t[ref.path_start:] for k, t in traces.items()}
-    plots.path_figure(ref.path.position, tools, out / "fig16_path.png")
-    plots.end_effector_error_figure(ref.path.time, ref.path.position, tools, out / "fig17_ee_error.png")
+    figures.draw(plots.path_figure, ref.path.position, tools, out / "fig16_path.png")
+    figures.draw(plots.end_effector_error_figure, ref.path.time, ref.path.position, tools, out / "fig17_ee_error.png")
     if render:
         from pneumarm import render as rendering
         first = controllers[0]

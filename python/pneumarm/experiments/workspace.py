@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pneumarm import kinematics, plots
+from pneumarm import figures, kinematics, plots
 from pneumarm.description import Description
 from pneumarm.results import write_json, write_table
 
@@ -45,5 +45,5 @@ def run(desc: Description, out: Path) -> dict:
                "bounds_m": [points.min(0).tolist(), points.max(0).tolist()]}
     write_table(out / "workspace.parquet", {"x": points[:, 0], "y": points[:, 1], "z": points[:, 2]})
     write_json(out / "workspace.json", summary)
-    plots.workspace_figure(points[:: max(1, len(points) // 20000)], out / "fig7_workspace.png")
+    figures.draw(plots.workspace_figure, points[:: max(1, len(points) // 20000)], out / "fig7_workspace.png")
     return summary

@@ -1,0 +1,61 @@
+"""Figures drawn in the background process (pneumarm.figures): the same pixels as drawn in
+place, listed in the run's manifest, a figure's error raised in the parent, and a busy
+process leaving the next figure to the caller."""
+
+import math
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from pneumarm import figures, plots, results
+
+
+def _data():
+    t = np.linspace(0.0, 2.0, 400)
+    desired = np.stack([np.cos(t), np.sin(t), 0.1 * t], axis=1)
+    return t, desired, {"npsmc": desired + 1e-3, "pid": desired - 2e-3}
+
+
+def test_a_background_figure_is_the_one_drawn_here_and_is_in_the_manifest(tmp_path):
+    t, desired, tools = _data()
+    here = plots.end_effector_error_figure(t, desired, tools, tmp_path / "here.png")
+    results.start_run(tmp_path / "run", ["test"])
+    try:
+        with figures.background():
+            handed = figures.draw(plots.end_effector_error_figure, t, desired, tools, tmp_path / "run" / "there.png")
+            assert handed is None   # the process was idle: it draws this one
+    finally:
+        manifest = results.finish_run("complete")
+    there = tmp_path / "run" / "there.png"
+    assert np.array_equal(np.asarray(Image.open(here)), np.asarray(Image.open(there)))
+    assert "there.png" in manifest["files"]
+
+
+def test_outside_a_block_draw_draws_in_place(tmp_path):
+    t, desired, tools = _data()
+    path = figures.draw(plots.end_effector_error_figure, t, desired, tools, tmp_path / "f.png")
+    assert path == tmp_path / "f.png" and path.is_file()
+
+
+def test_a_figures_error_is_raised_when_the_block_ends():
+    with pytest.raises(ValueError, match="math domain error"):
+        with figures.background():
+            figures.draw(math.sqrt, -1.0)
+
+
+def test_with_the_process_busy_the_next_figure_is_drawn_here(tmp_path):
+    t, desired, tools = _data()
+    with figures.background():
+        for _ in range(figures.QUEUE):
+            figures.draw(time.sleep, 1.0)   # the process has QUEUE jobs in hand for a second at least
+        path = figures.draw(plots.end_effector_error_figure, t, desired, tools, tmp_path / "f.png")
+        assert path == tmp_path / "f.png" and path.is_file()
+
+
+def test_columns_keeps_only_the_plotted_ones():
+    runs = {"pid": {"time": np.arange(3), "angle": np.ones((3, 2)), "torque": np.zeros((3, 2))}}
+    kept = figures.columns(runs, ("time", "angle", "contact_force"))
+    assert list(kept["pid"]) == ["time", "angle"]
+    assert kept["pid"]["angle"] is runs["pid"]["angle"]
