@@ -3,7 +3,7 @@ place, listed in the run's manifest, a figure's error raised in the parent, and 
 process leaving the next figure to the caller."""
 
 import math
-import time
+import multiprocessing
 
 import numpy as np
 import pytest
@@ -46,12 +46,23 @@ def test_a_figures_error_is_raised_when_the_block_ends():
 
 
 def test_with_the_process_busy_the_next_figure_is_drawn_here(tmp_path):
+    """The process is held busy by jobs that block until the test releases them (a manager's
+    queue: ``get`` returns only once the test has put), not by how long anything takes, so
+    the count in hand is exact whatever the machine's speed."""
     t, desired, tools = _data()
-    with figures.background():
-        for _ in range(figures.QUEUE):
-            figures.draw(time.sleep, 1.0)   # the process has QUEUE jobs in hand for a second at least
-        path = figures.draw(plots.end_effector_error_figure, t, desired, tools, tmp_path / "f.png")
-        assert path == tmp_path / "f.png" and path.is_file()
+    with multiprocessing.get_context("spawn").Manager() as manager:
+        gate = manager.Queue()
+        with figures.background():
+            assert figures.in_hand() == 0   # the process's start is not a figure in hand
+            for held in range(figures.QUEUE):
+                assert figures.draw(gate.get) is None   # fewer than QUEUE in hand: handed on
+                assert figures.in_hand() == held + 1
+            path = figures.draw(plots.end_effector_error_figure, t, desired, tools, tmp_path / "f.png")
+            assert path == tmp_path / "f.png" and path.is_file()   # QUEUE in hand: drawn here
+            assert figures.in_hand() == figures.QUEUE
+            for _ in range(figures.QUEUE):
+                gate.put(None)   # releases the held jobs; the block's end waits for them
+        assert figures.in_hand() == 0
 
 
 def test_columns_keeps_only_the_plotted_ones():

@@ -34,6 +34,9 @@ _POOL: ProcessPoolExecutor | None = None
 #: Figures handed to it and not yet collected.
 _PENDING: list[Future] = []
 
+#: The process's start (its imports), waited for when the block ends; not a figure in hand.
+_STARTED: list[Future] = []
+
 #: Figures the background process may have in hand (one drawing, one waiting) before
 #: :func:`draw` draws the next one here.
 QUEUE = 2
@@ -48,13 +51,15 @@ def background():
         yield
         return
     _POOL = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_start)
-    _PENDING.append(_POOL.submit(_ready))   # starts the process: it imports while the caller works
+    _STARTED.append(_POOL.submit(_ready))   # starts the process: it imports while the caller works
     try:
         yield
         _collect(wait=True)
+        _STARTED[0].result()
     finally:
         pool, _POOL = _POOL, None
         _PENDING.clear()
+        _STARTED.clear()
         pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -65,10 +70,17 @@ def draw(function: Callable[..., Path], *args: Any, **kwargs: Any) -> Path | Non
     if _POOL is None:
         return function(*args, **kwargs)
     _collect(wait=False)
-    if sum(not f.done() for f in _PENDING) >= QUEUE:
+    if in_hand() >= QUEUE:
         return function(*args, **kwargs)
     _PENDING.append(_POOL.submit(_draw, function, args, kwargs))
     return None
+
+
+def in_hand() -> int:
+    """How many figures handed on are not finished yet (being drawn or waiting): only the
+    figures count, not the process's start, so with nothing handed on it is 0 however far
+    the start has got."""
+    return sum(not f.done() for f in _PENDING)
 
 
 def wait() -> None:
