@@ -70,3 +70,26 @@ def test_columns_keeps_only_the_plotted_ones():
     kept = figures.columns(runs, ("time", "angle", "contact_force"))
     assert list(kept["pid"]) == ["time", "angle"]
     assert kept["pid"]["angle"] is runs["pid"]["angle"]
+
+
+@pytest.mark.parametrize("figure", ["setpoint", "safety"])
+def test_a_title_at_title_y_is_where_matplotlib_places_it(figure, tmp_path, monkeypatch):
+    """plots.TITLE_Y spares matplotlib's own title placement: the pixels are those of the
+    placement (``y=None``), for a figure laid out by ``tight_layout`` and one of fixed margins."""
+    t = np.linspace(-0.5, 3.0, 700)
+    wave = np.stack([0.3 * np.sin(t)] * 2, axis=1)
+    run = {"time": t, "reference": wave[:, 0], "angle": wave[:, 0] - 0.01, "velocity": 0.3 * np.cos(t),
+           "voltage_left": 5 + np.sin(t), "voltage_right": 5 - np.sin(t), "external_torque": (t > 1.5) * 2.0}
+    joints = {"time": t, "reference": wave, "angle": wave - 0.01, "pressure_left": 3e5 + 1e5 * wave,
+              "pressure_right": 3e5 - 1e5 * wave}
+
+    def draw(name):
+        if figure == "setpoint":
+            return plots.setpoint_figure({"npsmc": run}, tmp_path / name, title="Set-point test")
+        return plots.safety_figure({"npsmc": joints, "pid": joints}, "elbow", 1, "valve-open",
+                                   ("actuator fault", "a valve stuck open"), 1.0, tmp_path / name)
+
+    fixed = np.asarray(Image.open(draw("fixed.png")))
+    monkeypatch.setattr(plots, "TITLE_Y", None)
+    placed = np.asarray(Image.open(draw("placed.png")))
+    assert np.array_equal(fixed, placed)

@@ -10,6 +10,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+#: A 2-D axes' title height (axes units), given so that matplotlib does not place it itself:
+#: its placement measures the axes' tick labels once more per title to see whether a top
+#: x axis or the y axis's offset text (``1e-12+5.73e-1``, ``1e-6``) is in the way, a fifth of
+#: a figure's drawing. These figures have no top x axis, and :func:`_save` writes y tick
+#: labels in full rather than with an offset text, so matplotlib would put each title at 1.0
+#: anyway (the reproduction's figures are the same pixels as before). A 3-D axes' ticks can
+#: stand above it: there matplotlib places the title.
+TITLE_Y = 1.0
+
 STYLE = {"npsmc": ("tab:red", "NPSMC + LESO"), "pid": ("tab:green", "PID"),
          "psmc": ("tab:purple", "PSMC"), "adrc": ("tab:orange", "Linear ADRC")}
 
@@ -37,7 +46,7 @@ def setpoint_figure(runs: dict[str, dict[str, np.ndarray]], path: Path, title: s
     ax[3].set_ylabel("valve command (V)")
     ax[3].set_xlabel("time (s)  — shaded: external load applied")
     for a, letter in zip(ax, "abcd"):
-        a.set_title(f"({letter})", loc="left", fontsize=9)
+        a.set_title(f"({letter})", loc="left", fontsize=9, y=TITLE_Y)
     ax[0].legend(fontsize=8, loc="upper right")
     ax[3].legend(fontsize=7, ncol=2, loc="upper right")
     fig.suptitle(title)
@@ -48,7 +57,12 @@ def _save(fig, path: Path, dpi: int = 110, margins: dict | None = None) -> Path:
     """Saves ``fig``, laid out by ``tight_layout`` or, given ``margins``, by those subplot
     parameters (``subplots_adjust``): for a figure of fixed panels, ``tight_layout`` measured
     every tick label once more and cost a third of the figure (``pneumarm track`` draws three)."""
+    from matplotlib.ticker import ScalarFormatter
+
     from pneumarm.results import save_figure
+    for a in fig.axes:   # no offset text that a title at TITLE_Y could overlap
+        if a.name == "rectilinear" and isinstance(a.yaxis.get_major_formatter(), ScalarFormatter):
+            a.ticklabel_format(axis="y", style="plain", useOffset=False)
     if margins is None:
         fig.tight_layout()
     else:
@@ -84,7 +98,7 @@ def joint_tracking_figure(runs: dict[str, dict], joint: int, start: int, path: P
     for a, lab, letter in zip(ax, ["angle (deg)", "error (deg)", "estimated disturbance F̂ (rad/s²)", "left valve (V)"], "abcd"):
         a.set_ylabel(lab)
         a.grid(True, lw=0.3)
-        a.set_title(f"({letter})", loc="left", fontsize=9)
+        a.set_title(f"({letter})", loc="left", fontsize=9, y=TITLE_Y)
     ax[3].set_xlabel("time (s)")
     ax[0].legend(fontsize=8, loc="upper right")
     fig.suptitle(f"Path tracking, {title}")
@@ -135,7 +149,7 @@ def workspace_figure(points: np.ndarray, path: Path) -> Path:
     top.set_aspect("equal")
     top.set_xlabel("x (mm)")
     top.set_ylabel("y (mm)")
-    top.set_title("(b) top view")
+    top.set_title("(b) top view", y=TITLE_Y)
     return _save(fig, path)
 
 
@@ -154,7 +168,7 @@ def robustness_figure(rows: list[dict], controllers: list[str], joints: list[str
         ax.set_xticks(range(1, len(controllers) + 1), controllers, rotation=45)
         if any(v > 0 for d in data for v in d):   # a log axis needs data; all-unstable panels stay empty
             ax.set_yscale("log")
-        ax.set_title(label, fontsize=8)
+        ax.set_title(label, fontsize=8, y=TITLE_Y)
     return _save(fig, path)
 
 
@@ -169,7 +183,7 @@ def joint_fit_figure(time: np.ndarray, measured: np.ndarray, predicted: np.ndarr
     ax[1].set_ylabel("residual (N m)")
     ax[1].set_xlabel("time (s)")
     for a, letter in zip(ax, "ab"):
-        a.set_title(f"({letter})", loc="left", fontsize=9)
+        a.set_title(f"({letter})", loc="left", fontsize=9, y=TITLE_Y)
         a.grid(True, lw=0.3)
     ax[0].legend(fontsize=8, loc="upper right")
     fig.suptitle(title)
@@ -205,7 +219,7 @@ def safety_figure(runs: dict[str, dict[str, np.ndarray]], joint: str, index: int
     for a, letter in zip(ax, "ab"):
         if scenario != "step" and scenario != "payload-x3":
             a.axvline(event_time, color="0.5", ls=":", lw=1)
-        a.set_title(f"({letter})", loc="left", fontsize=9)
+        a.set_title(f"({letter})", loc="left", fontsize=9, y=TITLE_Y)
         a.grid(True, lw=0.3)
     ax[0].set_ylabel(f"{joint} angle (deg)")
     ax[1].set_xlim(left=-0.5)   # before: the approach to the start pose (the tracking experiment's)
