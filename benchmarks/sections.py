@@ -16,9 +16,12 @@ import platform
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
-def arguments(doc: str, name: str) -> argparse.Namespace:
-    """The harness's command line: ``--markdown`` and ``--smoke``."""
+def arguments(doc: str, name: str, extra=None) -> argparse.Namespace:
+    """The harness's command line: ``--markdown`` and ``--smoke``, and what ``extra(parser)``
+    adds (a harness's own options)."""
     parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    if extra is not None:
+        extra(parser)
     parser.add_argument("--markdown", action="store_true", help=f"rewrite the {name} section of BENCHMARKS.md")
     parser.add_argument("--smoke", action="store_true",
                         help="a tiny run for the test suite: prints the table, writes nothing")

@@ -65,3 +65,21 @@ def test_publish_rewrites_only_its_section(tmp_path, monkeypatch):
     s.publish("b", {"x": 2}, "| u |", "`cmd`", markdown=True, smoke=True)   # smoke: nothing written
     assert sections((tmp_path / "BENCHMARKS.md").read_text())["b"] == "\nkeep\n"
     assert not (tmp_path / "benchmarks" / "results" / "b.json").exists()
+
+
+def test_commands_against_exports_the_revisions_python_front_beside_this_extension(tmp_path):
+    """``commands.py --against REV`` runs REV's Python files (as ``git show`` has them) with
+    this checkout's built extension, and refuses a name that is no revision."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        import commands
+    finally:
+        sys.path.remove(str(BENCH))
+    python = commands.export("HEAD", tmp_path)
+    shown = subprocess.run(["git", "show", "HEAD:python/pneumarm/cli.py"], cwd=ROOT, capture_output=True, check=True).stdout
+    assert (python / "pneumarm" / "cli.py").read_bytes() == shown
+    built = sorted(p.name for p in (ROOT / "python" / "pneumarm").glob("_core*.so"))
+    assert built and sorted(p.name for p in (python / "pneumarm").glob("_core*.so")) == built
+    p = subprocess.run([sys.executable, str(BENCH / "commands.py"), "--smoke", "--against", "no-such-revision"],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 1 and "--against no-such-revision: not a git revision" in p.stderr

@@ -659,7 +659,9 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "out", None) is not None:
             args.out = _out(args.out)
             results.start_run(args.out, ["pneumarm", *args.argv])
-        with figures.background() if args.command in ("reproduce", "track") else contextlib.nullcontext():
+        # reproduce draws its figures beside the simulations; track's few figures gain less than
+        # the second interpreter costs (BENCHMARKS.md, commands), so it draws them in place.
+        with figures.background() if args.command == "reproduce" else contextlib.nullcontext():
             _run(args, desc)
         results.finish_run("complete")
     except KeyboardInterrupt as exc:

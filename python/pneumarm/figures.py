@@ -1,14 +1,16 @@
-"""Figures drawn beside the work that makes their data (``pneumarm reproduce`` and ``track``).
+"""Figures drawn beside the work that makes their data (``pneumarm reproduce``; ``track``'s few
+figures gain less than a second interpreter costs, so it draws them in place).
 
 Matplotlib holds the GIL for the whole of a figure's layout and rasterising (a tracking
 figure's 0.3 s of CPU, the 19 safety figures' 3 s), so a thread cannot overlap it with
 anything; a process can. Inside :func:`background` one spawned process (not forked: the
 parent's rayon pool and threads would be copies in name only) imports matplotlib at once,
 while the caller computes, and draws what :func:`draw` hands it, its data pickled (the few
-columns a figure plots, :func:`columns`). When that process already has a figure waiting,
-:func:`draw` draws the next one here instead, so a burst of figures (Figs. 13-17, the safety
-scenarios') is split between the two cores rather than queued behind one. Outside
-:func:`background` :func:`draw` simply draws.
+columns a figure plots, :func:`columns`). When that process already has :data:`QUEUE`
+figures in hand (:func:`in_hand`: one drawing, one waiting), :func:`draw` draws the next one
+here instead, so a burst of figures (Figs. 13-17, the safety scenarios') is split between
+the two cores rather than queued behind one. Outside :func:`background` :func:`draw` simply
+draws.
 
 The child writes each file atomically (as every figure is written); this process lists it in
 the run's manifest once it is done. A figure's error is raised here at the next :func:`draw`

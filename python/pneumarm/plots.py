@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 #: A 2-D axes' title height (axes units), given so that matplotlib does not place it itself:
 #: its placement measures the axes' tick labels once more per title to see whether a top
-#: x axis or the y axis's offset text (``1e-12+5.73e-1``, ``1e-6``) is in the way, a fifth of
+#: x axis or the y axis's offset text (``1e-12+5.73e-1``, ``1e-6``) is in the way, a good part of
 #: a figure's drawing. These figures have no top x axis, and :func:`_save` writes y tick
 #: labels in full rather than with an offset text, so matplotlib would put each title at 1.0
 #: anyway (the reproduction's figures are the same pixels as before). A 3-D axes' ticks can
