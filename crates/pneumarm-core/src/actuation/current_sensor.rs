@@ -19,10 +19,8 @@
 //! assert_eq!(s.read(-35.0, &mut rng), -20.0);                // clamped to the range
 //! ```
 
-use crate::actuation::encoder::SensorRng;
+use crate::actuation::encoder::{analog_reading, SensorRng};
 use crate::error::{check, ParamError};
-use libm::round;
-use rand_distr::{Distribution, StandardNormal};
 
 /// Largest range a current sensor may have, A (far past any joint motor's current).
 pub const CURRENT_BOUND: f64 = 1.0e4;
@@ -70,14 +68,7 @@ impl CurrentSensorParams {
         if !current.is_finite() {
             return f64::NAN;
         }
-        let noisy = if self.noise_std > 0.0 {
-            let n: f64 = StandardNormal.sample(rng);
-            current + self.noise_std * n
-        } else {
-            current
-        };
-        let q = if self.resolution > 0.0 { round(noisy / self.resolution) * self.resolution } else { noisy };
-        q.clamp(-self.range, self.range)
+        analog_reading(current, self.noise_std, self.resolution, -self.range, self.range, rng)
     }
 }
 

@@ -17,6 +17,22 @@ use rand_distr::{Distribution, StandardNormal};
 /// The random source the simulated sensors use (seedable, no_std, fast).
 pub type SensorRng = rand_xoshiro::Xoshiro256PlusPlus;
 
+/// An analog channel's reading of `value`: white Gaussian noise of standard deviation
+/// `noise_std` (0: none), then the converter's step `resolution` (0: continuous), then clamped
+/// to `[lo, hi]`; noise comes before quantisation, as in a converter sampling a noisy signal.
+/// The pressure gauge and the current sensor read this way.
+#[inline]
+pub fn analog_reading(value: f64, noise_std: f64, resolution: f64, lo: f64, hi: f64, rng: &mut SensorRng) -> f64 {
+    let noisy = if noise_std > 0.0 {
+        let n: f64 = StandardNormal.sample(rng);
+        value + noise_std * n
+    } else {
+        value
+    };
+    let q = if resolution > 0.0 { round(noisy / resolution) * resolution } else { noisy };
+    q.clamp(lo, hi)
+}
+
 /// Most counts per revolution an encoder may have, 2³¹.
 pub const COUNTS_BOUND: f64 = 2_147_483_648.0;
 

@@ -19,12 +19,11 @@
 //! assert_eq!(s.read(&mut g, 3.00049e5, &mut rng), 3.0e5); // to the nearest 100 Pa
 //! ```
 
-use crate::actuation::encoder::SensorRng;
+use crate::actuation::encoder::{analog_reading, SensorRng};
 use crate::actuation::muscle::PRESSURE_BOUND;
 use crate::actuation::valve::TIME_BOUND;
 use crate::error::{check, positive, ParamError};
-use libm::{exp, round};
-use rand_distr::{Distribution, StandardNormal};
+use libm::exp;
 
 /// A gauge's range, noise, resolution and lag (SI units).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -115,14 +114,7 @@ impl DiscretePressureSensor {
         }
         state.lagged = if state.lagged.is_finite() { state.lagged + (pressure - state.lagged) * self.lag_factor } else { pressure };
         let p = &self.params;
-        let noisy = if p.noise_std > 0.0 {
-            let n: f64 = StandardNormal.sample(rng);
-            state.lagged + p.noise_std * n
-        } else {
-            state.lagged
-        };
-        let q = if p.resolution > 0.0 { round(noisy / p.resolution) * p.resolution } else { noisy };
-        q.clamp(0.0, p.range)
+        analog_reading(state.lagged, p.noise_std, p.resolution, 0.0, p.range, rng)
     }
 }
 
