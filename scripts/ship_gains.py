@@ -181,8 +181,9 @@ def options_validation(desc, kind: str, gains: dict[str, dict]) -> dict[str, flo
 def ship_one(kind: str, args: argparse.Namespace, command: list[str], progress: bool) -> dict:
     """Tunes ``kind`` as the module doc says; its result (``tuning.json``) with the option
     variants' validation totals for a LESO-based controller."""
-    from pneumarm import description, tuning
+    from pneumarm import description, sweep, tuning
 
+    sweep.single_process_bars()
     desc = description.load()
     out = args.out / kind
     out.mkdir(parents=True, exist_ok=True)
@@ -285,8 +286,9 @@ def main(argv: list[str] | None = None) -> int:
 
     import multiprocessing
 
-    from pneumarm import results
+    from pneumarm import results, sweep
 
+    sweep.single_process_bars()
     kinds = args.controller or list(CONTROLLERS)
     command = ["python", "scripts/ship_gains.py", *(sys.argv[1:] if argv is None else argv)]
     try:
@@ -310,6 +312,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{kind}: chose {r['chosen']}: training {best['training_total_deg']:.3f} deg (in-sample), "
                   f"validation {best['validation_total_deg']:.3f} deg"
                   + (f"; options on validation: {r['options_validation_deg']}" if kind in LESO else ""))
+        if pool is not None:
+            pool.close()
+            pool.join()  # every worker ends by itself, its exit handlers run
+            pool = None
     except KeyboardInterrupt:
         print("ship_gains: interrupted; the finished trials are kept in the studies, nothing written to "
               "python/pneumarm/data/", file=sys.stderr)

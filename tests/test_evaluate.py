@@ -133,10 +133,14 @@ def test_metrics_on_hand_built_runs(desc):
 
 def test_quick_scorecard_end_to_end(tmp_path):
     """The in-sample case is Table 2's run (same plant, path and seed): its error is the
-    committed Table 2; the summary is numpy's over the Parquet rows."""
+    committed Table 2; the summary is numpy's over the Parquet rows. Run as a user runs it, so
+    that what its exit prints is seen: nothing (the pool's resource tracker once reported
+    tqdm's lock as a leaked semaphore, sweep.single_process_bars)."""
     out = tmp_path / "e"
-    assert cli.main(["evaluate", "--quick", "--controller", "npsmc", "--workers", "2", "--quiet",
-                     "--out", str(out)]) == 0
+    p = subprocess.run([sys.executable, "-m", "pneumarm.cli", "evaluate", "--quick", "--controller", "npsmc",
+                        "--workers", "2", "--quiet", "--out", str(out)], capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == "", p.stderr
     rows = read_table(out / "evaluate.parquet")
     assert list(rows["case"]) == list(evaluate.QUICK)
     summary = json.loads((out / "evaluate.json").read_text())

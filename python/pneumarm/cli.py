@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pneumarm import description, figures, models, results
+from pneumarm import description, figures, models, results, sweep
 from pneumarm.results import write_text
 
 
@@ -648,6 +648,7 @@ def _terminate(signum, frame):
 
 def main(argv: list[str] | None = None) -> int:
     """Runs the ``pneumarm`` command line on ``argv`` (default: ``sys.argv``); returns the exit code."""
+    sweep.single_process_bars()
     args = _parser().parse_args(argv)
     args.argv = sys.argv[1:] if argv is None else list(argv)
     if threading.current_thread() is threading.main_thread():

@@ -21,6 +21,7 @@ import os
 import pickle
 import signal
 import tempfile
+import threading
 from concurrent.futures import CancelledError
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -35,6 +36,16 @@ CONNECT_TIMEOUT = "10s"
 
 #: Times a Dask task whose input was lost with a worker is submitted again.
 MAX_RESUBMITS = 3
+
+
+def single_process_bars() -> None:
+    """Progress bars locked within this process only. Workers draw no bars, so none need a lock
+    across processes, and tqdm's default one is a multiprocessing semaphore that the spawn
+    pool's resource tracker reports at exit as leaked ("There appear to be 1 leaked semaphore
+    objects", then "No such file or directory" for it). Called first by every entry point that
+    starts a pool (``pneumarm``, ``scripts/ship_gains.py``) and by every worker, before any bar
+    takes the lock."""
+    tqdm.set_lock(threading.RLock())
 
 
 def run(task: Callable[[Any, Any], Any], shared: Any, jobs: Iterable[Any], on_result: Callable[[Any], None],
@@ -67,17 +78,20 @@ def _local(task, shared, jobs, on_result, workers, bar) -> bool:
                 on_result(result)
                 bar.update()
             pool.close()
+            pool.join()  # every worker ends by itself, its exit handlers run
+            pool = None
             return False
         except KeyboardInterrupt:
             return True
         finally:
             if pool is not None:
-                pool.terminate()  # after close(), once every result is in: a no-op
+                pool.terminate()
                 pool.join()
 
 
 def _start_worker(shared: str) -> None:
     global _SHARED
+    single_process_bars()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _SHARED = pickle.loads(Path(shared).read_bytes())
